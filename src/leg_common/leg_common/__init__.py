@@ -1,0 +1,6 @@
+"""Shared pieces of the leg buffer node set.
+
+Pure modules (no rclpy): ``params_file``, ``param_spec``, ``health``.
+ROS modules (thin wrappers for nodes): ``ros_params``, ``qos``, ``diagnostics``, ``node_main``.
+Test/benchmark support: ``testing``.
+"""

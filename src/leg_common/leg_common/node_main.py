@@ -1,0 +1,55 @@
+"""The one entry point shape every node uses (``ros2 run`` and the console script alike).
+
+* ``--ros-args`` are parsed by ``rclpy.init``;
+* a bad parameter or params file stops the node before anything is published: the message names the
+  parameter and its allowed range, exit code 2;
+* SIGINT (KeyboardInterrupt) and SIGTERM (ExternalShutdownException) end the spin cleanly and run the
+  node's ``on_shutdown()`` (leave motor mode, close the bag, ...), exit code 0.
+* SingleThreadedExecutor only: the MultiThreadedExecutor drops messages at kHz rates (rclpy#1223).
+"""
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from .param_spec import ParameterValidationError
+from .params_file import ParamsFileError
+
+EXIT_BAD_PARAMETER = 2
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = factory()
+        except (ParameterValidationError, ParamsFileError) as error:
+            name = getattr(factory, '__name__', 'node')
+            print(f'[{name}] refusing to start: {error}', file=sys.stderr, flush=True)
+            return EXIT_BAD_PARAMETER
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return 0
+    finally:
+        if node is not None:
+            hook = getattr(node, 'on_shutdown', None)
+            if hook is not None:
+                hook()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def make_main(factory: Callable[[], Node]) -> Callable[[], None]:
+    """``main`` for a console script / ros2 run executable."""
+    def main(args: list[str] | None = None) -> None:
+        sys.exit(run_node(factory, args if args is not None else sys.argv))
+    return main
