@@ -1,0 +1,86 @@
+"""One load-cell sample at a time: validate, calibrate, tare. No ROS here.
+
+Non-finite samples are rejected and counted (they never become a force, so never a command spike);
+samples outside the ADC range are clamped to the range edge, flagged and counted as saturated (the
+true load is at least that large, which contact detection still needs to see).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .calibration import LinearCalibration
+
+
+@dataclass(frozen=True)
+class ForceReading:
+    force: float        # N, axial load F_r (compression positive), tare applied
+    voltage: float      # V, as used (clamped to the ADC range)
+    saturated: bool
+
+
+@dataclass(frozen=True)
+class TareResult:
+    zero_offset: float  # N, the new offset subtracted from every calibrated sample
+    samples: int
+
+
+class ForceSensorCore:
+    def __init__(self, calibration: LinearCalibration, adc_min_voltage: float, adc_max_voltage: float,
+                 zero_offset: float = 0.0):
+        if not adc_min_voltage < adc_max_voltage:
+            raise ValueError('adc_min_voltage must be below adc_max_voltage')
+        self.calibration = calibration
+        self.adc_min_voltage = adc_min_voltage
+        self.adc_max_voltage = adc_max_voltage
+        self.zero_offset = zero_offset
+        self.accepted = 0
+        self.rejected = 0
+        self.saturated = 0
+        self._tare_remaining = 0
+        self._tare_sum = 0.0
+        self._tare_count = 0
+
+    def process(self, voltage: float) -> ForceReading | None:
+        """Force for one sample, or None when the sample is rejected (NaN, inf, not a number)."""
+        try:
+            volts = float(voltage)
+        except (TypeError, ValueError):
+            volts = math.nan
+        if not math.isfinite(volts):
+            self.rejected += 1
+            return None
+        saturated = not (self.adc_min_voltage <= volts <= self.adc_max_voltage)
+        if saturated:
+            self.saturated += 1
+            volts = min(max(volts, self.adc_min_voltage), self.adc_max_voltage)
+        self.accepted += 1
+        raw_force = self.calibration.force(volts)
+        self._accumulate_tare(raw_force, saturated)
+        return ForceReading(raw_force - self.zero_offset, volts, saturated)
+
+    # --- tare: the next N accepted, unsaturated samples (leg unloaded) become the zero offset ---
+    def start_tare(self, samples: int) -> None:
+        if samples < 1:
+            raise ValueError('tare needs at least one sample')
+        self._tare_remaining = samples
+        self._tare_sum = 0.0
+        self._tare_count = 0
+        self.tare_result: TareResult | None = None
+
+    @property
+    def tare_in_progress(self) -> bool:
+        return self._tare_remaining > 0
+
+    def _accumulate_tare(self, raw_force: float, saturated: bool) -> None:
+        if self._tare_remaining <= 0 or saturated:
+            return
+        self._tare_sum += raw_force
+        self._tare_count += 1
+        self._tare_remaining -= 1
+        if self._tare_remaining == 0:
+            self.zero_offset = self._tare_sum / self._tare_count
+            self.tare_result = TareResult(self.zero_offset, self._tare_count)
+
+    def cancel_tare(self) -> None:
+        self._tare_remaining = 0
