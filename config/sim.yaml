@@ -1,0 +1,45 @@
+# PyBullet drop rig (leg_sim_bridge): physics, contact model, motors, sensor noise, hand-shake.
+# The leg itself (lengths, masses, joint limits) is config/leg.yaml; the load-cell calibration and
+# ADC range are config/force_sensor.yaml (shared, so driver and sim agree). docs/leg_sim_bridge.md
+# explains every value and how the peak contact force depends on the contact ones.
+leg_sim_bridge:
+  ros__parameters:
+    physics:
+      time_step: 0.001          # [s] 1 kHz: one sensor sample and one command per step
+      substeps: 1               # solver substeps per step (commands held); >1 for stiffer contact
+      solver_iterations: 20     # per substep; 20 -> 100 changes the peak force by < 0.02 %
+    drop:
+      height: 0.1               # [m] foot above the ground at release (the paper: 100 mm -> 1.40 m/s)
+    model:
+      hip_block_size: [0.12, 0.12, 0.08]   # [m] box, for the picture (it only moves on the rail)
+      thigh_width: 0.05         # [m] square cross-section -> link inertia
+      shank_width: 0.03         # [m]
+      foot_radius: 0.015        # [m] rubber foot, sphere centred at the shank tip (Eq. 1 foot point)
+      joint_damping: 0.0        # [N m s/rad]
+    contact:
+      # Rubber foot pad as a spring-damper; ~1.9 mm static deflection under the 186.4 N leg, contact
+      # period with the 19 kg leg ~87 ms, so 1 kHz resolves it (~90 samples per period).
+      stiffness: 100000.0       # [N/m]
+      damping: 300.0            # [N s/m]
+      lateral_friction: 0.8
+      restitution: 0.0
+    motors:
+      max_torque: [150.0, 150.0]   # [N m] hip, knee: torque the velocity loop may use
+    sensors:
+      seed: 1
+      load_cell:
+        noise_stddev: 0.003     # [V] ~0.2 N through Eq. 14
+      imu:
+        accel_noise_stddev: 0.0 # [m/s^2]
+        gyro_noise_stddev: 0.0  # [rad/s]
+    mode: lockstep              # lockstep | realtime
+    lockstep:
+      timeout: 0.5              # [s wall] no command for this long -> free-run with a warning
+      resync_quiet: 0.02        # [s wall] pause before (re-)entering lockstep (drains stale commands)
+    command_timeout: 0.05       # [s sim] no command -> joints hold, diagnostics WARN
+    realtime_factor: 1.0        # wall-clock pacing (realtime mode and free-run)
+    gui: false
+    sensor_data_qos: false
+    imu_frame: hip
+    world_frame: world
+    diagnostics_period: 1.0     # [s]

@@ -1,0 +1,31 @@
+"""The foot load cell as the driver sees it: axial force -> amplifier voltage -> ADC reading.
+
+The voltage is the INVERSE of the configured calibration (Eq. 14, F = gain V + offset), so the
+driver's forward calibration gives the axial load back, plus Gaussian noise, then the ADC's
+quantisation and saturation over [min_voltage, max_voltage] with ``bits`` of resolution.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from force_sensor_driver.calibration import LinearCalibration
+
+
+class LoadCellModel:
+    def __init__(self, calibration: LinearCalibration, noise_stddev: float, min_voltage: float,
+                 max_voltage: float, bits: int):
+        self.calibration = calibration
+        self.noise_stddev = noise_stddev
+        self.min_voltage = min_voltage
+        self.max_voltage = max_voltage
+        self.lsb = (max_voltage - min_voltage) / (2 ** bits - 1)
+
+    def read(self, axial_force: float, rng: np.random.Generator) -> tuple[float, bool]:
+        """(ADC voltage, saturated) for the true axial load [N]."""
+        volts = self.calibration.voltage(axial_force)
+        if self.noise_stddev > 0.0:
+            volts += self.noise_stddev * rng.standard_normal()
+        saturated = volts <= self.min_voltage or volts >= self.max_voltage
+        volts = min(max(volts, self.min_voltage), self.max_voltage)
+        counts = round((volts - self.min_voltage) / self.lsb)
+        return self.min_voltage + counts * self.lsb, saturated

@@ -1,0 +1,75 @@
+"""Parameters of the sim bridge (values in config/sim.yaml; ranges and units here).
+
+The rig (pure core) and the node read the same specs: ``SIM_PARAMS`` describe the physics, the model
+and the sensors (``SimConfig``); ``BRIDGE_PARAMS`` the node's hand-shake, topics and diagnostics.
+"""
+from __future__ import annotations
+
+from leg_common.param_spec import ParamSpec
+
+NODE_NAME = 'leg_sim_bridge'
+CONFIG_FILES = ('leg.yaml', 'sim.yaml', 'force_sensor.yaml')
+
+SIM_PARAMS: tuple[ParamSpec, ...] = (
+    # physics
+    ParamSpec('physics.time_step', 'double', 'physics (and sample) period', 1e-4, 0.01, unit='s'),
+    ParamSpec('physics.substeps', 'integer', 'solver substeps per time step (contact resolution)',
+              1, 50),
+    ParamSpec('physics.solver_iterations', 'integer', 'constraint solver iterations per substep',
+              5, 500),
+    ParamSpec('drop.height', 'double', 'foot height above the ground at release', 0.0, 2.0, unit='m'),
+    # model (leg geometry and masses come from leg.yaml)
+    ParamSpec('model.hip_block_size', 'double_array', 'hip block box (x, y, z)', 0.01, 1.0,
+              length=3, unit='m'),
+    ParamSpec('model.thigh_width', 'double', 'thigh square cross-section side', 0.005, 0.3, unit='m'),
+    ParamSpec('model.shank_width', 'double', 'shank square cross-section side', 0.005, 0.3, unit='m'),
+    ParamSpec('model.foot_radius', 'double', 'foot sphere radius (centre = shank tip, Eq. 1)',
+              0.002, 0.1, unit='m'),
+    ParamSpec('model.joint_damping', 'double', 'viscous damping of hip and knee', 0.0, 100.0,
+              unit='N m s/rad'),
+    # foot-ground contact: compliant (spring-damper), Coulomb friction
+    ParamSpec('contact.stiffness', 'double', 'foot-ground contact stiffness', 1e3, 1e8, unit='N/m'),
+    ParamSpec('contact.damping', 'double', 'foot-ground contact damping', 0.0, 1e5, unit='N s/m'),
+    ParamSpec('contact.lateral_friction', 'double', 'foot-ground Coulomb friction coefficient',
+              0.0, 5.0),
+    ParamSpec('contact.restitution', 'double', 'foot-ground restitution', 0.0, 1.0),
+    # motors
+    ParamSpec('motors.max_torque', 'double_array',
+              'torque available to the velocity loop of [hip, knee]', 0.0, 10000.0,
+              length=2, unit='N m'),
+    # sensors
+    ParamSpec('sensors.seed', 'integer', 'noise generator seed (re-seeded at every drop/reset)',
+              0, 2**31 - 1),
+    ParamSpec('sensors.load_cell.noise_stddev', 'double', 'load-cell voltage noise (Gaussian)',
+              0.0, 10.0, unit='V'),
+    ParamSpec('sensors.imu.accel_noise_stddev', 'double', 'accelerometer noise (Gaussian)',
+              0.0, 100.0, unit='m/s^2'),
+    ParamSpec('sensors.imu.gyro_noise_stddev', 'double', 'gyroscope noise (Gaussian)',
+              0.0, 100.0, unit='rad/s'),
+    # calibration and ADC (force_sensor.yaml, shared with the driver)
+    ParamSpec('calibration.gain', 'double', 'load-cell gain of Eq. 14', 1e-6, 1e9, unit='N/V'),
+    ParamSpec('calibration.offset', 'double', 'load-cell offset of Eq. 14', -1e6, 1e6, unit='N'),
+    ParamSpec('adc.min_voltage', 'double', 'ADC range, low end', -1e3, 1e3, unit='V'),
+    ParamSpec('adc.max_voltage', 'double', 'ADC range, high end', -1e3, 1e3, unit='V'),
+    ParamSpec('adc.bits', 'integer', 'ADC resolution', 1, 32),
+)
+
+BRIDGE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('mode', 'string', 'lockstep: wait for one command per step; realtime: wall clock',
+              choices=('lockstep', 'realtime')),
+    ParamSpec('lockstep.timeout', 'double',
+              'wall time to wait for a command before free-running', 0.01, 60.0, unit='s'),
+    ParamSpec('lockstep.resync_quiet', 'double',
+              'quiet wall time before (re-)entering lockstep, so no stale command is in flight',
+              0.0, 5.0, unit='s'),
+    ParamSpec('command_timeout', 'double',
+              'sim time without a command after which the joints hold (zero velocity)',
+              0.001, 10.0, unit='s'),
+    ParamSpec('realtime_factor', 'double', 'wall-clock pacing: sim seconds per wall second',
+              0.01, 100.0),
+    ParamSpec('gui', 'bool', 'open the PyBullet GUI (needs a display)'),
+    ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on sensor and command streams'),
+    ParamSpec('imu_frame', 'string', 'frame_id of /imu'),
+    ParamSpec('world_frame', 'string', 'frame_id of ground truth'),
+    ParamSpec('diagnostics_period', 'double', 'diagnostics publishing period', 0.05, 60.0, unit='s'),
+)

@@ -1,0 +1,275 @@
+"""The drop rig: the paper's single-leg bench in PyBullet, stepped by the caller (no rclpy).
+
+``DropRig(leg, sim)`` builds the generated URDF (hip block on a frictionless vertical rail, thigh,
+shank, foot sphere with a compliant contact), ``reset()`` stands it at the start pose, ``drop()``
+lifts it so the foot is ``drop.height`` above the ground and releases it, ``step(mode, command)``
+applies a velocity [rad/s] or effort [N m] command to [hip_joint, knee_joint] and advances one
+physics step. Every call returns a ``RigSample`` of what the sensors (and ground truth) see.
+
+Joint angles are those of the paper's Eq. 1 (see ``urdf``); the touchdown pose of config/leg.yaml
+puts the foot right under the hip (x1 = 0).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from force_sensor_driver.calibration import LinearCalibration
+from leg_common.leg_config import LegConfig
+
+from .load_cell import LoadCellModel
+from .sim_config import SimConfig, load_rig_config
+from .urdf import RAIL_JOINT, build_urdf
+
+MODES = ('velocity', 'effort')
+RAIL, HIP, KNEE = 0, 1, 2          # PyBullet joint (= child link) indices, in URDF order
+SHANK_LINK = KNEE                  # the foot sphere is the shank's collision shape
+
+__all__ = ['DropRig', 'RigSample', 'SimConfig', 'MODES', 'foot_point', 'load_rig_config']
+
+
+@dataclass
+class RigSample:
+    """One physics step as seen by the sensors, plus ground truth. SI units, world z up."""
+    time: float                          # [s] sim time (monotonic across drop/reset)
+    joint_position: np.ndarray           # (2,) [rad] hip, knee (Eq. 1 angles)
+    joint_velocity: np.ndarray           # (2,) [rad/s]
+    joint_effort: np.ndarray             # (2,) [N m] applied motor torque
+    rail_height: float                   # [m] hip height above the ground (rail_joint position)
+    rail_velocity: float                 # [m/s] hip vertical velocity
+    foot_axial_force: float              # [N] true F_r along the shank, compression positive
+    contact_force_world: np.ndarray      # (3,) [N] ground on foot, world frame
+    imu_linear_acceleration: np.ndarray  # (3,) [m/s^2] accelerometer (+g on z at rest)
+    imu_angular_velocity: np.ndarray     # (3,) [rad/s]
+    load_cell_voltage: float             # [V] ADC reading of the foot load cell
+    in_contact: bool                     # foot touches the ground (normal force > 0)
+    load_cell_saturated: bool = False    # ADC at its range limit
+    foot_height: float = 0.0             # [m] lowest point of the foot above the ground
+    mode: str = 'velocity'               # motor mode applied in this step
+    command: np.ndarray = field(default_factory=lambda: np.zeros(2))  # what the motors got
+
+
+def foot_point(leg: LegConfig, q: np.ndarray) -> tuple[float, float]:
+    """Eq. 1: foot (x1, x2) in the paper's body frame (x1 backwards, x2 down) from [q1, q2]."""
+    q1, q2 = float(q[0]), float(q[1])
+    return (leg.thigh_length * math.sin(q1) + leg.shank_length * math.sin(q1 + q2),
+            leg.thigh_length * math.cos(q1) + leg.shank_length * math.cos(q1 + q2))
+
+
+class DropRig:
+    """PyBullet single-leg drop rig; one physics client per rig (several rigs may coexist)."""
+
+    def __init__(self, leg: LegConfig, sim: SimConfig, gui: bool = False):
+        self.leg = leg
+        self.sim = sim
+        self.time_step = sim.time_step
+        self.time = 0.0
+        self.drop_time: float | None = None   # sim time of the last drop()
+        self.urdf = build_urdf(leg, sim)
+        self._client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self._load_cell = LoadCellModel(
+            LinearCalibration(sim.calibration_gain, sim.calibration_offset), sim.load_cell_noise,
+            sim.adc_min_voltage, sim.adc_max_voltage, sim.adc_bits)
+        self._rng = np.random.default_rng(sim.seed)
+        self._build()
+        self.reset()
+
+    @classmethod
+    def from_config(cls, override_files=(), overrides: dict | None = None, gui: bool = False):
+        """A rig configured like the leg_sim_bridge node (installed config/*.yaml + overrides)."""
+        leg, sim = load_rig_config(override_files, overrides)
+        return cls(leg, sim, gui=gui)
+
+    # -- set-up -------------------------------------------------------------------------------
+    def _build(self) -> None:
+        c, sim = self._client, self.sim
+        c.resetSimulation()
+        c.setGravity(0.0, 0.0, -self.leg.gravity)
+        c.setPhysicsEngineParameter(fixedTimeStep=sim.time_step, numSubSteps=sim.substeps,
+                                    numSolverIterations=sim.solver_iterations,
+                                    deterministicOverlappingPairs=1)
+        plane = c.createCollisionShape(pybullet.GEOM_PLANE)
+        self.ground = c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane)
+        self._urdf_path = self._write_temp_urdf()
+        self.body = c.loadURDF(self._urdf_path, useFixedBase=True,
+                               flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        os.unlink(self._urdf_path)
+        names = [c.getJointInfo(self.body, j)[1].decode() for j in range(c.getNumJoints(self.body))]
+        assert names == [RAIL_JOINT, *self.leg.joint_names], names
+        # No air drag, no rail friction: the paper's bench falls freely on its rail.
+        c.changeDynamics(self.body, -1, linearDamping=0.0, angularDamping=0.0)
+        for link in (RAIL, HIP, KNEE):
+            c.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0,
+                             jointDamping=sim.joint_damping if link != RAIL else 0.0,
+                             maxJointVelocity=1000.0)
+        c.changeDynamics(self.body, SHANK_LINK, contactStiffness=sim.contact_stiffness,
+                         contactDamping=sim.contact_damping, lateralFriction=sim.lateral_friction,
+                         restitution=sim.restitution)
+        c.changeDynamics(self.ground, -1, lateralFriction=sim.lateral_friction,
+                         restitution=sim.restitution)
+        # PyBullet gives every joint a default velocity motor: the rail must be passive.
+        c.setJointMotorControl2(self.body, RAIL, pybullet.VELOCITY_CONTROL, force=0.0)
+
+    def _write_temp_urdf(self) -> str:
+        import tempfile
+        handle, path = tempfile.mkstemp(prefix='leg_sim_rig_', suffix='.urdf')
+        with os.fdopen(handle, 'w', encoding='utf-8') as stream:
+            stream.write(self.urdf)
+        return path
+
+    def write_urdf(self, path: str | os.PathLike) -> str:
+        """Write the generated URDF (for inspection or other tools); returns the path."""
+        with open(path, 'w', encoding='utf-8') as stream:
+            stream.write(self.urdf)
+        return os.fspath(path)
+
+    # -- poses --------------------------------------------------------------------------------
+    def hip_height_for(self, foot_height: float, q: np.ndarray | None = None) -> float:
+        """Rail position that puts the foot's lowest point ``foot_height`` above the ground."""
+        q = self.leg.touchdown_position if q is None else q
+        return foot_height + self.sim.foot_radius + foot_point(self.leg, q)[1]
+
+    def _place(self, hip_height: float, q: np.ndarray, supported: bool) -> RigSample:
+        c = self._client
+        c.resetJointState(self.body, RAIL, hip_height, 0.0)
+        c.resetJointState(self.body, HIP, float(q[0]), 0.0)
+        c.resetJointState(self.body, KNEE, float(q[1]), 0.0)
+        self._rng = np.random.default_rng(self.sim.seed)
+        self._previous_rail_velocity = 0.0
+        self._mode = None
+        self._command = np.zeros(2)
+        # Joints held (zero velocity) until the first step says otherwise.
+        self._apply('velocity', self._command)
+        # Standing: at rest (a = 0); released: free fall (a = -g), as an accelerometer reads it.
+        return self._sample(placed_acceleration=0.0 if supported else -self.leg.gravity)
+
+    def reset(self) -> RigSample:
+        """Start pose: standing on the ground at the touchdown pose, spring at static deflection."""
+        deflection = self.leg.weight / self.sim.contact_stiffness
+        return self._place(self.hip_height_for(-deflection), self.leg.touchdown_position,
+                           supported=True)
+
+    def drop(self, height: float | None = None) -> RigSample:
+        """Foot ``height`` (default drop.height) above the ground, touchdown pose, released."""
+        height = self.sim.drop_height if height is None else float(height)
+        if not (math.isfinite(height) and height >= 0.0):
+            raise ValueError(f'drop height must be a finite number >= 0, got {height!r}')
+        self.drop_time = self.time
+        return self._place(self.hip_height_for(height), self.leg.touchdown_position,
+                           supported=height <= 0.0)
+
+    # -- stepping -----------------------------------------------------------------------------
+    def _apply(self, mode: str, command: np.ndarray) -> None:
+        c, joints = self._client, [HIP, KNEE]
+        if mode == 'velocity':
+            c.setJointMotorControlArray(self.body, joints, pybullet.VELOCITY_CONTROL,
+                                        targetVelocities=[float(command[0]), float(command[1])],
+                                        forces=[float(f) for f in self.sim.max_torque])
+        elif mode == 'effort':
+            if self._mode != 'effort':
+                # Release the velocity motors, or they fight the torque.
+                c.setJointMotorControlArray(self.body, joints, pybullet.VELOCITY_CONTROL,
+                                            targetVelocities=[0.0, 0.0], forces=[0.0, 0.0])
+            c.setJointMotorControlArray(self.body, joints, pybullet.TORQUE_CONTROL,
+                                        forces=[float(command[0]), float(command[1])])
+        else:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        self._mode = mode
+        self._command = command
+
+    def step(self, mode: str, command) -> RigSample:
+        """Apply ``command`` ([hip, knee], rad/s or N m) and advance one physics step."""
+        hip, knee = self._check_command(command)
+        if mode == 'effort':
+            limit = self.leg.effort_limit
+            hip = min(max(hip, -limit[0]), limit[0])
+            knee = min(max(knee, -limit[1]), limit[1])
+        self._apply(mode, np.array((hip, knee)))
+        self._client.stepSimulation()
+        self.time += self.time_step
+        return self._sample()
+
+    @staticmethod
+    def _check_command(command) -> tuple[float, float]:
+        try:
+            hip, knee = command
+            hip, knee = float(hip), float(knee)
+        except (TypeError, ValueError):
+            raise ValueError(f'command must be 2 numbers [hip, knee], got {command!r}') from None
+        if not (math.isfinite(hip) and math.isfinite(knee)):
+            raise ValueError(f'command must be finite, got {command!r}')
+        return hip, knee
+
+    # -- sensors ------------------------------------------------------------------------------
+    def _sample(self, placed_acceleration: float | None = None) -> RigSample:
+        c, leg, sim = self._client, self.leg, self.sim
+        rail, hip, knee = c.getJointStates(self.body, (RAIL, HIP, KNEE))
+        q1, q2 = hip[0], knee[0]
+        fx = fy = fz = 0.0
+        in_contact = False
+        for point in c.getContactPoints(self.body, self.ground, SHANK_LINK, -1):
+            normal = point[9]
+            if normal <= 0.0:
+                continue
+            in_contact = True
+            # Force on body A (the leg) from B (the ground): normal along contactNormalOnB (B -> A),
+            # plus the two friction components along their directions.
+            n, d1, d2, f1, f2 = point[7], point[11], point[13], point[10], point[12]
+            fx += normal * n[0] + f1 * d1[0] + f2 * d2[0]
+            fy += normal * n[1] + f1 * d1[1] + f2 * d2[1]
+            fz += normal * n[2] + f1 * d1[2] + f2 * d2[2]
+        # Shank axis knee -> foot in world axes is (-sin(q1 + q2), 0, -cos(q1 + q2)) (Eq. 1);
+        # F_r is the load along it, compression positive.
+        angle = q1 + q2
+        axial = fx * math.sin(angle) + fz * math.cos(angle)
+        rail_velocity = rail[1]
+        # Accelerometer: specific force a - g (world = hip axes: the block only translates). The
+        # step's acceleration is exact from the velocity change (semi-implicit Euler).
+        if placed_acceleration is None:
+            acceleration_z = (rail_velocity - self._previous_rail_velocity) / self.time_step
+        else:
+            acceleration_z = placed_acceleration
+        self._previous_rail_velocity = rail_velocity
+        imu_acceleration = np.array((0.0, 0.0, acceleration_z + leg.gravity))
+        imu_rate = np.zeros(3)
+        rng = self._rng
+        if sim.accel_noise > 0.0:
+            imu_acceleration += sim.accel_noise * rng.standard_normal(3)
+        if sim.gyro_noise > 0.0:
+            imu_rate += sim.gyro_noise * rng.standard_normal(3)
+        volts, saturated = self._load_cell.read(axial, rng)
+        x2 = leg.thigh_length * math.cos(q1) + leg.shank_length * math.cos(angle)
+        effort = self._command.copy() if self._mode == 'effort' else np.array((hip[3], knee[3]))
+        return RigSample(
+            time=self.time, joint_position=np.array((q1, q2)),
+            joint_velocity=np.array((hip[1], knee[1])), joint_effort=effort,
+            rail_height=rail[0], rail_velocity=rail_velocity, foot_axial_force=axial,
+            contact_force_world=np.array((fx, fy, fz)), imu_linear_acceleration=imu_acceleration,
+            imu_angular_velocity=imu_rate, load_cell_voltage=volts, in_contact=in_contact,
+            load_cell_saturated=saturated, foot_height=rail[0] - x2 - sim.foot_radius,
+            mode=self._mode, command=self._command)
+
+    # -- pictures and shutdown ----------------------------------------------------------------
+    @property
+    def client(self) -> BulletClient:
+        """The PyBullet client (rendering, debugging)."""
+        return self._client
+
+    def close(self) -> None:
+        if self._client is not None:
+            try:
+                self._client.disconnect()
+            except pybullet.error:
+                pass
+            self._client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
