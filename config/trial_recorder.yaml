@@ -1,0 +1,30 @@
+# trial_recorder: one rosbag2 bag (metadata.yaml v9 + MCAP) per trial, raw CDR as received.
+trial_recorder:
+  ros__parameters:
+    # Every topic of the interface contract; '/topic' takes the contract's type (or the graph's),
+    # '/topic pkg/msg/Type' names it.
+    topics:
+      - /clock
+      - /foot_load_cell/voltage
+      - /foot_force
+      - /joint_states
+      - /imu
+      - /leg_velocity_controller/commands
+      - /leg_effort_controller/commands
+      - /buffer_controller/phase
+      - /buffer_controller/plan
+      - /diagnostics
+      - /sim/foot_contact_wrench
+      - /sim/hip_odometry
+    output_dir: trials         # relative to the working directory
+    bag_path: ''               # '' = <output_dir>/<UTC date-time>_<strategy>_<height>mm
+    trial:
+      strategy: unknown
+      drop_height: 0.1         # [m]
+      description: ''
+      metadata_file: ''        # JSON written by drop_trial with every resolved parameter
+    queue_depth: 100000        # subscription depth: the recorder may lag, DDS buffers for it
+    checkpoint_period: 0.5     # [s] data on disk at least this often (SIGKILL loses at most this much)
+    discovery_period: 0.1      # [s]
+    sensor_data_qos: false     # true: best-effort subscriptions
+    diagnostics_period: 1.0    # [s]

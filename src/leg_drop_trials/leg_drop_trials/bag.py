@@ -1,0 +1,196 @@
+"""One rosbag2 bag per trial (metadata.yaml v9 + MCAP) written from raw CDR bytes, without rclpy.
+
+Built on rosbags 0.11.9's ``Writer``; two additions for trials:
+
+* every message record carries two times: MCAP ``log_time`` = when the recorder received it (the bag's
+  timeline, what ``ros2 bag play`` replays by) and ``publish_time`` = its ``header.stamp`` when the type
+  starts with a Header (or the Clock value for /clock), else the receive time as well;
+* ``checkpoint()`` writes the pending chunk to disk and a ``recording.json`` progress file next to it, so a
+  recorder killed with SIGKILL leaves an MCAP that ``trial_bag_recover`` can salvage up to the last
+  checkpoint, and the progress file says how many messages had been received by then.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+from rosbags.interfaces import Qos
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import storage_mcap as _mcap
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.msg import get_types_from_msg
+
+from .naming import refuse_existing
+
+PROGRESS_FILE = 'recording.json'
+BAG_VERSION = 9
+
+
+class _McapStorage(_mcap.McapWriter):
+    """rosbags' MCAP storage with a separate publish_time per message (base writes log_time twice)."""
+
+    publish_time: int | None = None
+
+    def write(self, connection, timestamp, data):
+        publish_time = timestamp if self.publish_time is None else self.publish_time
+        self.message_start_time = min(timestamp, self.message_start_time)
+        self.message_end_time = max(timestamp, self.message_end_time)
+        self.channel_stats[connection.id] += 1
+        self.chunk.message_start_time = min(timestamp, self.chunk.message_start_time)
+        self.chunk.message_end_time = max(timestamp, self.chunk.message_end_time)
+        self.chunk.msgs[connection.id].append((timestamp, self.chunk.bio.tell()))
+        record = _mcap.BytesIO()
+        _mcap.write_uint16(record, connection.id)
+        _mcap.write_uint32(record, 0)
+        _mcap.write_uint64(record, timestamp)
+        _mcap.write_uint64(record, max(0, publish_time))
+        record.write(data)
+        _mcap.write_record(self.chunk.bio, 0x05, record)
+        if self.chunk.bio.tell() > 2**20:
+            self.close_chunk()
+
+    def checkpoint(self) -> None:
+        if self.chunk.msgs:
+            self.close_chunk()
+        self.bio.flush()
+        os.fsync(self.bio.fileno())
+
+
+class _Writer(Writer):
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _McapStorage}
+
+
+def typestore_with(msgtypes: Iterable[str], share_dirs: Iterable[str] = ()):
+    """The Jazzy typestore, plus any type not in it read from ``<share>/<pkg>/msg/<Type>.msg``."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for msgtype in msgtypes:
+        _register(store, msgtype, list(share_dirs))
+    return store
+
+
+def _register(store, msgtype: str, share_dirs: list[str]) -> None:
+    if msgtype in store.fielddefs:
+        return
+    package, _, name = msgtype.split('/')
+    for share in share_dirs:
+        path = os.path.join(share, package, 'msg', name + '.msg')
+        if os.path.isfile(path):
+            with open(path, encoding='utf-8') as stream:
+                types = get_types_from_msg(stream.read(), msgtype)
+            store.register(types)
+            for fields in types.values():
+                for dependency in _nested_types(fields[1]):
+                    _register(store, dependency, share_dirs)
+            return
+    raise KeyError(f'message type {msgtype} is unknown (not in the Jazzy typestore nor in {share_dirs})')
+
+
+def _nested_types(fields) -> list[str]:
+    found = []
+
+    def walk(desc):
+        kind, detail = desc
+        if getattr(kind, 'name', '') == 'NAME':
+            found.append(detail)
+        elif isinstance(detail, tuple):
+            for item in detail:
+                if isinstance(item, tuple) and len(item) == 2:
+                    walk(item)
+    for _, desc in fields:
+        walk(desc)
+    return [t for t in found if t.count('/') == 2]
+
+
+@dataclass
+class TopicInfo:
+    topic: str
+    msgtype: str
+    has_stamp: bool
+    connection: object
+    count: int = 0
+
+
+class TrialBag:
+    """Writes one trial. ``add_topic`` then ``write`` raw CDR; ``close`` (always: also on errors) finishes it."""
+
+    def __init__(self, path: str | os.PathLike, custom_data: dict[str, str] | None = None,
+                 typestore=None):
+        refuse_existing(path)
+        self.path = Path(path)
+        self._store = typestore or get_typestore(Stores.ROS2_JAZZY)
+        self._writer = _Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self.custom_data = dict(custom_data or {})
+        for key, value in self.custom_data.items():
+            self._writer.set_custom_data(key, value)
+        self._writer.open()
+        self.topics: dict[str, TopicInfo] = {}
+        self.closed = False
+        self.received = 0          # messages handed to write() (they are all in the bag after close())
+        self.checkpointed = 0      # messages on disk at the last checkpoint
+        self.mcap_path = self._writer.storage.path
+
+    def add_topic(self, topic: str, msgtype: str, offered_qos: Iterable[Qos] = (),
+                  type_hash: str | None = None) -> TopicInfo:
+        if topic in self.topics:
+            return self.topics[topic]
+        msgdef, _ = self._store.generate_msgdef(msgtype, ros_version=2)
+        rihs01 = type_hash or self._store.hash_rihs01(msgtype)
+        connection = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01,
+                                                 offered_qos_profiles=list(offered_qos))
+        fields = self._store.fielddefs[msgtype][1]
+        first = fields[0][1] if fields else None
+        has_stamp = msgtype == 'rosgraph_msgs/msg/Clock' or (
+            bool(fields) and fields[0][0] == 'header' and first[1] == 'std_msgs/msg/Header')
+        info = TopicInfo(topic, msgtype, has_stamp, connection)
+        self.topics[topic] = info
+        return info
+
+    def serialize(self, message, msgtype: str) -> bytes:
+        return bytes(self._store.serialize_cdr(message, msgtype))
+
+    def write(self, topic: str, receive_time_ns: int, data: bytes | memoryview,
+              publish_time_ns: int | None = None) -> None:
+        info = self.topics[topic]
+        if publish_time_ns is None and info.has_stamp:
+            from .cdr import stamp_ns
+            publish_time_ns = stamp_ns(data)
+        storage = self._writer.storage
+        storage.publish_time = publish_time_ns
+        try:
+            self._writer.write(info.connection, max(0, int(receive_time_ns)), data)
+        finally:
+            storage.publish_time = None
+        info.count += 1
+        self.received += 1
+
+    def checkpoint(self, extra: dict | None = None) -> None:
+        """Make everything written so far recoverable after a crash; update recording.json."""
+        self._writer.storage.checkpoint()
+        self.checkpointed = self.received
+        progress = {
+            'bag': self.path.name, 'mcap': self.mcap_path.name, 'complete': False,
+            'checkpoint_wall_time': time.time(), 'messages_on_disk': self.checkpointed,
+            'messages_per_topic': {t: i.count for t, i in self.topics.items()},
+            'custom_data': self.custom_data, **(extra or {})}
+        _write_json(self.path / PROGRESS_FILE, progress)
+
+    def close(self) -> None:
+        """Write the MCAP summary and metadata.yaml; safe to call twice."""
+        if self.closed:
+            return
+        self._writer.close()
+        self.closed = True
+        _write_json(self.path / PROGRESS_FILE, {
+            'bag': self.path.name, 'complete': True, 'messages_on_disk': self.received,
+            'messages_per_topic': {t: i.count for t, i in self.topics.items()},
+            'custom_data': self.custom_data})
+
+
+def _write_json(path: Path, data: dict) -> None:
+    tmp = path.with_suffix('.json.tmp')
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True), 'utf-8')
+    tmp.replace(path)

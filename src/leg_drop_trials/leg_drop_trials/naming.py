@@ -1,0 +1,29 @@
+"""Trial folder names: ``<UTC date-time>_<strategy>_<height>mm``."""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import re
+
+
+class TrialExistsError(FileExistsError):
+    """The trial folder exists already; trials are never overwritten."""
+
+
+def trial_name(strategy: str, drop_height: float, when: _dt.datetime | None = None) -> str:
+    when = when or _dt.datetime.now(_dt.timezone.utc)
+    stamp = when.astimezone(_dt.timezone.utc).strftime('%Y%m%dT%H%M%S') + f'{when.microsecond // 1000:03d}Z'
+    safe = re.sub(r'[^A-Za-z0-9_-]+', '-', strategy).strip('-_') or 'unknown'
+    return f'{stamp}_{safe}_{round(drop_height * 1000.0):d}mm'
+
+
+def new_trial_path(output_dir: str | os.PathLike, strategy: str, drop_height: float,
+                   when: _dt.datetime | None = None) -> str:
+    path = os.path.join(os.fspath(output_dir), trial_name(strategy, drop_height, when))
+    refuse_existing(path)
+    return path
+
+
+def refuse_existing(path: str | os.PathLike) -> None:
+    if os.path.exists(path):
+        raise TrialExistsError(f'{os.fspath(path)} exists already; refusing to overwrite a trial')

@@ -1,0 +1,261 @@
+"""trial_recorder: records the configured topics of one trial into one rosbag2 bag (MCAP), raw CDR.
+
+Subscriptions are generic (``raw=True``): the bytes received are stored unchanged. A topic is subscribed
+when its first publisher appears, with QoS that matches it (reliable unless a publisher is best effort or
+``sensor_data_qos``; transient-local when every publisher is, so latched state like the phase arrives).
+Receive time: the DDS reception time (wall), or under ``use_sim_time`` the sim time at that moment
+(``clock_map``). On SIGINT/SIGTERM the queues are drained and the bag closed (``on_shutdown``).
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+from std_msgs.msg import String
+
+from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
+from leg_common.node_main import make_main
+from leg_common.param_spec import ParameterValidationError
+from leg_common.qos import LATCHED_QOS
+from leg_common.ros_params import declare_parameters
+
+from .bag import TrialBag, typestore_with
+from .cdr import stamp_ns
+from .clock_map import SimClockMap
+from .naming import TrialExistsError, new_trial_path, refuse_existing
+from .parameters import RECORDER_PARAMS
+from .topics import METADATA_TOPIC, METADATA_TYPE, parse_topic_entry
+from .trial_metadata import load_metadata_file, trial_custom_data
+
+
+def message_class(type_name: str):
+    """'geometry_msgs/msg/WrenchStamped' -> the Python message class (importlib, no rosidl_runtime_py)."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def _qos_time(duration) -> QosTime:
+    nanoseconds = duration.nanoseconds
+    return QosTime(sec=nanoseconds // 1_000_000_000, nsec=nanoseconds % 1_000_000_000)
+
+
+def to_bag_qos(profile) -> Qos:
+    """An rclpy QoSProfile (a publisher's offered QoS) in rosbags' metadata form."""
+    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+               reliability=QosReliability(int(profile.reliability)),
+               durability=QosDurability(int(profile.durability)),
+               deadline=_qos_time(profile.deadline), lifespan=_qos_time(profile.lifespan),
+               liveliness=QosLiveliness(int(profile.liveliness)),
+               liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+class TrialRecorder(Node):
+    def __init__(self):
+        super().__init__('trial_recorder')
+        p = declare_parameters(self, RECORDER_PARAMS, config_files=('trial_recorder.yaml',))
+        try:
+            self._wanted = dict(parse_topic_entry(entry) for entry in p['topics'])
+        except ValueError as error:
+            raise ParameterValidationError(f"parameter 'topics': {error}") from error
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._queue_depth = p['queue_depth']
+        self._best_effort = p['sensor_data_qos']
+        self._checkpoint_period = p['checkpoint_period']
+        try:
+            metadata = load_metadata_file(p['trial.metadata_file'])
+        except (OSError, ValueError) as error:
+            raise ParameterValidationError(
+                f"parameter 'trial.metadata_file' = {p['trial.metadata_file']!r}: {error}") from error
+        try:
+            if p['bag_path']:
+                path = p['bag_path']
+                refuse_existing(path)
+            else:
+                path = new_trial_path(p['output_dir'], p['trial.strategy'], p['trial.drop_height'])
+        except TrialExistsError as error:
+            raise ParameterValidationError(f"parameter 'bag_path': {error}") from error
+        self._custom = trial_custom_data(
+            p['trial.strategy'], p['trial.drop_height'], p['trial.description'], metadata,
+            extra={'recorder.use_sim_time': str(self._sim_time).lower(),
+                   'recorder.receive_time': 'sim time of arrival (/clock)' if self._sim_time
+                   else 'DDS reception time (wall clock)',
+                   'recorder.publish_time': 'header.stamp where the type has a Header, else receive time'})
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        self._store = typestore_with([t for t in self._wanted.values() if t] + [METADATA_TYPE],
+                                     _share_dirs())
+        self.bag = TrialBag(path, self._custom, typestore=self._store)
+        self._recorded_subs: dict[str, object] = {}
+        self._clock_map = SimClockMap()
+        self._pending: list[tuple[int, str, bytes]] = []
+        self._first_log_time: int | None = None
+        self._rate = RateMeter(1.0)
+        self._errors = 0
+        self._closed = False
+        if self._sim_time and '/clock' not in self._wanted:
+            self._wanted_clock_only = True
+            self._wanted['/clock'] = 'rosgraph_msgs/msg/Clock'
+        else:
+            self._wanted_clock_only = False
+
+        self._metadata_publisher = self.create_publisher(String, METADATA_TOPIC, LATCHED_QOS)
+        self._metadata_publisher.publish(String(data=json.dumps(self._custom, sort_keys=True)))
+        self._discover()
+        self.create_timer(p['discovery_period'], self._discover)
+        self.create_timer(self._checkpoint_period, self._checkpoint)
+        DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
+        self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
+
+    # --- subscriptions -------------------------------------------------------------------------
+    def _discover(self) -> None:
+        for topic, type_name in self._wanted.items():
+            if topic in self._recorded_subs:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            type_name = type_name or publishers[0].topic_type
+            try:
+                msg_type = message_class(type_name)
+                if type_name not in self._store.fielddefs:
+                    self._store = typestore_with([type_name], _share_dirs())
+                    self.bag._store = self._store
+            except (ImportError, AttributeError, KeyError, ValueError) as error:
+                self._errors += 1
+                self.get_logger().error(f'cannot record {topic}: type {type_name}: {error}')
+                self._recorded_subs[topic] = None
+                continue
+            reliable = not self._best_effort and all(
+                pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE for pub in publishers)
+            latched = all(pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                          for pub in publishers)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._queue_depth,
+                             reliability=ReliabilityPolicy.RELIABLE if reliable
+                             else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                             else DurabilityPolicy.VOLATILE)
+            record = not (topic == '/clock' and self._wanted_clock_only)
+            if record:
+                self.bag.add_topic(topic, type_name, [to_bag_qos(pub.qos_profile) for pub in publishers])
+            self._recorded_subs[topic] = self.create_subscription(
+                msg_type, topic, self._callback_for(topic, record), qos, raw=True)
+            self.get_logger().info(f'subscribed {topic} [{type_name}] '
+                                   f'{"reliable" if reliable else "best effort"}'
+                                   f'{", transient local" if latched else ""}')
+
+    def _callback_for(self, topic: str, record: bool):
+        def callback(data, info):
+            self._on_message(topic, data, info, record)
+        return callback
+
+    # --- writing -------------------------------------------------------------------------------
+    def _on_message(self, topic: str, data: bytes, info: dict, record: bool = True) -> None:
+        wall = int(info.get('received_timestamp') or 0) or time.time_ns()
+        self._rate.tick(time.monotonic())
+        if topic == '/clock' and self._sim_time:
+            sim = stamp_ns(data)
+            if sim is not None:
+                self._clock_map.add(wall, sim)
+        if not record:
+            pass
+        elif not self._sim_time:
+            self._write(topic, wall, data)
+        else:
+            self._pending.append((wall, topic, data))
+        if self._pending:
+            self._write_mapped(force=False)
+
+    def _write(self, topic: str, log_time: int, data: bytes) -> None:
+        if self._first_log_time is None or log_time < self._first_log_time:
+            self._first_log_time = log_time
+        try:
+            self.bag.write(topic, log_time, data)
+        except Exception as error:  # noqa: BLE001 - one bad message must not end the recording
+            self._errors += 1
+            self.get_logger().error(f'dropped a message on {topic}: {error}')
+
+    def _write_mapped(self, force: bool) -> None:
+        """Write pending sim-time messages whose arrival the /clock history now covers (all if force)."""
+        keep = []
+        for wall, topic, data in self._pending:
+            if force or self._clock_map.covers(wall):
+                sim = self._clock_map.sim_time(wall)
+                if sim is None:   # before the first /clock: the start of sim time
+                    sim = self._clock_map.sim_time(self._clock_map.latest_wall) if \
+                        self._clock_map.latest_wall is not None else 0
+                self._write(topic, sim, data)
+            else:
+                keep.append((wall, topic, data))
+        self._pending = keep
+        self._clock_map.trim()
+
+    def _checkpoint(self) -> None:
+        if self._closed:
+            return
+        cutoff = time.time_ns() - int(self._checkpoint_period * 1e9)
+        if any(wall < cutoff for wall, _, _ in self._pending):
+            self._write_mapped(force=True)   # the clock stopped (end of a lockstep trial)
+        self.bag.checkpoint()
+
+    def _diagnostics(self) -> list[StatusReport]:
+        subscribed = sorted(t for t, s in self._recorded_subs.items() if s is not None)
+        missing = sorted(set(self._wanted) - set(self._recorded_subs))
+        level = ERROR if self._errors else (WARN if missing else OK)
+        message = 'recording' if level == OK else (
+            f'{self._errors} errors' if self._errors else f'no publisher yet on {", ".join(missing)}')
+        return [StatusReport('bag', level, message, {
+            'path': str(self.bag.path), 'messages': self.bag.received,
+            'rate': self._rate.rate(time.monotonic()), 'subscribed': len(subscribed),
+            'waiting_for': ' '.join(missing), 'errors': self._errors})]
+
+    def _drain(self) -> int:
+        """Take what DDS still holds for us (messages that arrived before the signal)."""
+        drained = 0
+        for topic, subscription in self._recorded_subs.items():
+            if subscription is None:
+                continue
+            while True:
+                try:
+                    with subscription.handle:
+                        taken = subscription.handle.take_message(subscription.msg_type, True)
+                except Exception:  # noqa: BLE001 - handle gone: nothing more to take
+                    break
+                if taken is None:
+                    break
+                data, info = taken
+                subscription.callback(data, info)
+                drained += 1
+        return drained
+
+    def on_shutdown(self) -> None:
+        if self._closed:
+            return
+        drained = self._drain()
+        self._write_mapped(force=True)
+        try:
+            self.bag.add_topic(METADATA_TOPIC, METADATA_TYPE, [to_bag_qos(LATCHED_QOS)])
+            metadata = self.bag.serialize(
+                self._store.types[METADATA_TYPE](data=json.dumps(self._custom, sort_keys=True)),
+                METADATA_TYPE)
+            self.bag.write(METADATA_TOPIC, self._first_log_time or 0, metadata)
+        finally:
+            self.bag.close()
+            self._closed = True
+        print(f'[trial_recorder] closed {self.bag.path}: {self.bag.received} messages '
+              f'({drained} drained at shutdown)', flush=True)
+
+
+def _share_dirs() -> list[str]:
+    """<prefix>/share of every ament prefix, where .msg files of types not in the typestore live."""
+    return [os.path.join(prefix, 'share') for prefix in
+            os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if prefix]
+
+
+main = make_main(TrialRecorder)

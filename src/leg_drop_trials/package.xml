@@ -1,0 +1,33 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>leg_drop_trials</name>
+  <version>0.1.0</version>
+  <description>Drop trials of the leg buffer node set: the trial_recorder node (rosbag2/MCAP), the drop_trial
+    main job, trial_report (analysis and the paper's figures), the in-process fast path and launch files.</description>
+  <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>leg_common</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>leg_sim_bridge</exec_depend>
+  <exec_depend>force_sensor_driver</exec_depend>
+  <exec_depend>leg_buffer_control</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- rosbags (writer/reader) and mcap + mcap-ros2-support (recovery, independent reader) are pip pins. -->
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
