@@ -1,0 +1,50 @@
+# buffer_controller: strategy, contact detection, profile parameters, VMC gains.
+# The leg (geometry, masses, joint names and limits) comes from leg.yaml.
+buffer_controller:
+  ros__parameters:
+    # none | velocity_planning (the paper's cubic, Eq. 12) | sigmoid (the bench's S-curve on the hip)
+    # | vmc (virtual spring-damper, ref. [20]) | min_peak_force (constant deceleration, jerk-limited)
+    strategy: velocity_planning
+    start_phase: IDLE            # IDLE (wait for ~/arm or a free fall) or ARMED (trigger on the first touchdown)
+    arm_on_free_fall: true       # a free fall seen on /imu arms the touchdown trigger (IDLE/ARMED -> FALLING)
+    input_timeout: 0.05          # [s] force or joint data older than this -> zero-velocity hold, FAULT
+    joint_limit_margin: 0.02     # [rad] a joint stops this far before its limit
+    contact:
+      force_threshold: 40.0      # [N] touchdown when the axial load rises above this
+      release_threshold: 15.0    # [N] the foot counts as unloaded below this (the trigger re-arms only via reset)
+      debounce_samples: 1        # samples above the threshold (1: react on the crossing sample)
+      force_rate_threshold: 0.0  # [N/s] also trigger on a steeper rise; 0 disables
+      force_rate_min_force: 10.0 # [N] the rate trigger needs at least this load
+    free_fall:
+      acceleration_threshold: 3.0  # [m/s^2] |specific force| below this is free fall (1 g = 9.81)
+      min_duration: 0.03           # [s]
+    touchdown:
+      drop_height: 0.1           # [m] fallback touchdown speed sqrt(2 g h) = 1.40 m/s when no fall was seen
+      min_speed: 0.2             # [m/s] clamps of the estimate
+      max_speed: 5.0             # [m/s]
+    velocity_planning:
+      duration: 0.3              # [s] T of Eq. 12
+      end_acceleration: 3.0      # [m/s^2] a_end of Eq. 12
+    sigmoid:
+      duration: 0.3              # [s]
+      steepness: 10.0            # logistic k
+    min_peak_force:
+      stroke: 0.2325             # [m] hip travel; 0.2325 m = the cubic's at 1.4 m/s (capped by the joint limits)
+      ramp_time: 0.03            # [s] constant-jerk rise of the deceleration
+      end_ramp_time: 0.03        # [s] constant-jerk fall at the end
+      start_velocity_ratio: 1.0  # plan start = ratio x touchdown velocity
+    vmc:
+      stiffness: 400.0           # [N/m] virtual vertical spring at the hip
+      damping: 180.0             # [N s/m] virtual damper
+      duration: 1.0              # [s] under VMC before the zero-velocity hold
+      gravity_compensation: true # add the hip + thigh weight to the virtual force
+    none:
+      duration: 0.3              # [s] BUFFERING (joints held) before HOLD, to compare with the plans
+    sensor_data_qos: false
+    force_topic: /foot_force
+    joint_states_topic: /joint_states
+    imu_topic: /imu
+    velocity_command_topic: /leg_velocity_controller/commands
+    effort_command_topic: /leg_effort_controller/commands
+    check_period: 0.01           # [s] staleness check (also fires when /foot_force stops)
+    diagnostics_period: 1.0      # [s]

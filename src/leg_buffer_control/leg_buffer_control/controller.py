@@ -1,0 +1,368 @@
+"""The buffer controller core: phases, detection, strategy and safety, on sample stamps (no rclpy).
+
+API (the buffer_controller node and the in-process drop trials use exactly this)::
+
+    from leg_common.config import load_config
+    from leg_common.leg_config import LegConfig
+    from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
+    from leg_buffer_control.controller import BufferController, ControllerConfig, Phase
+
+    params = load_config(BUFFER_CONTROLLER_PARAMS, NODE_NAME, CONFIG_FILES, override_files)
+    controller = BufferController(LegConfig.from_params(params), ControllerConfig.from_params(params))
+    controller.arm()                      # or let a free fall on the IMU arm it; reset() -> start phase
+    controller.on_imu(t, linear_acceleration)             # ndarray(3), accelerometer convention
+    controller.on_joint_state(t, position, velocity, effort)   # ndarray(2) each, [hip, knee]
+    command = controller.on_force(t, axial_force)         # -> ControlCommand, ONE per force sample
+    command = controller.check_inputs(t)                  # from a timer: ControlCommand on a new FAULT, else None
+
+``t`` is the sample's stamp in seconds (sim time in simulation), never the wall clock, so a lockstep
+run is deterministic. ``ControlCommand``: ``mode`` ('velocity' | 'effort'), ``values`` ndarray(2)
+[hip, knee] already clamped to the joint limits, ``phase`` (a ``Phase``, a str), and
+``planned_hip_velocity`` (S(t) in m/s, z up, or None). Phases: IDLE -> ARMED (arm()) -> FALLING
+(free fall on the IMU; also straight from IDLE when ``arm_on_free_fall``) -> BUFFERING (touchdown,
+reacting on the very force sample that triggers) -> HOLD; FAULT on stale or impossible input until
+reset(). Outside BUFFERING the command is a zero-velocity hold.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from leg_common.leg_config import LegConfig
+from leg_common.param_spec import ParameterValidationError
+
+from .contact import (ContactDetector, ContactSettings, FreeFallDetector, FreeFallSettings,
+                      TouchdownSpeedEstimator)
+from .kinematics import LegKinematics, SingularPoseError
+from .strategies import (EFFORT, VELOCITY, HoldStrategy, ProfileStrategy, Strategy,
+                         VirtualModelStrategy, cubic_profile, min_peak_force_profile,
+                         sigmoid_profile)
+
+
+class Phase(str, Enum):
+    IDLE = 'IDLE'
+    ARMED = 'ARMED'
+    FALLING = 'FALLING'
+    BUFFERING = 'BUFFERING'
+    HOLD = 'HOLD'
+    FAULT = 'FAULT'
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass
+class ControlCommand:
+    mode: str                             # 'velocity' (rad/s) or 'effort' (N m)
+    values: np.ndarray                    # [hip, knee], clamped to the limits
+    phase: Phase
+    planned_hip_velocity: float | None = None
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    strategy: str = 'velocity_planning'
+    start_phase: str = 'IDLE'
+    arm_on_free_fall: bool = True
+    input_timeout: float = 0.05
+    joint_limit_margin: float = 0.02
+    contact: ContactSettings = field(default_factory=ContactSettings)
+    free_fall: FreeFallSettings = field(default_factory=FreeFallSettings)
+    drop_height: float = 0.1
+    min_speed: float = 0.2
+    max_speed: float = 5.0
+    cubic_duration: float = 0.3
+    cubic_end_acceleration: float = 3.0
+    sigmoid_duration: float = 0.3
+    sigmoid_steepness: float = 10.0
+    min_peak_force_stroke: float = 0.2325
+    min_peak_force_ramp_time: float = 0.03
+    min_peak_force_end_ramp_time: float = 0.03
+    min_peak_force_start_velocity_ratio: float = 1.0
+    vmc_stiffness: float = 400.0
+    vmc_damping: float = 180.0
+    vmc_duration: float = 1.0
+    vmc_gravity_compensation: bool = True
+    none_duration: float = 0.3
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'ControllerConfig':
+        """From validated parameters (``load_config(BUFFER_CONTROLLER_PARAMS, ...)``); extra keys ignored."""
+        if p['contact.release_threshold'] >= p['contact.force_threshold']:
+            raise ParameterValidationError(
+                f"parameter 'contact.release_threshold' = {p['contact.release_threshold']!r} must be "
+                f"below 'contact.force_threshold' = {p['contact.force_threshold']!r} (hysteresis)")
+        if p['touchdown.min_speed'] > p['touchdown.max_speed']:
+            raise ParameterValidationError(
+                "parameter 'touchdown.min_speed' must not exceed 'touchdown.max_speed'")
+        return cls(
+            strategy=p['strategy'], start_phase=p['start_phase'],
+            arm_on_free_fall=p['arm_on_free_fall'], input_timeout=p['input_timeout'],
+            joint_limit_margin=p['joint_limit_margin'],
+            contact=ContactSettings(
+                force_threshold=p['contact.force_threshold'],
+                release_threshold=p['contact.release_threshold'],
+                debounce_samples=p['contact.debounce_samples'],
+                force_rate_threshold=p['contact.force_rate_threshold'],
+                force_rate_min_force=p['contact.force_rate_min_force']),
+            free_fall=FreeFallSettings(
+                acceleration_threshold=p['free_fall.acceleration_threshold'],
+                min_duration=p['free_fall.min_duration']),
+            drop_height=p['touchdown.drop_height'], min_speed=p['touchdown.min_speed'],
+            max_speed=p['touchdown.max_speed'],
+            cubic_duration=p['velocity_planning.duration'],
+            cubic_end_acceleration=p['velocity_planning.end_acceleration'],
+            sigmoid_duration=p['sigmoid.duration'], sigmoid_steepness=p['sigmoid.steepness'],
+            min_peak_force_stroke=p['min_peak_force.stroke'],
+            min_peak_force_ramp_time=p['min_peak_force.ramp_time'],
+            min_peak_force_end_ramp_time=p['min_peak_force.end_ramp_time'],
+            min_peak_force_start_velocity_ratio=p['min_peak_force.start_velocity_ratio'],
+            vmc_stiffness=p['vmc.stiffness'], vmc_damping=p['vmc.damping'],
+            vmc_duration=p['vmc.duration'], vmc_gravity_compensation=p['vmc.gravity_compensation'],
+            none_duration=p['none.duration'])
+
+
+def make_strategy(leg: LegConfig, config: ControllerConfig, kinematics: LegKinematics) -> Strategy:
+    name = config.strategy
+    if name == 'none':
+        return HoldStrategy(config.none_duration)
+    if name == 'velocity_planning':
+        return ProfileStrategy(name, kinematics, cubic_profile(config.cubic_duration,
+                                                               config.cubic_end_acceleration))
+    if name == 'sigmoid':
+        return ProfileStrategy(name, kinematics, sigmoid_profile(config.sigmoid_duration,
+                                                                 config.sigmoid_steepness))
+    if name == 'min_peak_force':
+        return ProfileStrategy(name, kinematics, min_peak_force_profile(
+            kinematics, config.min_peak_force_stroke, config.min_peak_force_ramp_time,
+            config.min_peak_force_end_ramp_time, config.min_peak_force_start_velocity_ratio,
+            leg.position_min, leg.position_max, config.joint_limit_margin))
+    if name == 'vmc':
+        supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if config.vmc_gravity_compensation else 0.0
+        return VirtualModelStrategy(kinematics, config.vmc_stiffness, config.vmc_damping,
+                                    config.vmc_duration, supported)
+    raise ParameterValidationError(f"parameter 'strategy' = {name!r} is not a known strategy")
+
+
+_ZERO = (0.0, 0.0)
+_ACTIVE = (Phase.ARMED, Phase.FALLING)
+
+
+class BufferController:
+    """The phase machine around detection and a strategy. See the module docstring for the API."""
+
+    def __init__(self, leg: LegConfig, config: ControllerConfig):
+        self.leg = leg
+        self.config = config
+        self.kinematics = LegKinematics.from_leg(leg)
+        self.strategy = make_strategy(leg, config, self.kinematics)
+        self.contact = ContactDetector(config.contact)
+        self.free_fall = FreeFallDetector(config.free_fall)
+        self.speed = TouchdownSpeedEstimator(leg.gravity, config.drop_height, config.min_speed,
+                                             config.max_speed)
+        self._velocity_limit = tuple(float(v) for v in leg.velocity_limit)
+        self._effort_limit = tuple(float(v) for v in leg.effort_limit)
+        margin = config.joint_limit_margin
+        self._low = tuple(float(v) + margin for v in leg.position_min)
+        self._high = tuple(float(v) - margin for v in leg.position_max)
+        self.rejected = {'force': 0, 'joint_state': 0, 'imu': 0}
+        self.samples = {'force': 0, 'joint_state': 0, 'imu': 0}
+        self.last_force_time: float | None = None
+        self.last_joint_time: float | None = None
+        self.last_imu_time: float | None = None
+        self.position: np.ndarray | None = None
+        self.velocity: np.ndarray | None = None
+        self.effort: np.ndarray | None = None
+        self.fault_reason = ''
+        self.hold_reason = ''
+        self.touchdown_time: float | None = None
+        self.touchdown_speed: float | None = None
+        self.touchdown_speed_source = ''
+        self.transitions = 0
+        self._phase = Phase(config.start_phase)
+        self._reset_trial()
+
+    # -- phase control -------------------------------------------------------------------------
+    @property
+    def phase(self) -> Phase:
+        return self._phase
+
+    def _set_phase(self, phase: Phase) -> None:
+        if phase != self._phase:
+            self._phase = phase
+            self.transitions += 1
+
+    def _reset_trial(self) -> None:
+        self.contact.reset()
+        self.free_fall.reset()
+        self.speed.reset()
+        self.touchdown_time = None
+        self.touchdown_speed = None
+        self.touchdown_speed_source = ''
+        self.hold_reason = ''
+
+    def arm(self) -> tuple[bool, str]:
+        """IDLE or HOLD -> ARMED: trigger on the next touchdown. Refused in FAULT (reset first)."""
+        if self._phase == Phase.FAULT:
+            return False, f'in FAULT ({self.fault_reason}); call reset first'
+        if self._phase in (Phase.BUFFERING, Phase.FALLING):
+            return False, f'cannot arm while {self._phase.value}'
+        self._reset_trial()
+        self._set_phase(Phase.ARMED)
+        return True, 'armed: waiting for touchdown'
+
+    def reset(self) -> tuple[bool, str]:
+        """Back to the start phase (clears a FAULT; a still-stale input faults again)."""
+        self._reset_trial()
+        self.fault_reason = ''
+        self._set_phase(Phase(self.config.start_phase))
+        return True, f'reset to {self._phase.value}'
+
+    def _fault(self, reason: str) -> None:
+        self.fault_reason = reason
+        self._set_phase(Phase.FAULT)
+
+    # -- inputs ----------------------------------------------------------------------------------
+    def on_imu(self, t: float, linear_acceleration) -> None:
+        acceleration = _finite_vector(linear_acceleration, 3)
+        if acceleration is None or not math.isfinite(t):
+            self.rejected['imu'] += 1
+            return
+        self.samples['imu'] += 1
+        self.last_imu_time = t
+        phase = self._phase
+        if phase == Phase.FALLING:
+            self.speed.update(t, acceleration[2])
+        elif phase == Phase.ARMED or (phase == Phase.IDLE and self.config.arm_on_free_fall):
+            if self.free_fall.update(t, acceleration):
+                if phase == Phase.IDLE:
+                    self.contact.reset()
+                self.speed.start_fall(self.free_fall.fall_start)
+                self.speed.update(t, acceleration[2])
+                self._set_phase(Phase.FALLING)
+
+    def on_joint_state(self, t: float, position, velocity, effort=()) -> None:
+        q = _finite_vector(position, 2)
+        qd = _finite_vector(velocity, 2)
+        tau = _finite_vector(effort, 2) if len(effort) else np.zeros(2)
+        if q is None or qd is None or tau is None or not math.isfinite(t):
+            self.rejected['joint_state'] += 1
+            return
+        self.samples['joint_state'] += 1
+        self.last_joint_time = t
+        self.position, self.velocity, self.effort = q, qd, tau
+
+    def on_force(self, t: float, axial_force: float) -> ControlCommand:
+        """One command for one force sample (every phase). Reacts on the triggering sample itself."""
+        valid = math.isfinite(t) and isinstance(axial_force, (int, float)) and math.isfinite(axial_force)
+        if valid and self.last_force_time is not None and t < self.last_force_time:
+            valid = False            # out-of-order stamp: a replay or a clock jump
+        if not valid:
+            self.rejected['force'] += 1
+            # A bad sample is skipped, never acted on: keep following the plan, else hold.
+            return self._command(t) if self._phase == Phase.BUFFERING else self._hold()
+        self.samples['force'] += 1
+        self.last_force_time = t
+        if self._phase != Phase.FAULT and self._joints_stale(t):
+            self._fault(f'joint states stale ({self._age(t, self.last_joint_time)})')
+        phase = self._phase
+        if phase in _ACTIVE:
+            if self.contact.update(t, float(axial_force)):
+                self._start_buffering(t)
+        else:
+            self.contact.in_contact = float(axial_force) >= self.config.contact.force_threshold
+        if self._phase == Phase.BUFFERING:
+            return self._command(t)
+        return self._hold()
+
+    def check_inputs(self, t: float) -> ControlCommand | None:
+        """Staleness check from a timer; on a new FAULT returns the zero-velocity hold to publish."""
+        if self._phase == Phase.FAULT:
+            return None
+        if self.last_force_time is not None and t - self.last_force_time > self.config.input_timeout:
+            self._fault(f'foot force stale ({self._age(t, self.last_force_time)})')
+        elif self._joints_stale(t):
+            self._fault(f'joint states stale ({self._age(t, self.last_joint_time)})')
+        else:
+            return None
+        return self._hold()
+
+    # -- internals -------------------------------------------------------------------------------
+    def _joints_stale(self, t: float) -> bool:
+        return self.last_joint_time is not None and t - self.last_joint_time > self.config.input_timeout
+
+    @staticmethod
+    def _age(t: float, last: float | None) -> str:
+        return 'never received' if last is None else f'{t - last:.3f} s old'
+
+    def _start_buffering(self, t: float) -> None:
+        if self.position is None:
+            self._fault('touchdown before any joint state')
+            return
+        speed, source = self.speed.estimate(t) if self._phase == Phase.FALLING else (
+            self.speed._clamp(self.speed.fallback_speed), 'drop_height')
+        self.touchdown_time, self.touchdown_speed, self.touchdown_speed_source = t, speed, source
+        try:
+            self.strategy.start(t, self.position.copy(), -speed)
+        except (ValueError, SingularPoseError) as error:
+            self._fault(f'cannot plan from the touchdown pose: {error}')
+            return
+        self._set_phase(Phase.BUFFERING)
+
+    def _hold(self) -> ControlCommand:
+        return ControlCommand(VELOCITY, np.zeros(2), self._phase, None)
+
+    def _command(self, t: float) -> ControlCommand:
+        try:
+            step = self.strategy.step(t, self.position, self.velocity)
+        except SingularPoseError as error:
+            self.hold_reason = str(error)
+            self._set_phase(Phase.HOLD)
+            return self._hold()
+        if step.done:
+            self.hold_reason = 'strategy finished'
+            self._set_phase(Phase.HOLD)
+            return self._hold()
+        mode = self.strategy.mode
+        limit = self._velocity_limit if mode == VELOCITY else self._effort_limit
+        q = self.position
+        values = []
+        for i in range(2):
+            value = step.values[i]
+            if not math.isfinite(value):
+                value = 0.0
+            value = min(limit[i], max(-limit[i], value))
+            if (value > 0.0 and q[i] >= self._high[i]) or (value < 0.0 and q[i] <= self._low[i]):
+                if mode == VELOCITY:
+                    # With the foot pinned one joint cannot stop alone: end the buffer, hold both.
+                    self.hold_reason = f'{self.leg.joint_names[i]} reached its limit'
+                    self._set_phase(Phase.HOLD)
+                    return self._hold()
+                value = 0.0
+            values.append(value)
+        return ControlCommand(mode, np.array(values), Phase.BUFFERING, step.planned_hip_velocity)
+
+    def status(self) -> dict:
+        """Counters and state for diagnostics."""
+        return {
+            'phase': self._phase.value, 'strategy': self.config.strategy,
+            'fault_reason': self.fault_reason, 'hold_reason': self.hold_reason,
+            'touchdown_time': self.touchdown_time, 'touchdown_speed': self.touchdown_speed,
+            'touchdown_speed_source': self.touchdown_speed_source,
+            'rejected_force': self.rejected['force'], 'rejected_joint_state': self.rejected['joint_state'],
+            'rejected_imu': self.rejected['imu'], 'force_samples': self.samples['force'],
+            'joint_state_samples': self.samples['joint_state'], 'imu_samples': self.samples['imu'],
+        }
+
+
+def _finite_vector(values, length: int) -> np.ndarray | None:
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if array.shape != (length,) or not np.all(np.isfinite(array)):
+        return None
+    return array

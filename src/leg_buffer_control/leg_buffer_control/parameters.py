@@ -1,0 +1,74 @@
+"""Parameters of the buffer_controller node (values in config/buffer_controller.yaml and leg.yaml)."""
+from __future__ import annotations
+
+from leg_common.leg_config import LEG_PARAMS
+from leg_common.param_spec import ParamSpec
+
+NODE_NAME = 'buffer_controller'
+CONFIG_FILES = ('leg.yaml', 'buffer_controller.yaml')
+
+STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force')
+START_PHASES = ('IDLE', 'ARMED')
+
+CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('strategy', 'string', 'buffer strategy after touchdown', choices=STRATEGIES),
+    ParamSpec('start_phase', 'string', 'phase at start-up and after ~/reset', choices=START_PHASES),
+    ParamSpec('arm_on_free_fall', 'bool', 'free fall seen on the IMU arms the touchdown trigger'),
+    ParamSpec('input_timeout', 'double', 'force or joint data older than this -> FAULT', 0.001, 10.0,
+              unit='s'),
+    ParamSpec('joint_limit_margin', 'double', 'stop a joint this far before its limit', 0.0, 0.5,
+              unit='rad'),
+    ParamSpec('contact.force_threshold', 'double', 'touchdown when the axial load exceeds this',
+              0.1, 1e5, unit='N'),
+    ParamSpec('contact.release_threshold', 'double', 'foot unloaded below this (hysteresis)',
+              -1e3, 1e5, unit='N'),
+    ParamSpec('contact.debounce_samples', 'integer', 'consecutive samples above the threshold', 1, 100),
+    ParamSpec('contact.force_rate_threshold', 'double', 'also trigger on a load rise this steep (0: off)',
+              0.0, 1e9, unit='N/s'),
+    ParamSpec('contact.force_rate_min_force', 'double', 'rate trigger only above this load', 0.0, 1e5,
+              unit='N'),
+    ParamSpec('free_fall.acceleration_threshold', 'double', '|IMU specific force| below this is free fall',
+              0.01, 9.0, unit='m/s^2'),
+    ParamSpec('free_fall.min_duration', 'double', 'free fall must last this long to arm', 0.0, 2.0,
+              unit='s'),
+    ParamSpec('touchdown.drop_height', 'double', 'fallback touchdown speed sqrt(2 g h) without a seen fall',
+              0.001, 5.0, unit='m'),
+    ParamSpec('touchdown.min_speed', 'double', 'touchdown speed estimate lower clamp', 0.01, 20.0,
+              unit='m/s'),
+    ParamSpec('touchdown.max_speed', 'double', 'touchdown speed estimate upper clamp', 0.01, 20.0,
+              unit='m/s'),
+    ParamSpec('velocity_planning.duration', 'double', 'T of the cubic (Eq. 12: 0.3 s)', 0.01, 5.0,
+              unit='s'),
+    ParamSpec('velocity_planning.end_acceleration', 'double', 'a_end = S\'(T) (Eq. 12: 3 m/s^2)',
+              0.0, 100.0, unit='m/s^2'),
+    ParamSpec('sigmoid.duration', 'double', 'length of the S-shaped deceleration', 0.01, 5.0, unit='s'),
+    ParamSpec('sigmoid.steepness', 'double', 'logistic steepness k', 0.1, 100.0),
+    ParamSpec('min_peak_force.stroke', 'double', 'hip travel to use (capped by the joint limits)',
+              0.005, 1.0, unit='m'),
+    ParamSpec('min_peak_force.ramp_time', 'double', 'constant-jerk rise of the deceleration', 0.0, 1.0,
+              unit='s'),
+    ParamSpec('min_peak_force.end_ramp_time', 'double', 'constant-jerk fall of the deceleration',
+              0.0, 1.0, unit='s'),
+    ParamSpec('min_peak_force.start_velocity_ratio', 'double',
+              'plan start as a fraction of the touchdown velocity (1: continuous)', 0.0, 1.0),
+    ParamSpec('vmc.stiffness', 'double', 'virtual vertical spring at the hip', 0.0, 1e6, unit='N/m'),
+    ParamSpec('vmc.damping', 'double', 'virtual vertical damper at the hip', 0.0, 1e5, unit='N s/m'),
+    ParamSpec('vmc.duration', 'double', 'time under VMC before the zero-velocity hold', 0.01, 10.0,
+              unit='s'),
+    ParamSpec('vmc.gravity_compensation', 'bool', 'add the supported weight (hip + thigh) to the force'),
+    ParamSpec('none.duration', 'double', 'BUFFERING time of the no-buffer strategy before HOLD', 0.0,
+              10.0, unit='s'),
+)
+
+NODE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on the input streams'),
+    ParamSpec('force_topic', 'string', 'geometry_msgs/WrenchStamped axial load (force.z)'),
+    ParamSpec('joint_states_topic', 'string', 'sensor_msgs/JointState'),
+    ParamSpec('imu_topic', 'string', 'sensor_msgs/Imu (free fall, touchdown speed)'),
+    ParamSpec('velocity_command_topic', 'string', 'std_msgs/Float64MultiArray joint rates out'),
+    ParamSpec('effort_command_topic', 'string', 'std_msgs/Float64MultiArray joint torques out'),
+    ParamSpec('check_period', 'double', 'staleness check timer period', 0.001, 10.0, unit='s'),
+    ParamSpec('diagnostics_period', 'double', '/diagnostics period', 0.05, 60.0, unit='s'),
+)
+
+BUFFER_CONTROLLER_PARAMS: tuple[ParamSpec, ...] = LEG_PARAMS + CONTROLLER_PARAMS + NODE_PARAMS

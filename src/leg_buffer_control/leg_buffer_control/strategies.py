@@ -1,0 +1,182 @@
+"""What the leg does after touchdown: one class per strategy, all driven by sample stamps.
+
+A strategy is started at the touchdown sample with the measured joint angles and the estimated
+touchdown velocity (z up, negative), then asked for a command at every later sample. Velocity
+strategies (none, velocity_planning, sigmoid, min_peak_force) plan the HIP vertical velocity and map
+it to joint rates with the foot pinned (joint_mapping); vmc outputs joint torques.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from .joint_mapping import FootPinnedMapping
+from .kinematics import LegKinematics, UnreachableError
+from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
+
+VELOCITY, EFFORT = 'velocity', 'effort'
+
+
+class StrategyStep:
+    """One strategy output: joint values, the planned hip velocity (or None), whether it is done."""
+    __slots__ = ('values', 'planned_hip_velocity', 'done')
+
+    def __init__(self, values: tuple[float, float], planned_hip_velocity: float | None, done: bool):
+        self.values = values
+        self.planned_hip_velocity = planned_hip_velocity
+        self.done = done
+
+
+class Strategy:
+    name = ''
+    mode = VELOCITY
+
+    def start(self, t: float, position: np.ndarray, touchdown_velocity: float) -> None:
+        raise NotImplementedError
+
+    def step(self, t: float, position: np.ndarray, velocity: np.ndarray) -> StrategyStep:
+        raise NotImplementedError
+
+
+class HoldStrategy(Strategy):
+    """``none``: both joints hold (zero rates) for ``duration``, the unbuffered reference."""
+    name = 'none'
+
+    def __init__(self, duration: float):
+        self.duration = duration
+        self._t0 = 0.0
+
+    def start(self, t, position, touchdown_velocity):
+        self._t0 = t
+
+    def step(self, t, position, velocity):
+        return StrategyStep((0.0, 0.0), None, t - self._t0 >= self.duration)
+
+
+class ProfileStrategy(Strategy):
+    """Follow a hip velocity profile with the foot pinned: q̇ = J⁻¹ [0, S(t)] (corrected Eq. 13).
+
+    The joint rates are evaluated at the PLANNED pose q(t) = ik(foot, x2(0) + z(t)) (Eq. 2), so
+    integrating the commanded rates reproduces the planned hip trajectory exactly, independent of
+    sensor noise; the measured pose only sets the start.
+    """
+
+    def __init__(self, name: str, kinematics: LegKinematics,
+                 make_profile: Callable[[float, np.ndarray, FootPinnedMapping], HipProfile]):
+        self.name = name
+        self.kinematics = kinematics
+        self._make_profile = make_profile
+        self.profile: HipProfile | None = None
+        self.mapping: FootPinnedMapping | None = None
+        self._t0 = 0.0
+
+    def start(self, t, position, touchdown_velocity):
+        self._t0 = t
+        self.mapping = FootPinnedMapping(self.kinematics, position)
+        self.profile = self._make_profile(touchdown_velocity, position, self.mapping)
+
+    def step(self, t, position, velocity):
+        profile, mapping = self.profile, self.mapping
+        elapsed = t - self._t0
+        if elapsed >= profile.duration:
+            return StrategyStep((0.0, 0.0), 0.0, True)
+        hip_velocity = profile.velocity(elapsed)
+        try:
+            q = mapping.pose(profile.displacement(elapsed))
+        except UnreachableError:
+            q = position
+        rates = mapping.joint_rates(q, hip_velocity)
+        return StrategyStep((float(rates[0]), float(rates[1])), hip_velocity, False)
+
+
+class VirtualModelStrategy(Strategy):
+    """``vmc``: a virtual vertical spring-damper between hip and foot (the paper's ref. [20]).
+
+    The leg pushes the ground with F = W_s + k (z0 - z) - c ż (x2 down, so [0, F] in the hip frame),
+    z the hip height above the foot from Eq. 1, ż = (J q̇)_2; the torques are τ = Jᵀ [0, F] (Eq. 4).
+    W_s is the weight the leg carries (hip + thigh) when ``gravity_compensation`` is on.
+    """
+    name = 'vmc'
+    mode = EFFORT
+
+    def __init__(self, kinematics: LegKinematics, stiffness: float, damping: float,
+                 duration: float, supported_weight: float):
+        self.kinematics = kinematics
+        self.stiffness, self.damping = stiffness, damping
+        self.duration, self.supported_weight = duration, supported_weight
+        self._t0 = 0.0
+        self._rest_height = 0.0
+
+    def start(self, t, position, touchdown_velocity):
+        self._t0 = t
+        self._rest_height = float(self.kinematics.forward(position)[1])
+
+    def step(self, t, position, velocity):
+        jacobian = self.kinematics.jacobian(position)
+        height = float(self.kinematics.forward(position)[1])
+        height_rate = float(jacobian[1] @ velocity)
+        push = (self.supported_weight + self.stiffness * (self._rest_height - height)
+                - self.damping * height_rate)
+        push = max(0.0, push)      # a foot can only push on the ground
+        torques = jacobian.T @ np.array([0.0, push])
+        return StrategyStep((float(torques[0]), float(torques[1])), None,
+                            t - self._t0 >= self.duration)
+
+
+def available_stroke(kinematics: LegKinematics, position, position_min, position_max,
+                     margin: float, iterations: int = 40) -> float:
+    """Largest hip descent (m) from ``position`` with the foot pinned before a joint comes within
+    ``margin`` of its limit (bisection on Eq. 2; both joint angles are monotone in the descent
+    on the leg's folding branch)."""
+    mapping = FootPinnedMapping(kinematics, position)
+    low_limit = np.asarray(position_min, float) + margin
+    high_limit = np.asarray(position_max, float) - margin
+    reach_min = abs(kinematics.l1 - kinematics.l2)
+    height = float(mapping.foot[1])
+    radius_x1 = abs(float(mapping.foot[0]))
+    # The foot must stay farther than |l1 - l2| from the hip.
+    deepest = height - math.sqrt(max(0.0, reach_min ** 2 - radius_x1 ** 2)) - 1e-9
+
+    def inside(descent: float) -> bool:
+        try:
+            q = mapping.pose(-descent)
+        except UnreachableError:
+            return False
+        return bool(np.all(q >= low_limit) and np.all(q <= high_limit))
+
+    if not inside(0.0):
+        return 0.0
+    low, high = 0.0, max(0.0, deepest)
+    if inside(high):
+        return high
+    for _ in range(iterations):
+        middle = 0.5 * (low + high)
+        if inside(middle):
+            low = middle
+        else:
+            high = middle
+    return low
+
+
+def cubic_profile(duration: float, end_acceleration: float):
+    return lambda v, position, mapping: CubicProfile(v, duration, end_acceleration)
+
+
+def sigmoid_profile(duration: float, steepness: float):
+    return lambda v, position, mapping: SigmoidProfile(v, duration, steepness)
+
+
+def min_peak_force_profile(kinematics: LegKinematics, stroke: float, ramp_time: float,
+                           end_ramp_time: float, start_velocity_ratio: float,
+                           position_min, position_max, margin: float):
+    """The planner: the configured stroke, capped by what the joint limits allow from this pose."""
+    def make(v, position, mapping):
+        allowed = available_stroke(kinematics, position, position_min, position_max, margin)
+        usable = min(stroke, allowed)
+        if usable <= 1e-4:
+            usable = 1e-4
+        start = v * start_velocity_ratio if start_velocity_ratio > 0 else v
+        return MinPeakForceProfile(start, usable, ramp_time, end_ramp_time)
+    return make
