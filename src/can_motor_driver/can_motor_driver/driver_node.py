@@ -1,0 +1,203 @@
+"""The can_motor_driver node: velocity/effort commands -> CAN frames, motor replies -> /joint_states.
+
+Thin: parameters (``parameters.py``), topics, services, timers; the logic is ``driver_core.DriverCore``,
+the bus is ``bus.BusConnection`` (its reader thread only queues frames and wakes the executor through a
+guard condition, so the core runs in the executor thread alone).
+"""
+from __future__ import annotations
+
+import collections
+import sys
+import time
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.health import ERROR, OK, WARN, StatusReport
+from leg_common.leg_config import LegConfig
+from leg_common.node_main import make_main
+from leg_common.qos import stream_qos
+from leg_common.ros_params import declare_parameters
+
+from .bus import BusConnection, isolation_problem
+from .driver_core import EFFORT, VELOCITY, DriverCore
+from .frames import Frame
+from .joint_map import CommandRejected
+from .parameters import ALL_DRIVER_PARAMS, CONFIG_FILES, NODE_NAME, bus_config, motor_specs
+
+LATENCY_WINDOW = 5000
+
+
+class CanMotorDriver(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = declare_parameters(self, ALL_DRIVER_PARAMS, CONFIG_FILES)
+        leg = LegConfig.from_params(p)
+        specs = motor_specs(p, leg)
+        self.bus_config = bus_config(p)
+        self.core = DriverCore(specs, p['command_timeout'], p['keepalive_period'], p['reply_timeout'])
+        self._joint_state_period = p['joint_state_period']
+        self._last_publish = 0.0
+        self._rx: collections.deque = collections.deque()
+        self._latency_ns: collections.deque = collections.deque(maxlen=LATENCY_WINDOW)
+        self._bus_events: collections.deque = collections.deque()
+        self.bus_offs = 0
+        problem = isolation_problem(self.bus_config)
+        if problem:
+            self.get_logger().warning(problem)
+
+        qos = stream_qos(p['sensor_data_qos'])
+        self._joint_states = self.create_publisher(JointState, p['joint_state_topic'], qos)
+        self._wake = self.create_guard_condition(self._drain)
+        self.bus = BusConnection(self.bus_config, self._on_bus_frame, self._on_bus_event)
+        self.create_subscription(Float64MultiArray, p['velocity_topic'],
+                                 lambda msg, info: self._on_command(VELOCITY, msg, info), qos)
+        self.create_subscription(Float64MultiArray, p['effort_topic'],
+                                 lambda msg, info: self._on_command(EFFORT, msg, info), qos)
+        self.create_service(Trigger, '~/enable', self._enable)
+        self.create_service(Trigger, '~/disable', self._disable)
+        self.create_service(Trigger, '~/set_zero', self._set_zero)
+        self.create_timer(p['watchdog_period'], self._watchdog)
+        self.create_timer(self._joint_state_period, self._publish_if_pending)
+        self._diagnostics = DiagnosticsPublisher(self, self._reports, p['diagnostics_period'],
+                                                 hardware_id=f'{self.bus_config.interface}:{self.bus_config.channel}')
+        self.bus.start()
+        names = ', '.join(f'{s.joint}={s.protocol}#{s.motor_id}' for s in specs)
+        self.get_logger().info(f'bus {self.bus_config.interface} {self.bus_config.channel} '
+                               f'({"open" if self.bus.is_open else "not open yet"}), motors {names}')
+        if p['enable_on_start']:
+            self._send(self.core.enable(time.monotonic()))
+
+    # ---- bus ------------------------------------------------------------------------------------
+    def _on_bus_frame(self, frame: Frame, stamp: float) -> None:   # reader thread
+        self._rx.append(frame)
+        self._wake.trigger()
+
+    def _on_bus_event(self, text: str) -> None:   # reader thread
+        self._bus_events.append(text)
+        self._wake.trigger()
+
+    def _send(self, frames: list[Frame]) -> None:
+        for frame in frames:
+            self.bus.send(frame)
+
+    def _drain(self) -> None:
+        now = time.monotonic()
+        updated = False
+        while self._rx:
+            result = self.core.on_frame(self._rx.popleft(), now)
+            if result == 'state':
+                updated = True
+            elif result == 'bus_off':
+                self.bus_offs += 1
+                self.bus.request_reopen('bus-off error frame')
+        while self._bus_events:
+            self.get_logger().warning(self._bus_events.popleft())
+        if updated and self.core.complete_update(now):
+            self._publish(now)
+
+    # ---- commands -------------------------------------------------------------------------------
+    def _on_command(self, kind: str, msg: Float64MultiArray, info) -> None:
+        now = time.monotonic()
+        try:
+            frames = self.core.command(kind, msg.data, now)
+        except CommandRejected as error:
+            self.get_logger().warning(f'rejected: {error}', throttle_duration_sec=1.0)
+            return
+        self._send(frames)
+        received = info.get('received_timestamp', 0) if isinstance(info, dict) else 0
+        if frames and received:
+            self._latency_ns.append(time.time_ns() - received)
+
+    def _watchdog(self) -> None:
+        was_timed_out = self.core.timed_out
+        self._send(self.core.tick(time.monotonic()))
+        if self.core.timed_out and not was_timed_out:
+            self.get_logger().warning(
+                f'no command for {self.core.command_timeout * 1e3:.0f} ms: zero velocity, damping hold')
+
+    # ---- joint states ---------------------------------------------------------------------------
+    def _publish_if_pending(self) -> None:
+        now = time.monotonic()
+        if self.core.pending_update() and now - self._last_publish >= 0.5 * self._joint_state_period:
+            self._publish(now)
+
+    def _publish(self, now: float) -> None:
+        sample = self.core.joint_state(now)
+        self._last_publish = now
+        if sample is None:
+            return
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.name = sample.names
+        msg.position = sample.position
+        msg.velocity = sample.velocity
+        msg.effort = sample.effort
+        self._joint_states.publish(msg)
+
+    # ---- services -------------------------------------------------------------------------------
+    def _enable(self, request, response):
+        self._send(self.core.enable(time.monotonic()))
+        response.success = self.bus.is_open
+        response.message = ('motor mode entered on ' + ', '.join(self.core.joint_names) if self.bus.is_open
+                            else f'bus not open ({self.bus.last_error}); enter frames not delivered')
+        self.get_logger().info(response.message)
+        return response
+
+    def _disable(self, request, response):
+        self._send(self.core.disable(time.monotonic()))
+        response.success = self.bus.is_open
+        response.message = 'motor mode left on ' + ', '.join(self.core.joint_names)
+        self.get_logger().info(response.message)
+        return response
+
+    def _set_zero(self, request, response):
+        try:
+            self._send(self.core.set_zero(time.monotonic()))
+        except CommandRejected as error:
+            response.success, response.message = False, str(error)
+            return response
+        response.success = True
+        response.message = 'present positions set as the motors\' zero on ' + ', '.join(self.core.joint_names)
+        self.get_logger().info(response.message)
+        return response
+
+    # ---- diagnostics ----------------------------------------------------------------------------
+    def _reports(self) -> list[StatusReport]:
+        now = time.monotonic()
+        reports = self.core.reports(now)
+        if self._latency_ns:
+            latency = np.array(self._latency_ns) * 1e-6
+            reports[0].values.update({'command_to_frame_p50_ms': float(np.percentile(latency, 50)),
+                                      'command_to_frame_p99_ms': float(np.percentile(latency, 99)),
+                                      'command_to_frame_max_ms': float(latency.max()),
+                                      'command_to_frame_samples': int(latency.size)})
+        stats = self.bus.stats()
+        stats['bus_off'] = self.bus_offs
+        if not self.bus.is_open:
+            level, message = ERROR, f'bus not open: {self.bus.last_error}'
+        elif self.bus_offs or self.bus.send_errors or self.core.error_frames:
+            level, message = WARN, (f'bus errors: {self.core.error_frames} error frames, {self.bus_offs} bus-off, '
+                                    f'{self.bus.send_errors} send errors, {self.bus.reopens} reopens')
+        else:
+            level, message = OK, 'bus open'
+        reports.insert(0, StatusReport('bus', level, message, stats))
+        return reports
+
+    def on_shutdown(self) -> None:
+        """SIGINT/SIGTERM: every motor leaves motor mode before the bus closes."""
+        try:
+            if self.bus.is_open:
+                self._send(self.core.disable(time.monotonic()))
+                # The rosout logger is gone once SIGINT shut the context down: plain stderr.
+                print(f'[{NODE_NAME}] shutdown: exit motor mode sent to every motor', file=sys.stderr,
+                      flush=True)
+        finally:
+            self.bus.stop()
+
+
+main = make_main(CanMotorDriver)

@@ -1,0 +1,161 @@
+"""can_motor_emulator: the configured motors on a real python-can bus, for tests and bench bring-up.
+
+No rclpy. Reads the same params files as the driver (its ``can_motor_driver`` section: bus and motors,
+and the ``can_motor_emulator`` section: the motor model)::
+
+    can_motor_emulator [--params-file my.yaml ...] [-p bus.channel=239.74.163.2 ...]
+                       [--silent knee_joint] [--unknown-id hip_joint] [--error-frames 0.5] [--bus-off-frames 2]
+
+Fault commands can also be typed on stdin, one per line: ``silent JOINT|all``, ``resume JOINT|all``,
+``unknown-id JOINT|all``, ``known-id JOINT|all``, ``error-frame``, ``bus-off``, ``status``.
+Prints ``can_motor_emulator ready`` once the bus is open; SIGINT/SIGTERM end it with exit code 0.
+"""
+from __future__ import annotations
+
+import argparse
+import queue
+import signal
+import sys
+import threading
+import time
+
+import yaml
+
+from leg_common.config import load_config
+from leg_common.leg_config import LEG_PARAMS, LegConfig
+from leg_common.node_main import EXIT_BAD_PARAMETER
+from leg_common.param_spec import ParameterValidationError
+from leg_common.params_file import ParamsFileError
+
+from .bus import isolation_problem, open_bus, to_frame, to_message
+from .emulator_core import EmulatorCore
+from .parameters import (BUS_PARAMS, CONFIG_FILES, EMULATOR_NAME, EMULATOR_PARAMS, MOTOR_PARAMS, NODE_NAME,
+                         EmulatorConfig, bus_config, motor_specs)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog='can_motor_emulator', description=__doc__.split('\n')[0])
+    parser.add_argument('--params-file', action='append', default=[], help='params file (like the driver)')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME=VALUE',
+                        help='override one parameter (YAML value), e.g. -p bus.channel=239.74.163.2')
+    parser.add_argument('--silent', action='append', default=[], metavar='JOINT', help='never reply')
+    parser.add_argument('--unknown-id', action='append', default=[], metavar='JOINT',
+                        help='reply with a motor id nobody configured')
+    parser.add_argument('--error-frames', type=float, default=0.0, metavar='PERIOD',
+                        help='send a controller error frame every PERIOD seconds')
+    parser.add_argument('--bus-off-frames', type=float, default=0.0, metavar='PERIOD',
+                        help='send a bus-off error frame every PERIOD seconds')
+    parser.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0: never)')
+    return parser.parse_args(argv)
+
+
+def load(args: argparse.Namespace) -> tuple:
+    overrides = {}
+    for item in args.param:
+        name, sep, value = item.partition('=')
+        if not sep:
+            raise ParameterValidationError(f"-p {item!r}: expected NAME=VALUE")
+        overrides[name] = yaml.safe_load(value)
+    driver_specs = LEG_PARAMS + BUS_PARAMS + MOTOR_PARAMS
+    driver_names = {s.name for s in driver_specs}
+    p = load_config(driver_specs, NODE_NAME, CONFIG_FILES, args.params_file,
+                    {k: v for k, v in overrides.items() if k in driver_names})
+    e = load_config(EMULATOR_PARAMS, EMULATOR_NAME, CONFIG_FILES, args.params_file,
+                    {k: v for k, v in overrides.items() if k not in driver_names})
+    unknown = set(overrides) - driver_names - {s.name for s in EMULATOR_PARAMS}
+    if unknown:
+        raise ParameterValidationError(f"unknown parameter(s) {', '.join(sorted(unknown))}")
+    leg = LegConfig.from_params(p)
+    return bus_config(p), motor_specs(p, leg), EmulatorConfig.from_params(e)
+
+
+def _stdin_reader(commands: queue.Queue) -> None:
+    for line in sys.stdin:
+        commands.put(line.strip())
+
+
+class _Stop(Exception):
+    pass
+
+
+def _raise_stop(signum, frame):
+    raise _Stop()
+
+
+def run(argv: list[str]) -> int:
+    args = parse_args(argv)
+    try:
+        bus_cfg, specs, emu_cfg = load(args)
+    except (ParameterValidationError, ParamsFileError) as error:
+        print(f'[can_motor_emulator] refusing to start: {error}', file=sys.stderr, flush=True)
+        return EXIT_BAD_PARAMETER
+    problem = isolation_problem(bus_cfg)
+    if problem:
+        print(f'[can_motor_emulator] warning: {problem}', file=sys.stderr, flush=True)
+    signal.signal(signal.SIGTERM, _raise_stop)
+    signal.signal(signal.SIGINT, _raise_stop)
+    core = EmulatorCore(specs, emu_cfg, start=time.monotonic())
+    try:
+        for joint in args.silent:
+            core.control(f'silent {joint}')
+        for joint in args.unknown_id:
+            core.control(f'unknown-id {joint}')
+    except (KeyError, ValueError) as error:
+        print(f'[can_motor_emulator] refusing to start: {error}', file=sys.stderr, flush=True)
+        return EXIT_BAD_PARAMETER
+    commands: queue.Queue = queue.Queue()
+    threading.Thread(target=_stdin_reader, args=(commands,), daemon=True).start()
+    bus = None
+    try:
+        try:
+            bus = open_bus(bus_cfg)
+        except Exception as error:   # python-can raises OSError, CanError, ValueError, ImportError...
+            print(f'[can_motor_emulator] cannot open {bus_cfg.interface} {bus_cfg.channel}: {error}',
+                  file=sys.stderr, flush=True)
+            return 1
+        joints = ', '.join(f'{s.joint}={s.protocol}#{s.motor_id}' for s in specs)
+        print(f'can_motor_emulator ready on {bus_cfg.interface} {bus_cfg.channel}: {joints}', flush=True)
+        start = time.monotonic()
+        next_error = start + args.error_frames if args.error_frames > 0 else float('inf')
+        next_bus_off = start + args.bus_off_frames if args.bus_off_frames > 0 else float('inf')
+        while True:
+            now = time.monotonic()
+            if args.duration and now - start > args.duration:
+                break
+            while not commands.empty():
+                line = commands.get()
+                if line in ('error-frame', 'bus-off'):
+                    bus.send(to_message(core.error_frame('bus-off' if line == 'bus-off' else 'controller')))
+                    print(f'ok {line}', flush=True)
+                elif line:
+                    try:
+                        print(core.control(line), flush=True)
+                    except (KeyError, ValueError) as error:
+                        print(f'error: {error}', flush=True)
+            if now >= next_error:
+                bus.send(to_message(core.error_frame('controller')))
+                next_error += args.error_frames
+            if now >= next_bus_off:
+                bus.send(to_message(core.error_frame('bus-off')))
+                next_bus_off += args.bus_off_frames
+            for frame in core.tick(now):
+                bus.send(to_message(frame))
+            timeout = min(max(core.next_event() - time.monotonic(), 0.0), 0.005)
+            message = bus.recv(timeout=timeout)
+            if message is None or message.is_error_frame:
+                continue
+            for reply in core.handle(to_frame(message), time.monotonic()):
+                bus.send(to_message(reply))
+    except _Stop:
+        pass
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if bus is not None:
+            bus.shutdown()
+        print('can_motor_emulator stopped: ' + core.control('status'), flush=True)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    sys.exit(run(sys.argv[1:] if argv is None else argv))
