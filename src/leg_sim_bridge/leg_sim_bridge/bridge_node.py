@@ -1,0 +1,283 @@
+"""``leg_sim_bridge``: the drop rig on the robot's topics (docs/leg_sim_bridge.md).
+
+Per step it publishes, in this order, /clock, /joint_states, /imu, /foot_load_cell/voltage,
+/sim/foot_contact_wrench, /sim/hip_odometry. Commands come on /leg_velocity_controller/commands and
+/leg_effort_controller/commands ([hip, knee]); the mode follows the topic last written. Lockstep
+(default) takes one step per command message (``lockstep.Handshake``); realtime paces to the wall
+clock. Services ~/drop and ~/reset; health on /diagnostics.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMessage
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
+
+from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.health import OK, WARN, RateMeter, StatusReport
+from leg_common.leg_config import LEG_PARAMS, LegConfig
+from leg_common.node_main import make_main
+from leg_common.qos import stream_qos
+from leg_common.ros_params import declare_parameters
+
+from .commands import CommandRejected, CommandValidator
+from .lockstep import FREE_RUN, LOCKSTEP, Handshake, Pacer
+from .parameters import BRIDGE_PARAMS, CONFIG_FILES, NODE_NAME, SIM_PARAMS
+from .rig import DropRig, RigSample
+from .sim_config import SimConfig
+from .urdf import RAIL_JOINT
+
+VELOCITY_TOPIC = '/leg_velocity_controller/commands'
+EFFORT_TOPIC = '/leg_effort_controller/commands'
+# /clock: reliable keep-last 1 (matches rclpy's best-effort TimeSource subscription too).
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+JITTER_WINDOW = 20000        # step latencies kept for the jitter statistics
+
+
+def stamp(sim_time: float) -> Time:
+    nanoseconds = int(round(sim_time * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+class LegSimBridge(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        p = declare_parameters(self, LEG_PARAMS + SIM_PARAMS + BRIDGE_PARAMS, CONFIG_FILES)
+        self.params = p
+        self.leg = LegConfig.from_params(p)
+        self.sim = SimConfig.from_params(p)
+        self.mode = p['mode']
+        self.command_timeout = p['command_timeout']
+        self.validator = CommandValidator(self.leg.velocity_limit, self.leg.effort_limit)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._step_rate = RateMeter(window=1.0)
+        self._latencies: deque[float] = deque(maxlen=JITTER_WINDOW)
+        self._saturated = 0
+        self._holding = True                   # watchdog: joints held until a command comes
+        self._command_mode = 'velocity'
+        self._command = np.zeros(2)
+        self._last_command_sim: float | None = None
+        self._imu_frame, self._world_frame = p['imu_frame'], p['world_frame']
+
+        self.rig = DropRig(self.leg, self.sim, gui=p['gui'])
+        qos = stream_qos(p['sensor_data_qos'])
+        # Creation order = publishing order: /clock first, so nodes on sim time stamp with it.
+        self._clock_pub = self.create_publisher(ClockMessage, '/clock', CLOCK_QOS)
+        self._joint_pub = self.create_publisher(JointState, '/joint_states', qos)
+        self._imu_pub = self.create_publisher(Imu, '/imu', qos)
+        self._voltage_pub = self.create_publisher(Float64, '/foot_load_cell/voltage', qos)
+        self._wrench_pub = self.create_publisher(WrenchStamped, '/sim/foot_contact_wrench', qos)
+        self._odometry_pub = self.create_publisher(Odometry, '/sim/hip_odometry', qos)
+        self._prepare_messages()
+        self.create_subscription(Float64MultiArray, VELOCITY_TOPIC,
+                                 lambda m: self._on_command('velocity', m), qos)
+        self.create_subscription(Float64MultiArray, EFFORT_TOPIC,
+                                 lambda m: self._on_command('effort', m), qos)
+        self.create_service(Trigger, '~/drop', self._on_drop)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
+
+        period = self.sim.time_step / p['realtime_factor']
+        self._pacer = Pacer(period)
+        self._handshake = Handshake(p['lockstep.timeout'], p['lockstep.resync_quiet'])
+        self._publish(self.rig.reset())
+        if self.mode == LOCKSTEP:
+            self._handshake.published(time.monotonic())
+            check = min(p['lockstep.timeout'] / 4.0, 0.01)
+            self._check_timer = self.create_timer(check, self._on_check, clock=self._steady)
+            self._pace_timer = self.create_timer(period, self._on_pace, clock=self._steady)
+            self._pace_timer.cancel()            # only while free-running
+        else:
+            self._pace_timer = self.create_timer(period, self._on_pace, clock=self._steady)
+        self.get_logger().info(
+            f'{self.mode} at {1.0 / self.sim.time_step:.0f} Hz, drop height '
+            f'{self.sim.drop_height * 1000:.0f} mm, contact k={self.sim.contact_stiffness:g} N/m '
+            f'c={self.sim.contact_damping:g} N s/m')
+
+    # -- messages -----------------------------------------------------------------------------
+    def _prepare_messages(self) -> None:
+        self._clock_msg = ClockMessage()
+        self._joint_msg = JointState()
+        self._joint_msg.name = [*self.leg.joint_names, RAIL_JOINT]
+        self._imu_msg = Imu()
+        self._imu_msg.header.frame_id = self._imu_frame
+        self._imu_msg.orientation.w = 1.0         # the hip block only translates on its rail
+        accel_var, gyro_var = self.sim.accel_noise ** 2, self.sim.gyro_noise ** 2
+        self._imu_msg.linear_acceleration_covariance = [accel_var, 0., 0., 0., accel_var, 0., 0., 0.,
+                                                        accel_var]
+        self._imu_msg.angular_velocity_covariance = [gyro_var, 0., 0., 0., gyro_var, 0., 0., 0.,
+                                                     gyro_var]
+        self._voltage_msg = Float64()
+        self._wrench_msg = WrenchStamped()
+        self._wrench_msg.header.frame_id = self._world_frame
+        self._odometry_msg = Odometry()
+        self._odometry_msg.header.frame_id = self._world_frame
+        self._odometry_msg.child_frame_id = self._imu_frame
+        self._odometry_msg.pose.pose.orientation.w = 1.0
+
+    def _publish(self, s: RigSample) -> None:
+        t = stamp(s.time)
+        self._clock_msg.clock = t
+        self._clock_pub.publish(self._clock_msg)
+        joints = self._joint_msg
+        joints.header.stamp = t
+        joints.position = [float(s.joint_position[0]), float(s.joint_position[1]), s.rail_height]
+        joints.velocity = [float(s.joint_velocity[0]), float(s.joint_velocity[1]), s.rail_velocity]
+        joints.effort = [float(s.joint_effort[0]), float(s.joint_effort[1]), 0.0]
+        self._joint_pub.publish(joints)
+        imu = self._imu_msg
+        imu.header.stamp = t
+        a, w = s.imu_linear_acceleration, s.imu_angular_velocity
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = \
+            float(a[0]), float(a[1]), float(a[2])
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = \
+            float(w[0]), float(w[1]), float(w[2])
+        self._imu_pub.publish(imu)
+        self._voltage_msg.data = s.load_cell_voltage
+        self._voltage_pub.publish(self._voltage_msg)
+        wrench = self._wrench_msg
+        wrench.header.stamp = t
+        f = s.contact_force_world
+        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = \
+            float(f[0]), float(f[1]), float(f[2])
+        self._wrench_pub.publish(wrench)
+        odometry = self._odometry_msg
+        odometry.header.stamp = t
+        odometry.pose.pose.position.z = s.rail_height
+        odometry.twist.twist.linear.z = s.rail_velocity
+        self._odometry_pub.publish(odometry)
+        if s.load_cell_saturated:
+            self._saturated += 1
+
+    # -- stepping -----------------------------------------------------------------------------
+    def _advance(self) -> None:
+        """One physics step with the current command (or hold, if the watchdog says so)."""
+        sim_time = self.rig.time
+        self._holding = (self._last_command_sim is None
+                         or sim_time - self._last_command_sim > self.command_timeout)
+        if self._holding:
+            sample = self.rig.step('velocity', (0.0, 0.0))
+        else:
+            sample = self.rig.step(self._command_mode, self._command)
+        self._publish(sample)
+        self._step_rate.tick(time.monotonic())
+
+    def _on_command(self, mode: str, message: Float64MultiArray) -> None:
+        try:
+            command = self.validator.check(mode, message.data)
+        except CommandRejected as error:
+            self.get_logger().warning(f'rejected: {error} (total rejected '
+                                      f'{self.validator.rejected_total})',
+                                      throttle_duration_sec=1.0)
+        else:
+            self._command_mode, self._command = mode, command
+            self._last_command_sim = self.rig.time
+        if self.mode == LOCKSTEP:
+            # Accepted or rejected, the controller has answered the last sample: take the next step.
+            now = time.monotonic()
+            if self._handshake.on_command(now):
+                self._advance()
+                self._handshake.published(time.monotonic())
+
+    def _on_check(self) -> None:
+        transition = self._handshake.on_tick(time.monotonic())
+        if transition == FREE_RUN:
+            self.get_logger().warning(
+                f'no command for {self._handshake.timeout:g} s: free-running on the wall clock '
+                '(lockstep resumes when commands come)')
+            self._pacer.start(time.monotonic())
+            self._pace_timer.reset()
+        elif transition == LOCKSTEP:
+            self._pace_timer.cancel()
+            self.get_logger().info('commands are back: lockstep')
+            self._advance()
+            self._handshake.published(time.monotonic())
+
+    def _on_pace(self) -> None:
+        if self.mode == LOCKSTEP and self._handshake.state != FREE_RUN:
+            self._pace_timer.cancel()
+            return
+        now = time.monotonic()
+        for _ in range(self._pacer.due(now)):
+            self._latencies.append(time.monotonic() - self._pacer.scheduled())
+            self._advance()
+            self._pacer.took()
+
+    # -- services -----------------------------------------------------------------------------
+    def _hold_until_commanded(self) -> None:
+        self._command_mode, self._command = 'velocity', np.zeros(2)
+
+    def _on_drop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        sample = self.rig.drop()
+        self._hold_until_commanded()
+        response.success = True
+        response.message = (f'released at t={sample.time:.3f} s with the foot '
+                            f'{sample.foot_height * 1000:.1f} mm above the ground')
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        sample = self.rig.reset()
+        self._hold_until_commanded()
+        response.success = True
+        response.message = f'standing at the start pose at t={sample.time:.3f} s'
+        self.get_logger().info(response.message)
+        return response
+
+    # -- health -------------------------------------------------------------------------------
+    def jitter(self) -> dict:
+        if not self._latencies:
+            return {}
+        values = np.asarray(self._latencies) * 1000.0
+        return {'step_jitter_p50_ms': float(np.percentile(values, 50)),
+                'step_jitter_p99_ms': float(np.percentile(values, 99)),
+                'step_jitter_max_ms': float(values.max()), 'jitter_samples': len(values)}
+
+    def _health(self) -> list[StatusReport]:
+        now = time.monotonic()
+        state = self._handshake.state if self.mode == LOCKSTEP else 'realtime'
+        physics_values = {'mode': self.mode, 'state': state, 'sim_time': self.rig.time,
+                          'step_rate': self._step_rate.rate(now),
+                          'free_run_entries': self._handshake.free_run_entries, **self.jitter()}
+        if state == FREE_RUN:
+            physics = StatusReport('physics', WARN, 'no controller: free-running on the wall clock',
+                                   physics_values)
+        else:
+            physics = StatusReport('physics', OK, state, physics_values)
+        rejected = dict(self.validator.rejected)
+        command_values = {'accepted': self.validator.accepted,
+                          'rejected': self.validator.rejected_total, 'mode': self._command_mode,
+                          **{f'rejected_{k}': v for k, v in rejected.items()}}
+        if self._holding:
+            commands = StatusReport('commands', WARN,
+                                    f'no command for more than {self.command_timeout:g} s: '
+                                    'joints held', command_values)
+        else:
+            commands = StatusReport('commands', OK, f'{self._command_mode} commands',
+                                    command_values)
+        load_cell = StatusReport('load cell', WARN if self._saturated else OK,
+                                 f'ADC saturated {self._saturated} times' if self._saturated
+                                 else 'in range', {'saturated_samples': self._saturated})
+        return [physics, commands, load_cell]
+
+    def on_shutdown(self) -> None:
+        jitter = self.jitter()
+        if jitter:   # the context is gone by now: no rosout, plain stderr
+            print(f'[{NODE_NAME}] step jitter: ' + ', '.join(f'{k}={v:.3g}' for k, v in
+                                                           jitter.items()), file=sys.stderr)
+        self.rig.close()
+
+
+main = make_main(LegSimBridge)

@@ -1,0 +1,197 @@
+"""The drop rig core (no ROS): physics, Eq. 1 geometry, sensors, determinism, configuration."""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from force_sensor_driver.calibration import LinearCalibration
+from leg_common.param_spec import ParameterValidationError
+from leg_sim_bridge.rig import HIP, KNEE, SHANK_LINK, DropRig, foot_point
+from leg_sim_bridge.sim_config import load_rig_config
+from leg_sim_bridge.urdf import box_inertia
+
+HOLD = np.zeros(2)
+
+
+@pytest.fixture(scope='module')
+def rig():
+    with DropRig.from_config() as rig:
+        yield rig
+
+
+def fall_until_contact(rig, height=None, max_steps=2000):
+    samples = [rig.drop(height)]
+    for _ in range(max_steps):
+        samples.append(rig.step('velocity', HOLD))
+        if samples[-1].in_contact:
+            return samples
+    raise AssertionError('no touchdown')
+
+
+def test_free_fall_from_100_mm_touches_down_at_1_40(rig):
+    samples = fall_until_contact(rig)
+    before = samples[-2]
+    assert not before.in_contact and before.foot_height > 0.0
+    # speed at the last sample in the air, and at the exact crossing (constant g within the step)
+    touchdown_speed = math.sqrt(before.rail_velocity ** 2 + 2 * rig.leg.gravity * before.foot_height)
+    assert touchdown_speed == pytest.approx(1.40, abs=0.02)
+    assert abs(before.rail_velocity) == pytest.approx(1.40, abs=0.02)
+    assert samples[0].foot_height == pytest.approx(0.100, abs=1e-9)
+    # in free fall the accelerometer reads ~0 (specific force), joints stay at the touchdown pose
+    assert np.allclose(before.imu_linear_acceleration, 0.0, atol=1e-6)
+    assert np.allclose(before.joint_position, rig.leg.touchdown_position, atol=1e-6)
+    t_fall = before.time - samples[0].time
+    assert t_fall == pytest.approx(math.sqrt(2 * 0.1 / rig.leg.gravity), abs=2 * rig.time_step)
+
+
+def test_standing_contact_force_equals_total_weight(rig):
+    sample = rig.reset()
+    for _ in range(1500):
+        sample = rig.step('velocity', HOLD)
+    weight = rig.leg.weight
+    assert weight == pytest.approx(186.4, abs=0.05)
+    assert sample.in_contact
+    assert sample.contact_force_world[2] == pytest.approx(weight, rel=0.01)
+    assert sample.imu_linear_acceleration[2] == pytest.approx(rig.leg.gravity, abs=0.05)
+    # the hip stays where the spring's static deflection puts it
+    assert sample.foot_height == pytest.approx(-weight / rig.sim.contact_stiffness, abs=2e-4)
+
+
+def test_touchdown_pose_puts_the_foot_under_the_hip_per_eq1(rig):
+    leg = rig.leg
+    x1, x2 = foot_point(leg, leg.touchdown_position)
+    assert x1 == pytest.approx(0.0, abs=1e-12)
+    assert x2 == pytest.approx(0.5196, abs=1e-4)
+    c = rig.client
+    rng = np.random.default_rng(3)
+    for q in [leg.touchdown_position, np.array([0.3, 0.9]), np.array([-0.8, 2.0]),
+              rng.uniform(leg.position_min, leg.position_max)]:
+        sample = rig.drop(0.3)
+        c.resetJointState(rig.body, HIP, float(q[0]))
+        c.resetJointState(rig.body, KNEE, float(q[1]))
+        state = c.getLinkState(rig.body, SHANK_LINK, computeForwardKinematics=True)
+        knee, orientation = np.array(state[4]), state[5]     # shank link frame = knee joint
+        shank_axis = np.array(c.getMatrixFromQuaternion(orientation))
+        tip = knee + shank_axis.reshape(3, 3) @ np.array([0, 0, -leg.shank_length])
+        x1, x2 = foot_point(leg, q)
+        # the paper's x1 points backwards (-x), x2 down (-z), origin at the hip
+        assert tip[0] == pytest.approx(-x1, abs=1e-6)
+        assert tip[2] == pytest.approx(sample.rail_height - x2, abs=1e-6)
+
+
+def test_voltage_through_the_calibration_gives_back_the_axial_load(rig):
+    calibration = LinearCalibration(rig.sim.calibration_gain, rig.sim.calibration_offset)
+    samples = fall_until_contact(rig)
+    for _ in range(400):
+        samples.append(rig.step('velocity', HOLD))
+    truth = np.array([s.foot_axial_force for s in samples])
+    measured = calibration.force(np.array([s.load_cell_voltage for s in samples]))
+    noise_newtons = rig.sim.load_cell_noise * rig.sim.calibration_gain
+    lsb_newtons = (rig.sim.adc_max_voltage - rig.sim.adc_min_voltage) / (2 ** rig.sim.adc_bits - 1) \
+        * rig.sim.calibration_gain
+    error = measured - truth
+    assert truth.max() > 500.0                        # the impact is in there
+    assert np.abs(error).max() < 5 * noise_newtons + lsb_newtons
+    assert np.std(error) == pytest.approx(noise_newtons, rel=0.2)
+    assert abs(np.mean(error)) < 3 * noise_newtons / math.sqrt(len(error)) + lsb_newtons
+    assert not any(s.load_cell_saturated for s in samples)
+
+
+def test_axial_force_is_the_contact_force_along_the_shank(rig):
+    sample = rig.reset()
+    for _ in range(200):
+        sample = rig.step('velocity', HOLD)
+    angle = sample.joint_position.sum()
+    toward_knee = np.array([math.sin(angle), 0.0, math.cos(angle)])   # foot -> knee, world
+    assert sample.foot_axial_force == pytest.approx(sample.contact_force_world @ toward_knee,
+                                                    rel=1e-9)
+    assert sample.foot_axial_force > 0.0              # compression positive
+
+
+def test_same_trial_twice_is_identical(rig):
+    def trial(r):
+        fall_until_contact(r)
+        forces = []
+        for k in range(300):
+            command = np.array([0.0, 2.0 if k < 100 else 0.0])
+            forces.append(r.step('velocity', command).contact_force_world[2])
+        return np.array(forces)
+
+    first = trial(rig)
+    for _ in range(50):                                # unrelated motion in between
+        rig.step('effort', np.array([5.0, -3.0]))
+    second = trial(rig)
+    with DropRig.from_config() as fresh:
+        third = trial(fresh)
+    assert np.array_equal(first, second)
+    assert np.array_equal(first, third)
+
+
+def test_velocity_and_effort_commands_drive_the_joints(rig):
+    rig.drop(0.5)
+    for _ in range(50):
+        sample = rig.step('velocity', np.array([1.0, -2.0]))
+    assert sample.joint_velocity == pytest.approx([1.0, -2.0], abs=1e-3)
+    assert sample.mode == 'velocity'
+    start = sample.joint_velocity.copy()
+    sample = rig.step('effort', np.array([0.0, 10.0]))
+    assert sample.mode == 'effort'
+    assert sample.joint_effort == pytest.approx([0.0, 10.0])
+    for _ in range(20):
+        sample = rig.step('effort', np.array([0.0, 10.0]))
+    assert sample.joint_velocity[1] > start[1] + 0.5    # positive torque speeds the knee up (+q2)
+    # a torque above the limit is clipped to it, never beyond
+    sample = rig.step('effort', np.array([0.0, 1e6]))
+    assert sample.joint_effort[1] == pytest.approx(rig.leg.effort_limit[1])
+    # back to velocity: the motors hold again
+    for _ in range(30):
+        sample = rig.step('velocity', HOLD)
+    assert sample.joint_velocity == pytest.approx([0.0, 0.0], abs=1e-3)
+    with pytest.raises(ValueError):
+        rig.step('position', HOLD)
+    with pytest.raises(ValueError):
+        rig.step('velocity', np.array([math.nan, 0.0]))
+    with pytest.raises(ValueError):
+        rig.step('velocity', np.zeros(3))
+
+
+def test_load_cell_saturates_at_the_adc_range():
+    with DropRig.from_config(overrides={'adc.max_voltage': 5.0}) as small_range:
+        samples = fall_until_contact(small_range)
+        for _ in range(100):
+            samples.append(small_range.step('velocity', HOLD))
+        saturated = [s for s in samples if s.load_cell_saturated]
+        assert saturated
+        assert max(s.load_cell_voltage for s in samples) == pytest.approx(5.0)
+
+
+def test_generated_urdf_carries_the_config(rig, tmp_path):
+    path = rig.write_urdf(tmp_path / 'rig.urdf')
+    robot = ET.parse(path).getroot()
+    masses = {link.get('name'): float(link.find('inertial/mass').get('value'))
+              for link in robot.findall('link') if link.find('inertial') is not None}
+    assert masses == {'hip': 8.0, 'thigh': 8.0, 'shank': 3.0}
+    joints = {j.get('name'): j for j in robot.findall('joint')}
+    assert joints['rail_joint'].get('type') == 'prismatic'
+    assert joints['hip_joint'].find('axis').get('xyz') == joints['knee_joint'].find('axis').get('xyz')
+    thigh = robot.find("link[@name='thigh']/inertial/inertia")
+    expected = box_inertia(8.0, 0.05, 0.05, 0.3)
+    assert float(thigh.get('ixx')) == pytest.approx(expected.ixx)
+    assert expected.ixx == pytest.approx(8.0 * (0.05 ** 2 + 0.3 ** 2) / 12)
+    # the generated model is what PyBullet simulates
+    c = rig.client
+    assert c.getDynamicsInfo(rig.body, SHANK_LINK)[0] == pytest.approx(3.0)
+
+
+def test_bad_config_names_the_key(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('leg_sim_bridge:\n  ros__parameters:\n    contact:\n      stiffness: -5.0\n')
+    with pytest.raises(ParameterValidationError, match="'contact.stiffness'"):
+        load_rig_config([bad])
+    with pytest.raises(ParameterValidationError, match="'adc.min_voltage'"):
+        load_rig_config(overrides={'adc.min_voltage': 50.0})
+    with pytest.raises(ValueError):
+        DropRig.from_config().drop(-1.0)
