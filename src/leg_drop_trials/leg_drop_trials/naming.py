@@ -27,3 +27,15 @@ def new_trial_path(output_dir: str | os.PathLike, strategy: str, drop_height: fl
 def refuse_existing(path: str | os.PathLike) -> None:
     if os.path.exists(path):
         raise TrialExistsError(f'{os.fspath(path)} exists already; refusing to overwrite a trial')
+
+
+_NAME = re.compile(r'^(?P<stamp>\d{8}T\d{6}\d{3}Z)_(?P<strategy>.+)_(?P<height>\d+)mm$')
+
+
+def parse_trial_name(name: str) -> dict:
+    """``20261213T004426654Z_velocity_planning_100mm`` -> {'strategy': ..., 'drop_height': 0.1}; {} else."""
+    match = _NAME.match(name)
+    if not match:
+        return {}
+    return {'strategy': match['strategy'], 'drop_height': int(match['height']) / 1000.0,
+            'stamp': match['stamp']}

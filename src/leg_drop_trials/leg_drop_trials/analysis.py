@@ -1,0 +1,282 @@
+"""Figures of merit of one drop trial from its time series (pure numpy, no ROS).
+
+Everything is measured from touchdown: the first ground-truth contact force sample above
+``contact_threshold`` (sim), or, on a real robot without ground truth, the first load-cell sample above
+``measured_threshold``. Times are the bag's (sim time in simulation).
+
+The physical lower bound on the peak contact force for a given hip travel ``d`` (energy balance of the
+whole leg of mass ``m`` arriving at ``v``): the ground must remove ``m v^2 / 2`` plus the work of gravity
+over ``d``, ``integral (F - W) dz = m v^2 / 2``, so ``max F >= W + m v^2 / (2 d)``; a constant force at
+exactly that value is the ideal a planner can approach (its ratio to the bound, >= 1, says how close).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+HIP_ACCEL_CUTOFF_HZ = 100.0      # low-pass of the IMU before its peak is taken (stated in the report)
+TRANSIENT_WINDOW = 0.03          # [s] after touchdown: the foot/shank impact, excluded from the
+                                 # "after the touchdown transient" peak
+SETTLE_BAND = 0.10               # settled: the contact force stays within +/- 10 % W of its final value
+
+
+@dataclass
+class Series:
+    t: np.ndarray
+    v: np.ndarray
+
+    def __post_init__(self):
+        self.t = np.asarray(self.t, float)
+        self.v = np.asarray(self.v, float)
+        order = np.argsort(self.t, kind='stable')
+        self.t, self.v = self.t[order], self.v[order]
+
+    def __len__(self):
+        return len(self.t)
+
+
+@dataclass
+class TrialData:
+    """One trial's time series; optional ones are None (a robot bag has no ground truth)."""
+    strategy: str
+    drop_height: float | None
+    mass: float                          # [kg] whole leg
+    gravity: float                       # [m/s^2]
+    thigh_length: float
+    shank_length: float
+    contact_force: Series | None = None  # ground-truth normal force (world z) [N]
+    axial_force: Series | None = None    # /foot_force F_r [N]
+    joint_position: Series | None = None  # (n, 2)
+    joint_velocity: Series | None = None
+    joint_effort: Series | None = None
+    imu_acceleration_z: Series | None = None   # specific force [m/s^2], +g at rest
+    hip_height: Series | None = None     # ground truth [m]
+    hip_velocity: Series | None = None   # ground truth vertical velocity [m/s], z up
+    plan: Series | None = None           # planned hip velocity S(t) [m/s], z up
+    phases: list = field(default_factory=list)     # [(t, name)]
+    commands: Series | None = None       # (n, 2) command values
+    command_modes: list = field(default_factory=list)
+    source: str = ''
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def weight(self) -> float:
+        return self.mass * self.gravity
+
+
+@dataclass
+class TrialMetrics:
+    strategy: str
+    drop_height: float | None
+    force_source: str
+    touchdown_time: float | None
+    touchdown_speed: float | None        # [m/s] downward, at touchdown
+    touchdown_speed_source: str
+    peak_force: float | None             # [N]
+    peak_force_W: float | None           # x leg weight
+    peak_force_vs_none: float | None = None     # x the no-buffer trial of the same height and rig
+    peak_force_after_transient: float | None = None   # [N] after TRANSIENT_WINDOW
+    peak_force_time: float | None = None        # [s] after touchdown
+    peak_hip_acceleration_g: float | None = None
+    peak_knee_torque: float | None = None       # [N m], |tau2|
+    peak_knee_torque_vs_none: float | None = None
+    hip_travel: float | None = None             # [m] touchdown -> lowest hip
+    hip_travel_source: str = ''
+    knee_stroke: float | None = None            # [rad] max knee flexion after touchdown
+    settle_time: float | None = None            # [s] after touchdown
+    detection_latency_phase: float | None = None    # [s] touchdown -> BUFFERING
+    detection_latency_command: float | None = None  # [s] touchdown -> first non-hold command
+    lower_bound: float | None = None            # [N] W + m v^2 / (2 d)
+    ratio_to_bound: float | None = None
+    ratio_to_bound_after_transient: float | None = None
+    weight: float = 0.0
+    notes: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in asdict(self).items()}
+
+
+def butter_lowpass_zero_phase(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> tuple[np.ndarray, float]:
+    """2nd-order Butterworth low-pass run forward and backward (zero phase); returns (y, cutoff used).
+
+    The cutoff is capped at 0.4 x the sample rate; fewer than 8 samples are returned unfiltered.
+    """
+    x = np.asarray(x, float)
+    if len(x) < 8:
+        return x.copy(), 0.0
+    dt = float(np.median(np.diff(t)))
+    if not dt > 0.0:
+        return x.copy(), 0.0
+    fs = 1.0 / dt
+    fc = min(cutoff_hz, 0.4 * fs)
+    k = math.tan(math.pi * fc / fs)
+    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
+    b0 = k * k * norm
+    b = (b0, 2.0 * b0, b0)
+    a1 = 2.0 * (k * k - 1.0) * norm
+    a2 = (1.0 - math.sqrt(2.0) * k + k * k) * norm
+
+    def run(signal):
+        y = np.empty_like(signal)
+        x1 = x2 = signal[0]
+        y1 = y2 = signal[0]
+        for i, xi in enumerate(signal):
+            yi = b[0] * xi + b[1] * x1 + b[2] * x2 - a1 * y1 - a2 * y2
+            x2, x1, y2, y1 = x1, xi, y1, yi
+            y[i] = yi
+        return y
+    return run(run(x)[::-1])[::-1], fc
+
+
+def _first_crossing(series: Series, threshold: float, after: float = -math.inf) -> float | None:
+    mask = (series.v > threshold) & (series.t >= after)
+    index = np.flatnonzero(mask)
+    return float(series.t[index[0]]) if len(index) else None
+
+
+def _value_at(series: Series, t: float) -> np.ndarray:
+    index = int(np.searchsorted(series.t, t, side='right')) - 1
+    return series.v[max(index, 0)]
+
+
+def touchdown(data: TrialData, contact_threshold: float = 1.0,
+              measured_threshold: float | None = None) -> tuple[float | None, str]:
+    if data.contact_force is not None and len(data.contact_force):
+        return _first_crossing(data.contact_force, contact_threshold), 'ground truth contact force'
+    if data.axial_force is not None and len(data.axial_force):
+        threshold = measured_threshold if measured_threshold is not None else max(10.0, 0.05 * data.weight)
+        return _first_crossing(data.axial_force, threshold), 'load cell /foot_force'
+    return None, 'none'
+
+
+def analyse(data: TrialData, transient_window: float = TRANSIENT_WINDOW,
+            accel_cutoff_hz: float = HIP_ACCEL_CUTOFF_HZ) -> TrialMetrics:
+    W = data.weight
+    td, td_source = touchdown(data)
+    force = data.contact_force if data.contact_force is not None and len(data.contact_force) else \
+        data.axial_force
+    force_source = ('ground truth /sim/foot_contact_wrench (normal, world z)'
+                    if force is data.contact_force else 'load cell /foot_force (F_r)') if force is not None \
+        else 'none'
+    m = TrialMetrics(strategy=data.strategy, drop_height=data.drop_height, force_source=force_source,
+                     touchdown_time=td, touchdown_speed=None, touchdown_speed_source='',
+                     peak_force=None, peak_force_W=None, weight=W)
+    if td is None or force is None:
+        m.notes.append('no touchdown found (no contact force above the threshold)')
+        return m
+    after = force.t >= td
+    i_peak = int(np.argmax(np.where(after, force.v, -np.inf)))
+    m.peak_force = float(force.v[i_peak])
+    m.peak_force_W = m.peak_force / W
+    m.peak_force_time = float(force.t[i_peak] - td)
+    late = force.t >= td + transient_window
+    if np.any(late):
+        m.peak_force_after_transient = float(np.max(force.v[late]))
+
+    # Touchdown speed: ground truth, else free fall from the drop height.
+    if data.hip_velocity is not None and len(data.hip_velocity):
+        m.touchdown_speed = float(-_value_at(data.hip_velocity, td))
+        m.touchdown_speed_source = 'ground truth hip velocity'
+    elif data.drop_height:
+        m.touchdown_speed = math.sqrt(2.0 * data.gravity * data.drop_height)
+        m.touchdown_speed_source = 'sqrt(2 g h) from the drop height'
+
+    # Hip travel: ground-truth hip height, else Eq. 1 (x2 = hip above the foot while it stands).
+    if data.hip_height is not None and len(data.hip_height):
+        z = data.hip_height
+        sel = z.t >= td
+        if np.any(sel):
+            m.hip_travel = float(_value_at(z, td) - np.min(z.v[sel]))
+            m.hip_travel_source = 'ground truth hip height'
+    elif data.joint_position is not None and len(data.joint_position):
+        q = data.joint_position
+        x2 = data.thigh_length * np.cos(q.v[:, 0]) + data.shank_length * np.cos(q.v[:, 0] + q.v[:, 1])
+        sel = q.t >= td
+        if np.any(sel):
+            m.hip_travel = float(x2[max(int(np.searchsorted(q.t, td)) - 1, 0)] - np.min(x2[sel]))
+            m.hip_travel_source = 'joint angles (Eq. 1)'
+    if data.joint_position is not None and len(data.joint_position):
+        q = data.joint_position
+        sel = q.t >= td
+        if np.any(sel):
+            m.knee_stroke = float(np.max(q.v[sel, 1]) - _value_at(q, td)[1])
+    if data.joint_effort is not None and len(data.joint_effort):
+        tau = data.joint_effort
+        sel = tau.t >= td
+        if np.any(sel):
+            m.peak_knee_torque = float(np.max(np.abs(tau.v[sel, 1])))
+
+    if data.imu_acceleration_z is not None and len(data.imu_acceleration_z) >= 2:
+        imu = data.imu_acceleration_z
+        filtered, _ = butter_lowpass_zero_phase(imu.t, imu.v, accel_cutoff_hz)
+        sel = imu.t >= td
+        if np.any(sel):
+            m.peak_hip_acceleration_g = float(np.max(filtered[sel]) / data.gravity)
+
+    # Settle time: last time the force is outside final +/- 10 % W (final = mean of the last 50 ms).
+    tail = force.t >= force.t[-1] - 0.05
+    final = float(np.mean(force.v[tail]))
+    outside = after & (np.abs(force.v - final) > SETTLE_BAND * W)
+    if force.t[-1] - td < 0.1:
+        m.notes.append('trial too short after touchdown for a settle time')
+    elif np.any(outside):
+        last_out = int(np.flatnonzero(outside)[-1])
+        if last_out + 1 < len(force.t) and force.t[-1] - force.t[last_out] >= 0.05:
+            m.settle_time = float(force.t[last_out + 1] - td)
+        else:
+            m.notes.append('contact force had not settled by the end of the recording')
+    else:
+        m.settle_time = 0.0
+
+    # Detection latency: touchdown -> BUFFERING; touchdown -> first command that is not the hold.
+    for t, name in data.phases:
+        if t >= td - 1e-9 and str(name) == 'BUFFERING':
+            m.detection_latency_phase = float(t - td)
+            break
+    if data.commands is not None and len(data.commands):
+        c = data.commands
+        before = c.t < td
+        hold = c.v[before][-1] if np.any(before) else np.zeros(c.v.shape[1])
+        changed = (c.t >= td) & np.any(np.abs(c.v - hold) > 1e-9, axis=1)
+        index = np.flatnonzero(changed)
+        if len(index):
+            m.detection_latency_command = float(c.t[index[0]] - td)
+
+    if m.touchdown_speed is not None and m.hip_travel and m.hip_travel > 1e-4:
+        m.lower_bound = W + data.mass * m.touchdown_speed ** 2 / (2.0 * m.hip_travel)
+        m.ratio_to_bound = m.peak_force / m.lower_bound
+        if m.peak_force_after_transient is not None:
+            m.ratio_to_bound_after_transient = m.peak_force_after_transient / m.lower_bound
+    return m
+
+
+def compare_to_none(metrics: list[TrialMetrics], rig_keys: list[str] | None = None) -> None:
+    """Fill ``*_vs_none`` from the no-buffer trial of the same drop height (and rig key, if given)."""
+    rig_keys = rig_keys or [''] * len(metrics)
+    reference = {}
+    for m, key in zip(metrics, rig_keys):
+        if m.strategy == 'none':
+            reference[(_height_key(m.drop_height), key)] = m
+    for m, key in zip(metrics, rig_keys):
+        ref = reference.get((_height_key(m.drop_height), key))
+        if ref is None:
+            continue
+        if ref.peak_force and m.peak_force is not None:
+            m.peak_force_vs_none = m.peak_force / ref.peak_force
+        if ref.peak_knee_torque and m.peak_knee_torque is not None:
+            m.peak_knee_torque_vs_none = m.peak_knee_torque / ref.peak_knee_torque
+
+
+def _height_key(height):
+    return None if height is None else round(height * 1000.0)
+
+
+def aligned(series: Series | None, td: float | None, before: float = 0.05, after: float = 0.5):
+    """(t - td, v) within [-before, after] of touchdown, for the figures."""
+    if series is None or td is None or not len(series):
+        return np.array([]), np.array([])
+    sel = (series.t >= td - before) & (series.t <= td + after)
+    return series.t[sel] - td, series.v[sel]

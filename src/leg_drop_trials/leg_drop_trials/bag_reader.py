@@ -1,0 +1,118 @@
+"""A trial bag (sim or real robot) -> ``TrialData`` for the analysis (rosbags reader, no rclpy).
+
+Stamped messages are placed at their ``header.stamp``; headerless ones (phase, commands) at their
+receive time (the bag's log time). Ground-truth topics (/sim/...) are optional. The leg's masses and
+lengths come from the bag's trial metadata when drop_trial wrote it, else from the installed
+config/leg.yaml plus any ``--params-file`` given to trial_report.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import yaml
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from leg_common.config import load_config
+from leg_common.leg_config import LEG_PARAMS
+
+from .analysis import Series, TrialData
+from .naming import parse_trial_name
+from .trial_metadata import decode_custom_data
+
+VELOCITY_TOPIC = '/leg_velocity_controller/commands'
+EFFORT_TOPIC = '/leg_effort_controller/commands'
+
+
+def _stamp(header) -> float:
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def bag_custom_data(path: Path) -> dict:
+    with open(path / 'metadata.yaml', encoding='utf-8') as stream:
+        document = yaml.safe_load(stream) or {}
+    return (document.get('rosbag2_bagfile_information') or {}).get('custom_data') or {}
+
+
+def leg_values(metadata: dict, params_files=()) -> dict:
+    params = (metadata.get('parameters') or {}).get('leg')
+    if params and not params_files:
+        return params
+    values = load_config(LEG_PARAMS, 'trial_recorder', ('leg.yaml',), params_files)
+    return values
+
+
+def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
+    path = Path(path)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(path) as reader:
+        info = decode_custom_data(bag_custom_data(path))
+        leg = leg_values(info, params_files)
+        names = list(leg.get('joints.names', ['hip_joint', 'knee_joint']))
+        series: dict[str, list] = {}
+        phases, command_rows, command_modes = [], [], []
+        for connection, log_time, raw in reader.messages():
+            topic = connection.topic
+            try:
+                msg = store.deserialize_cdr(raw, connection.msgtype)
+            except Exception:  # noqa: BLE001 - a type this reader does not know: not needed here
+                continue
+            t_log = log_time * 1e-9
+            if topic in ('/sim/foot_contact_wrench', '/foot_force'):
+                series.setdefault(topic, []).append((_stamp(msg.header), msg.wrench.force.z))
+            elif topic == '/joint_states':
+                try:
+                    index = [list(msg.name).index(n) for n in names]
+                except ValueError:
+                    continue
+                row = []
+                for field in ('position', 'velocity', 'effort'):
+                    values = np.asarray(getattr(msg, field), float)
+                    row.append(values[index] if len(values) == len(msg.name) else np.full(2, np.nan))
+                series.setdefault(topic, []).append((_stamp(msg.header), row))
+            elif topic == '/imu':
+                series.setdefault(topic, []).append((_stamp(msg.header), msg.linear_acceleration.z))
+            elif topic == '/sim/hip_odometry':
+                series.setdefault(topic, []).append(
+                    (_stamp(msg.header), (msg.pose.pose.position.z, msg.twist.twist.linear.z)))
+            elif topic == '/buffer_controller/plan':
+                series.setdefault(topic, []).append((_stamp(msg.header), msg.twist.linear.z))
+            elif topic == '/buffer_controller/phase':
+                phases.append((t_log, msg.data))
+            elif topic in (VELOCITY_TOPIC, EFFORT_TOPIC):
+                values = np.asarray(msg.data, float)
+                if len(values) == 2:
+                    command_rows.append((t_log, values))
+                    command_modes.append('velocity' if topic == VELOCITY_TOPIC else 'effort')
+
+    def make(topic, column=None):
+        rows = series.get(topic)
+        if not rows:
+            return None
+        t = [r[0] for r in rows]
+        v = [r[1] if column is None else r[1][column] for r in rows]
+        return Series(np.array(t), np.array(v, float))
+
+    name_info = parse_trial_name(path.name)
+    strategy = info.get('strategy') or name_info.get('strategy') or 'unknown'
+    height = info.get('drop_height') if info.get('drop_height') is not None else name_info.get('drop_height')
+    order = np.argsort([r[0] for r in command_rows], kind='stable')
+    commands = Series(np.array([command_rows[i][0] for i in order]),
+                      np.array([command_rows[i][1] for i in order])) if command_rows else None
+    odometry = series.get('/sim/hip_odometry')
+    data = TrialData(
+        strategy=strategy, drop_height=height,
+        mass=leg['leg.hip_mass'] + leg['leg.thigh_mass'] + leg['leg.shank_mass'],
+        gravity=leg['leg.gravity'], thigh_length=leg['leg.thigh_length'],
+        shank_length=leg['leg.shank_length'],
+        contact_force=make('/sim/foot_contact_wrench'), axial_force=make('/foot_force'),
+        joint_position=make('/joint_states', 0), joint_velocity=make('/joint_states', 1),
+        joint_effort=make('/joint_states', 2), imu_acceleration_z=make('/imu'),
+        hip_height=Series([r[0] for r in odometry], [r[1][0] for r in odometry]) if odometry else None,
+        hip_velocity=Series([r[0] for r in odometry], [r[1][1] for r in odometry]) if odometry else None,
+        plan=make('/buffer_controller/plan'), phases=sorted(phases, key=lambda p: p[0]),
+        commands=commands, command_modes=[command_modes[i] for i in order],
+        source=str(path), metadata=info)
+    return data
