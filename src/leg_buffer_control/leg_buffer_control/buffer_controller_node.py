@@ -1,0 +1,188 @@
+"""``buffer_controller``: /foot_force, /joint_states, /imu -> joint commands, one per force sample.
+
+The node only wires ROS to ``controller.BufferController``: it reacts inside the /foot_force
+callback (no timer in the control path) and publishes exactly one command per force sample in every
+phase, so the sim bridge's lockstep and a motor driver's watchdog always get their command. A timer
+checks for stale inputs (it fires even when /foot_force stops). Stamps are the messages'
+header.stamp (sim time under use_sim_time).
+"""
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: F401  (message package dependency)
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
+from leg_common.leg_config import LegConfig
+from leg_common.node_main import make_main
+from leg_common.qos import LATCHED_QOS, stream_qos
+from leg_common.ros_params import declare_parameters
+
+from .controller import BufferController, ControlCommand, ControllerConfig, Phase
+from .parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
+from .strategies import VELOCITY
+
+
+def stamp_seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class BufferControllerNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self.params = p = declare_parameters(self, BUFFER_CONTROLLER_PARAMS, CONFIG_FILES)
+        self.leg = LegConfig.from_params(p)
+        self.core = BufferController(self.leg, ControllerConfig.from_params(p))
+        self._joint_names = list(self.leg.joint_names)
+        qos = stream_qos(p['sensor_data_qos'])
+        self._velocity_publisher = self.create_publisher(Float64MultiArray, p['velocity_command_topic'],
+                                                         stream_qos())
+        self._effort_publisher = self.create_publisher(Float64MultiArray, p['effort_command_topic'],
+                                                       stream_qos())
+        self._phase_publisher = self.create_publisher(String, '~/phase', LATCHED_QOS)
+        self._plan_publisher = self.create_publisher(TwistStamped, '~/plan', stream_qos())
+        self.create_subscription(WrenchStamped, p['force_topic'], self._on_force, qos)
+        self.create_subscription(JointState, p['joint_states_topic'], self._on_joint_state, qos)
+        self.create_subscription(Imu, p['imu_topic'], self._on_imu, qos)
+        self.create_service(Trigger, '~/arm', self._on_arm)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_timer(p['check_period'], self._check_inputs)
+        self._force_rate = RateMeter(window=1.0)
+        self._commands = 0
+        self._missing_joints = 0
+        self._published_phase: Phase | None = None
+        self._command_message = Float64MultiArray()
+        self._plan_message = TwistStamped()
+        self._plan_message.header.frame_id = 'world'
+        self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
+        self._publish_phase()
+        self.get_logger().info(
+            f"strategy={p['strategy']} phase={self.core.phase.value} joints={self._joint_names}; "
+            f"one command per {p['force_topic']} sample")
+
+    # -- inputs ----------------------------------------------------------------------------------
+    def _stamp(self, header) -> float:
+        t = stamp_seconds(header.stamp)
+        return t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_force(self, message: WrenchStamped) -> None:
+        t = self._stamp(message.header)
+        self._force_rate.tick(t)
+        before = self.core.rejected['force']
+        command = self.core.on_force(t, message.wrench.force.z)
+        if self.core.rejected['force'] != before:
+            self.get_logger().warning(
+                f'rejected a /foot_force sample ({message.wrench.force.z!r} at {t:.6f} s: non-finite '
+                f"or out of order; {self.core.rejected['force']} so far)", throttle_duration_sec=1.0)
+        self._publish(command, message.header.stamp)
+
+    def _on_joint_state(self, message: JointState) -> None:
+        t = self._stamp(message.header)
+        try:
+            index = [message.name.index(name) for name in self._joint_names]
+        except ValueError:
+            self._missing_joints += 1
+            self.core.rejected['joint_state'] += 1
+            self.get_logger().warning(
+                f'joint_states without {self._joint_names} (has {list(message.name)}); rejected',
+                throttle_duration_sec=1.0)
+            return
+        try:
+            position = [message.position[i] for i in index]
+            velocity = [message.velocity[i] for i in index]
+            effort = [message.effort[i] for i in index] if len(message.effort) else []
+        except IndexError:
+            position = velocity = effort = []       # wrong-length arrays: the core rejects them
+        before = self.core.rejected['joint_state']
+        self.core.on_joint_state(t, position, velocity, effort)
+        if self.core.rejected['joint_state'] != before:
+            self.get_logger().warning('rejected a joint_states message (wrong length or non-finite)',
+                                      throttle_duration_sec=1.0)
+
+    def _on_imu(self, message: Imu) -> None:
+        a = message.linear_acceleration
+        self.core.on_imu(self._stamp(message.header), (a.x, a.y, a.z))
+
+    def _check_inputs(self) -> None:
+        command = self.core.check_inputs(self.get_clock().now().nanoseconds * 1e-9)
+        if command is not None:
+            self.get_logger().error(f'FAULT: {self.core.fault_reason}; holding zero velocity')
+            self._publish(command, self.get_clock().now().to_msg())
+        elif self.core.phase != self._published_phase:
+            self._publish_phase()
+
+    # -- outputs ---------------------------------------------------------------------------------
+    def _publish(self, command: ControlCommand, stamp) -> None:
+        message = self._command_message
+        message.data = [float(command.values[0]), float(command.values[1])]
+        if command.mode == VELOCITY:
+            self._velocity_publisher.publish(message)
+        else:
+            self._effort_publisher.publish(message)
+        self._commands += 1
+        if command.planned_hip_velocity is not None:
+            plan = self._plan_message
+            plan.header.stamp = stamp
+            plan.twist.linear.z = float(command.planned_hip_velocity)
+            self._plan_publisher.publish(plan)
+        if command.phase != self._published_phase:
+            self._publish_phase()
+
+    def _publish_phase(self) -> None:
+        phase = self.core.phase
+        previous, self._published_phase = self._published_phase, phase
+        self._phase_publisher.publish(String(data=phase.value))
+        if previous is not None:
+            detail = ''
+            if phase == Phase.BUFFERING:
+                detail = (f' (touchdown speed {self.core.touchdown_speed:.3f} m/s from '
+                          f'{self.core.touchdown_speed_source})')
+            elif phase == Phase.HOLD:
+                detail = f' ({self.core.hold_reason})'
+            elif phase == Phase.FAULT:
+                detail = f' ({self.core.fault_reason})'
+            self.get_logger().info(f'phase {previous.value} -> {phase.value}{detail}')
+
+    # -- services --------------------------------------------------------------------------------
+    def _on_arm(self, request, response):
+        response.success, response.message = self.core.arm()
+        self._publish_phase()
+        return response
+
+    def _on_reset(self, request, response):
+        response.success, response.message = self.core.reset()
+        self._publish_phase()
+        return response
+
+    # -- diagnostics -----------------------------------------------------------------------------
+    def _health(self) -> list[StatusReport]:
+        status = self.core.status()
+        now = self.get_clock().now().nanoseconds * 1e-9
+        values = {k: ('' if v is None else v) for k, v in status.items()}
+        values.update(force_rate_hz=self._force_rate.rate(now), commands=self._commands,
+                      missing_joint_names=self._missing_joints)
+        for name, last in (('force_age_s', self.core.last_force_time),
+                           ('joint_state_age_s', self.core.last_joint_time),
+                           ('imu_age_s', self.core.last_imu_time)):
+            values[name] = -1.0 if last is None else now - last
+        rejected = status['rejected_force'] + status['rejected_joint_state'] + status['rejected_imu']
+        if self.core.phase == Phase.FAULT:
+            level, text = ERROR, f'FAULT: {self.core.fault_reason}'
+        elif self.core.last_force_time is None or self.core.last_joint_time is None:
+            level, text = WARN, 'waiting for /foot_force and /joint_states'
+        elif rejected:
+            level, text = WARN, f'{self.core.phase.value}; {rejected} input samples rejected'
+        else:
+            level, text = OK, self.core.phase.value
+        values = {k: (v if not isinstance(v, float) or math.isfinite(v) else str(v))
+                  for k, v in values.items()}
+        return [StatusReport('controller', level, text, values)]
+
+
+main = make_main(BufferControllerNode)
