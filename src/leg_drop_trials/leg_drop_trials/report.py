@@ -1,0 +1,135 @@
+"""The per-trial table, report.md and summary.json (same content for drop_trial and trial_report)."""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+
+from .analysis import HIP_ACCEL_CUTOFF_HZ, SETTLE_BAND, TRANSIENT_WINDOW, TrialData, TrialMetrics
+from .figures import write_figures
+from .paper import PAPER_ROWS
+
+COLUMNS = (
+    ('strategy', 'strategy', '{}'),
+    ('height', 'height [mm]', '{:.0f}'),
+    ('peak_force', 'peak F [N]', '{:.1f}'),
+    ('peak_force_W', 'peak F [W]', '{:.3f}'),
+    ('peak_force_vs_none', 'F / none', '{:.3f}'),
+    ('peak_hip_acceleration_g', 'hip acc. [g]', '{:.2f}'),
+    ('peak_knee_torque', 'knee tau [N m]', '{:.1f}'),
+    ('peak_knee_torque_vs_none', 'tau / none', '{:.3f}'),
+    ('hip_travel', 'hip travel [mm]', '{:.1f}'),
+    ('knee_stroke', 'knee stroke [deg]', '{:.1f}'),
+    ('settle_time', 'settle [ms]', '{:.0f}'),
+    ('detection_latency_phase', 'latency phase [ms]', '{:.1f}'),
+    ('detection_latency_command', 'latency cmd [ms]', '{:.1f}'),
+    ('lower_bound', 'bound W+mv2/2d [N]', '{:.1f}'),
+    ('ratio_to_bound', 'F / bound', '{:.3f}'),
+    ('ratio_to_bound_after_transient', 'F / bound after transient', '{:.3f}'),
+)
+_SCALE = {'height': 1000.0, 'hip_travel': 1000.0, 'knee_stroke': 180.0 / math.pi, 'settle_time': 1000.0,
+          'detection_latency_phase': 1000.0, 'detection_latency_command': 1000.0}
+
+
+def _cell(key: str, value, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return '-'
+    if isinstance(value, (int, float)):
+        return fmt.format(value * _SCALE.get(key, 1.0))
+    return str(value)
+
+
+def _row(m: TrialMetrics) -> dict:
+    row = m.as_dict()
+    row['height'] = m.drop_height
+    return row
+
+
+def table_rows(metrics: list[TrialMetrics], with_paper: bool = True) -> list[list[str]]:
+    rows = []
+    for m in metrics:
+        row = _row(m)
+        rows.append([_cell(k, row.get(k), fmt) for k, _, fmt in COLUMNS])
+        paper = PAPER_ROWS.get(m.strategy) if with_paper else None
+        if paper:
+            rows.append([_cell(k, paper.get(k), fmt) if k in paper else ('  paper' if k == 'strategy' else '')
+                         for k, _, fmt in COLUMNS])
+    return rows
+
+
+def format_table(metrics: list[TrialMetrics], markdown: bool = False) -> str:
+    headers = [h for _, h, _ in COLUMNS]
+    rows = table_rows(metrics)
+    if markdown:
+        lines = ['| ' + ' | '.join(headers) + ' |', '|' + '---|' * len(headers)]
+        lines += ['| ' + ' | '.join(r) + ' |' for r in rows]
+        return '\n'.join(lines)
+    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(headers)]
+    lines = ['  '.join(h.rjust(w) for h, w in zip(headers, widths))]
+    lines += ['  '.join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
+    return '\n'.join(lines)
+
+
+DEFINITIONS = f"""\
+Definitions (all measured from touchdown = first ground-truth contact force sample > 1 N; on a robot bag
+without ground truth, the first /foot_force sample > max(10 N, 0.05 W)):
+
+* **peak F**: maximum contact force after touchdown; source per trial below (ground truth in simulation,
+  the load cell on the robot). **[W]**: in units of the leg weight W = m g (the paper's "1.5505 g").
+  **F / none**: ratio to the no-buffer trial of the same height and rig.
+* **hip acc.**: peak of the hip IMU's vertical specific force (accelerometer convention, 1 g at rest),
+  2nd-order Butterworth low-pass at {HIP_ACCEL_CUTOFF_HZ:.0f} Hz run forward and backward (zero phase).
+* **knee tau**: peak |knee torque| (joint_states effort); **tau / none** as for the force (paper: 0.583, Fig. 6).
+* **hip travel**: hip height at touchdown minus its lowest point after (ground truth, else Eq. 1 from the
+  joint angles); **knee stroke**: maximum knee flexion after touchdown.
+* **settle**: time after touchdown when the contact force last leaves its final value +/- {SETTLE_BAND:.0%} W.
+* **latency phase / cmd**: touchdown to the first BUFFERING phase / to the first command that differs from the
+  hold before touchdown (bag receive times; in lockstep simulation one step is 1 ms).
+* **bound**: the physical lower bound on the peak force for that travel, energy balance of the whole leg:
+  the ground removes m v^2/2 over the travel d against gravity, so max F >= W + m v^2 / (2 d), v = the
+  touchdown speed. **F / bound** >= 1 says how close a strategy comes to the ideal constant force;
+  **after transient** ignores the first {TRANSIENT_WINDOW * 1000:.0f} ms (the foot/shank impact).
+* **paper** rows: the paper's numbers (0.671 x no buffer and 1.5505 W in the experiment, 0.583 x torque in
+  ADAMS; 1.7 W for the VMC of its ref. [20]) beside ours.
+"""
+
+
+def summary(trials: list[TrialData], metrics: list[TrialMetrics], extra: dict | None = None) -> dict:
+    return {
+        'generated_utc': _dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds'),
+        'definitions': {'hip_acceleration_filter': f'2nd-order Butterworth {HIP_ACCEL_CUTOFF_HZ:g} Hz, zero phase',
+                        'transient_window_s': TRANSIENT_WINDOW, 'settle_band_W': SETTLE_BAND,
+                        'lower_bound': 'W + m v^2 / (2 d)'},
+        'paper': PAPER_ROWS,
+        'trials': [{**m.as_dict(), 'source': d.source} for d, m in zip(trials, metrics)],
+        **(extra or {}),
+    }
+
+
+def write_report(folder, trials: list[TrialData], metrics: list[TrialMetrics], title: str = 'Drop trials',
+                 intro: str = '', extra_summary: dict | None = None) -> dict[str, str]:
+    """report.md, summary.json and the figures into ``folder``; returns their paths."""
+    os.makedirs(folder, exist_ok=True)
+    figures = write_figures(folder, trials, metrics)
+    lines = [f'# {title}', '']
+    if intro:
+        lines += [intro, '']
+    lines += [format_table(metrics, markdown=True), '', DEFINITIONS, '## Trials', '']
+    for data, m in zip(trials, metrics):
+        height = '-' if m.drop_height is None else f'{m.drop_height * 1000:.0f} mm'
+        lines.append(f'* **{m.strategy}**, {height}: force from {m.force_source}; touchdown speed '
+                     f'{_cell("", m.touchdown_speed, "{:.3f}")} m/s ({m.touchdown_speed_source or "-"}); '
+                     f'travel from {m.hip_travel_source or "-"}; data: `{data.source}`'
+                     + (f"; notes: {'; '.join(m.notes)}" if m.notes else ''))
+    lines += ['', '## Figures', '']
+    for name, file_name in figures.items():
+        lines += [f'### {name.replace("_", " ")}', '', f'![{name}]({file_name})', '']
+    report_path = os.path.join(folder, 'report.md')
+    with open(report_path, 'w', encoding='utf-8') as stream:
+        stream.write('\n'.join(lines))
+    summary_path = os.path.join(folder, 'summary.json')
+    with open(summary_path, 'w', encoding='utf-8') as stream:
+        json.dump(summary(trials, metrics, extra_summary), stream, indent=1, sort_keys=False)
+    return {'report': report_path, 'summary': summary_path,
+            **{k: os.path.join(folder, v) for k, v in figures.items()}}
