@@ -21,16 +21,14 @@ import time
 
 import yaml
 
-from leg_common.config import load_config
-from leg_common.leg_config import LEG_PARAMS, LegConfig
+from leg_common.leg_config import LEG_PARAMS
 from leg_common.node_main import EXIT_BAD_PARAMETER
 from leg_common.param_spec import ParameterValidationError
 from leg_common.params_file import ParamsFileError
 
 from .bus import isolation_problem, open_bus, to_frame, to_message
 from .emulator_core import EmulatorCore
-from .parameters import (BUS_PARAMS, CONFIG_FILES, EMULATOR_NAME, EMULATOR_PARAMS, MOTOR_PARAMS, NODE_NAME,
-                         EmulatorConfig, bus_config, motor_specs)
+from .parameters import BUS_PARAMS, EMULATOR_PARAMS, MOTOR_PARAMS, load_driver, load_emulator
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -58,15 +56,13 @@ def load(args: argparse.Namespace) -> tuple:
         overrides[name] = yaml.safe_load(value)
     driver_specs = LEG_PARAMS + BUS_PARAMS + MOTOR_PARAMS
     driver_names = {s.name for s in driver_specs}
-    p = load_config(driver_specs, NODE_NAME, CONFIG_FILES, args.params_file,
-                    {k: v for k, v in overrides.items() if k in driver_names})
-    e = load_config(EMULATOR_PARAMS, EMULATOR_NAME, CONFIG_FILES, args.params_file,
-                    {k: v for k, v in overrides.items() if k not in driver_names})
     unknown = set(overrides) - driver_names - {s.name for s in EMULATOR_PARAMS}
     if unknown:
         raise ParameterValidationError(f"unknown parameter(s) {', '.join(sorted(unknown))}")
-    leg = LegConfig.from_params(p)
-    return bus_config(p), motor_specs(p, leg), EmulatorConfig.from_params(e)
+    _, bus, specs = load_driver(args.params_file, {k: v for k, v in overrides.items() if k in driver_names},
+                                driver_specs)
+    emulator = load_emulator(args.params_file, {k: v for k, v in overrides.items() if k not in driver_names})
+    return bus, specs, emulator
 
 
 def _stdin_reader(commands: queue.Queue) -> None:

@@ -192,3 +192,19 @@ class EmulatorConfig:
 
 
 ALL_DRIVER_PARAMS = LEG_PARAMS + DRIVER_PARAMS
+
+
+def load_driver(override_files=(), overrides: dict | None = None,
+                specs: tuple[ParamSpec, ...] = ALL_DRIVER_PARAMS) -> tuple[dict, BusConfig, tuple[MotorSpec, ...]]:
+    """Driver values as the node sees them (installed config/*.yaml, then params files, then overrides)."""
+    from leg_common.config import load_config
+
+    p = load_config(specs, NODE_NAME, CONFIG_FILES, override_files, overrides)
+    return p, bus_config(p), motor_specs(p, LegConfig.from_params(p))
+
+
+def load_emulator(override_files=(), overrides: dict | None = None) -> EmulatorConfig:
+    from leg_common.config import load_config
+
+    return EmulatorConfig.from_params(load_config(EMULATOR_PARAMS, EMULATOR_NAME, CONFIG_FILES,
+                                                  override_files, overrides))

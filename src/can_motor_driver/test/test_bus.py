@@ -1,0 +1,68 @@
+"""BusConnection on python-can's in-process virtual bus: send, receive, reopen after failures."""
+import itertools
+import os
+import threading
+
+import can
+
+from can_motor_driver.bus import BusConnection, isolation_problem
+from can_motor_driver.frames import Frame
+from can_motor_driver.parameters import BusConfig
+from leg_common.testing import wait_until
+
+_channels = itertools.count()
+
+
+def virtual_config(**kwargs):
+    return BusConfig('virtual', f'test-{os.getpid()}-{next(_channels)}', 1000000, **kwargs)
+
+
+def test_send_receive_and_reopen():
+    config = virtual_config(reopen_period=0.05, max_send_errors=2)
+    received, lock = [], threading.Lock()
+
+    def on_frame(frame, stamp):
+        with lock:
+            received.append(frame)
+
+    connection = BusConnection(config, on_frame)
+    peer = can.Bus(interface='virtual', channel=config.channel)
+    try:
+        connection.start()
+        assert connection.is_open
+        assert connection.send(Frame(0x001, bytes(8)))
+        message = peer.recv(timeout=2.0)
+        assert message.arbitration_id == 0x001 and bytes(message.data) == bytes(8)
+        peer.send(can.Message(arbitration_id=0x000, data=b'\x01\x02', is_extended_id=False))
+        assert wait_until(lambda: len(received) == 1, 5.0)
+        assert received[0] == Frame(0x000, b'\x01\x02')
+        connection.request_reopen('test: pretend the adapter failed')
+        assert wait_until(lambda: connection.reopens == 1 and connection.is_open, 5.0)
+        assert connection.send(Frame(0x002, b'\xaa'))
+        assert peer.recv(timeout=2.0).arbitration_id == 0x002
+    finally:
+        connection.stop()
+        peer.shutdown()
+    assert not connection.is_open
+    assert not connection.send(Frame(0x003, b''))     # a closed bus counts the failure, never raises
+    assert connection.send_errors == 1
+
+
+def test_unopenable_bus_is_reported_and_retried():
+    config = BusConfig('socketcan', 'nonexistent-can9', 1000000, reopen_period=0.05)
+    events = []
+    connection = BusConnection(config, lambda frame, stamp: None, events.append)
+    try:
+        connection.start()
+        assert not connection.is_open
+        assert wait_until(lambda: connection.open_failures >= 2, 5.0)
+        assert 'cannot open socketcan nonexistent-can9' in connection.last_error
+        assert not connection.send(Frame(1, bytes(8)))
+    finally:
+        connection.stop()
+
+
+def test_udp_multicast_isolation_check():
+    assert isolation_problem(virtual_config()) is None
+    bad = BusConfig('udp_multicast', '10.0.0.1', 1000000)
+    assert 'not a multicast group' in isolation_problem(bad)

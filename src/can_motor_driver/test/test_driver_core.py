@@ -1,0 +1,195 @@
+"""The driver core against the emulator core, in-process (frames passed by hand, no bus)."""
+import math
+
+import pytest
+
+from leg_common.health import ERROR, OK, WARN
+
+from can_motor_driver.driver_core import DriverCore
+from can_motor_driver.emulator_core import EmulatorCore
+from can_motor_driver.frames import Frame
+from can_motor_driver.joint_map import CommandRejected
+from can_motor_driver.parameters import load_driver, load_emulator
+from can_motor_driver.protocols import mit, odrive
+
+
+class Loop:
+    """Driver core and emulator core wired back to back; ``run`` steps time like the real processes."""
+
+    def __init__(self, specs, **emulator_overrides):
+        self.core = DriverCore(specs, command_timeout=0.05, keepalive_period=0.01, reply_timeout=0.1)
+        self.emulator = EmulatorCore(specs, load_emulator(overrides=emulator_overrides))
+        self.now = 0.0
+        self.on_bus: list[tuple[float, Frame]] = []
+
+    def deliver(self, frames):
+        for frame in frames:
+            self.on_bus.append((self.now, frame))
+            for reply in self.emulator.handle(frame, self.now):
+                self.core.on_frame(reply, self.now)
+
+    def run(self, duration, command=None, period=0.001):
+        end = self.now + duration
+        while self.now < end - 1e-12:
+            self.now += period
+            if command is not None:
+                self.deliver(self.core.command(*command, self.now))
+            self.deliver(self.core.tick(self.now))
+            for frame in self.emulator.tick(self.now):
+                self.core.on_frame(frame, self.now)
+
+
+def test_velocity_command_frames_are_mit_kd_tracking(mit_specs):
+    core = DriverCore(mit_specs)
+    core.enable(0.0)
+    frames = core.command('velocity', [1.0, 0.5], 0.001)
+    assert [f.arbitration_id for f in frames] == [1, 2]
+    assert frames[0].data.hex(' ') == '7f ff 82 80 00 66 67 ff'     # kp 0, kd 2 (velocity_kd), v 1 rad/s
+    decoded = mit.decode_command(frames[1].data, mit_specs[1].ranges)
+    assert decoded.kp == 0.0 and decoded.kd == pytest.approx(2.0, abs=2e-3)
+    assert decoded.velocity == pytest.approx(0.5, abs=0.025)
+
+
+def test_effort_command_is_torque_feed_forward(mit_specs):
+    core = DriverCore(mit_specs)
+    core.enable(0.0)
+    frames = core.command('effort', [3.0, -30.0], 0.001)
+    hip = mit.decode_command(frames[0].data, mit_specs[0].ranges)
+    knee = mit.decode_command(frames[1].data, mit_specs[1].ranges)
+    assert (hip.kp, hip.kd, hip.velocity) == (0.0, 0.0, pytest.approx(0.0, abs=0.025))
+    assert hip.torque == pytest.approx(3.0, abs=0.01)
+    assert knee.torque == pytest.approx(-18.0, abs=0.01)              # clamped to the effort limit
+    assert core.clamped == 1
+
+
+@pytest.mark.parametrize('values, match', [([1.0], '1 values, expected 2'), ([1.0, 2.0, 3.0], '3 values'),
+                                           ([math.nan, 0.0], 'non-finite'), ([0.0, math.inf], 'non-finite')])
+def test_bad_commands_rejected_and_counted(mit_specs, values, match):
+    core = DriverCore(mit_specs)
+    core.enable(0.0)
+    with pytest.raises(CommandRejected, match=match):
+        core.command('velocity', values, 0.001)
+    assert core.rejected == 1 and core.accepted == 0 and core.last_rejection
+
+
+def test_commands_while_disabled_send_nothing(mit_specs):
+    core = DriverCore(mit_specs)
+    assert core.command('velocity', [1.0, 1.0], 0.0) == []
+    assert core.ignored_disabled == 1
+
+
+def test_velocity_limit_and_direction_gear_offset():
+    specs = load_driver(overrides={'motors.direction': [-1, 1], 'motors.gear_ratio': [2.0, 1.0],
+                                   'motors.zero_offset': [0.3, 0.0]})[2]
+    core = DriverCore(specs)
+    core.enable(0.0)
+    frames = core.command('velocity', [100.0, 0.0], 0.001)               # 100 rad/s -> 20 rad/s limit
+    hip = mit.decode_command(frames[0].data, specs[0].ranges)
+    assert hip.velocity == pytest.approx(-40.0, abs=0.025)               # -1 * 20 * gear 2
+    assert core.clamped == 1
+
+
+def test_watchdog_holds_after_command_timeout(mit_specs):
+    core = DriverCore(mit_specs, command_timeout=0.05, keepalive_period=0.01)
+    core.enable(0.0)
+    core.command('velocity', [1.0, 1.0], 0.100)
+    assert core.tick(0.149) == [] and core.mode == 'velocity'
+    frames = core.tick(0.151)
+    assert core.timed_out and core.mode == 'hold' and core.watchdog_trips == 1
+    for frame, spec in zip(frames, mit_specs):
+        held = mit.decode_command(frame.data, spec.ranges)
+        assert held.kp == 0.0 and held.velocity == pytest.approx(0.0, abs=0.025)
+        assert held.kd == pytest.approx(spec.hold_kd, abs=2e-3) and held.torque == pytest.approx(0.0, abs=0.01)
+    assert core.reports(0.151)[0].level == WARN
+    assert len(core.tick(0.161)) == 2                                    # keepalive holds continue
+    core.command('velocity', [1.0, 1.0], 0.170)
+    assert not core.timed_out and core.reports(0.170)[0].level == OK
+
+
+def test_enable_disable_and_zero_frames(mit_specs):
+    core = DriverCore(mit_specs)
+    frames = core.enable(0.0)
+    assert frames[0].data == mit.ENTER_MOTOR_MODE and frames[2].data == mit.ENTER_MOTOR_MODE
+    with pytest.raises(CommandRejected, match='refused in motor mode'):
+        core.set_zero(0.1)
+    assert [f.data for f in core.disable(0.2)] == [mit.EXIT_MOTOR_MODE] * 2
+    assert [f.data for f in core.set_zero(0.3)] == [mit.SET_ZERO] * 2
+
+
+def test_closed_loop_with_emulator_reports_joint_states(mit_specs):
+    loop = Loop(mit_specs)
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.5, command=('velocity', [1.0, 1.0]))
+    sample = loop.core.joint_state(loop.now)
+    assert sample.names == ['hip_joint', 'knee_joint']
+    assert sample.velocity[0] == pytest.approx(1.0, abs=0.05)
+    assert sample.position[0] == pytest.approx(0.5, abs=0.05)
+    assert all(r.level == OK for r in loop.core.reports(loop.now))
+    assert loop.emulator.motors[0].commands >= 490
+
+
+def test_firmware_timeout_releases_the_motor(mit_specs):
+    loop = Loop(mit_specs, **{'emulator.firmware_timeout': 0.02})
+    loop.deliver(loop.core.enable(0.0))
+    loop.core.disable(0.0)        # the driver forgets, frames never sent: the motor sees nothing more
+    loop.core.keepalive_period = 10.0
+    loop.run(0.05)
+    assert loop.emulator.motors[0].timeouts == 1 and not loop.emulator.motors[0].enabled
+
+
+def test_silent_motor_is_reported_and_left_out(mit_specs):
+    loop = Loop(mit_specs)
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.2, command=('velocity', [0.5, 0.5]))
+    loop.emulator.control('silent knee_joint')
+    loop.run(0.2, command=('velocity', [0.5, 0.5]))
+    sample = loop.core.joint_state(loop.now)
+    assert sample.names == ['hip_joint']
+    knee = [r for r in loop.core.reports(loop.now) if r.name == 'knee_joint motor'][0]
+    assert knee.level == ERROR and 'no reply' in knee.message
+    loop.emulator.control('resume knee_joint')
+    loop.run(0.05, command=('velocity', [0.5, 0.5]))
+    assert loop.core.joint_state(loop.now).names == ['hip_joint', 'knee_joint']
+
+
+def test_unknown_ids_error_frames_and_garbage_never_crash(mit_specs):
+    core = DriverCore(mit_specs)
+    core.enable(0.0)
+    assert core.on_frame(Frame(0, bytes.fromhex('09 7f ff 7f f7 ff 23 00')), 0.01) is None   # motor 9
+    assert core.unknown_replies == 1
+    assert core.on_frame(Frame(0, b'\x01\x02'), 0.01) is None                                # too short
+    assert core.on_frame(Frame(0x04, bytes(8), is_error_frame=True), 0.01) is None
+    assert core.on_frame(Frame(0x40, bytes(8), is_error_frame=True), 0.01) == 'bus_off'
+    assert core.on_frame(Frame(0x120, b'\x00\x01'), 0.01) is None                            # other device
+    assert core.on_frame(Frame(1, bytes(8)), 0.01) is None                                   # our own echo
+    assert core.error_frames == 2 and core.bus_off_frames == 1
+    assert core.reports(0.01)[0].level == WARN
+    loop = Loop(mit_specs)
+    loop.deliver(loop.core.enable(0.0))
+    loop.emulator.control('unknown-id hip_joint')
+    loop.run(0.2, command=('effort', [0.1, 0.1]))
+    assert loop.core.joint_state(loop.now).names == ['knee_joint']
+    assert loop.core.unknown_replies > 100
+
+
+def test_odrive_frames_and_cyclic_feedback(odrive_specs):
+    loop = Loop(odrive_specs)
+    enable = loop.core.enable(0.0)
+    assert enable[0] == Frame(odrive.arbitration_id(1, odrive.SET_CONTROLLER_MODE),
+                              odrive.encode_set_controller_mode(odrive.CONTROL_MODE_VELOCITY))
+    assert enable[2] == Frame(odrive.arbitration_id(1, odrive.SET_AXIS_STATE),
+                              odrive.encode_set_axis_state(odrive.AXIS_STATE_CLOSED_LOOP_CONTROL))
+    loop.deliver(enable)
+    frames = loop.core.command('velocity', [-2.5 * 2 * math.pi, 0.0], 0.001)
+    assert frames[0] == Frame(0x02D, bytes.fromhex('00 00 20 c0 00 00 00 00'))   # -2.5 turn/s
+    loop.deliver(frames)
+    switch = loop.core.command('effort', [0.25, 0.0], 0.002)
+    assert switch[0].arbitration_id == odrive.arbitration_id(1, odrive.SET_CONTROLLER_MODE)
+    assert switch[1] == Frame(odrive.arbitration_id(1, odrive.SET_INPUT_TORQUE), bytes.fromhex('00 00 80 3e'))
+    loop.deliver(switch)
+    loop.run(0.3, command=('velocity', [1.0, -1.0]))
+    sample = loop.core.joint_state(loop.now)
+    assert sample.names == ['hip_joint', 'knee_joint']
+    assert sample.velocity[0] == pytest.approx(1.0, abs=0.05)
+    assert loop.core.motors[0].temperature == 35.0 and loop.core.motors[0].fault == ''
+    assert [f.arbitration_id for f in loop.core.disable(1.0)] == [0x027, 0x047]
