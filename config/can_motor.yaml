@@ -7,6 +7,7 @@ can_motor_driver:
       interface: socketcan     # python-can interface; tests/bench here: udp_multicast inside a netns
       channel: can0            # udp_multicast: an IPv4 group like 239.74.163.2
       bitrate: 1000000         # [bit/s] set on the link (ip link set can0 type can bitrate 1000000)
+      port: 43113              # udp_multicast only: UDP port of the group
       reopen_period: 1.0       # [s] between attempts to reopen a failed bus
       max_send_errors: 3       # consecutive send failures -> reopen
     motors:

@@ -67,6 +67,7 @@ def open_bus(config: BusConfig) -> can.BusABC:
         kwargs['bitrate'] = config.bitrate
     if config.interface == 'udp_multicast':
         kwargs['fd'] = False
+        kwargs['port'] = config.port
     if config.interface == 'virtual':
         kwargs['receive_own_messages'] = False
     bus = can.Bus(**kwargs)

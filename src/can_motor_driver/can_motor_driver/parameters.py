@@ -25,6 +25,7 @@ BUS_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('bus.channel', 'string', 'python-can channel (can0; udp_multicast: an IPv4 group 239.x.y.z)'),
     ParamSpec('bus.bitrate', 'integer', 'CAN bitrate (ignored by virtual/udp_multicast)', 10000, 1000000,
               unit='bit/s'),
+    ParamSpec('bus.port', 'integer', 'udp_multicast only: UDP port of the group', 1024, 65535),
     ParamSpec('bus.reopen_period', 'double', 'wait between attempts to reopen a failed bus', 0.05, 60.0,
               unit='s'),
     ParamSpec('bus.max_send_errors', 'integer', 'consecutive send failures before the bus is reopened', 1,
@@ -107,6 +108,7 @@ class BusConfig:
     bitrate: int
     reopen_period: float = 1.0
     max_send_errors: int = 3
+    port: int = 43113
 
 
 @dataclass(frozen=True)
@@ -129,7 +131,7 @@ def _bad(name: str, index: int, joint: str, why: str) -> ParameterValidationErro
 
 def bus_config(p: dict) -> BusConfig:
     return BusConfig(p['bus.interface'], p['bus.channel'], p['bus.bitrate'], p['bus.reopen_period'],
-                     p['bus.max_send_errors'])
+                     p['bus.max_send_errors'], p['bus.port'])
 
 
 def motor_specs(p: dict, leg: LegConfig) -> tuple[MotorSpec, ...]:
