@@ -9,6 +9,8 @@ buffer_controller:
     arm_on_free_fall: true       # a free fall seen on /imu arms the touchdown trigger (IDLE/ARMED -> FALLING)
     input_timeout: 0.05          # [s] force or joint data older than this -> zero-velocity hold, FAULT
     joint_limit_margin: 0.02     # [rad] a joint stops this far before its limit
+    command_lead_time: 0.001     # [s] plans are evaluated one control period ahead: a rate commanded
+                                 #     at a sample acts over the next period (zero-order hold)
     contact:
       force_threshold: 40.0      # [N] touchdown when the axial load rises above this
       release_threshold: 15.0    # [N] the foot counts as unloaded below this (the trigger re-arms only via reset)
@@ -29,10 +31,12 @@ buffer_controller:
       duration: 0.3              # [s]
       steepness: 10.0            # logistic k
     min_peak_force:
-      stroke: 0.2325             # [m] hip travel; 0.2325 m = the cubic's at 1.4 m/s (capped by the joint limits)
-      ramp_time: 0.03            # [s] constant-jerk rise of the deceleration
-      end_ramp_time: 0.03        # [s] constant-jerk fall at the end
-      start_velocity_ratio: 1.0  # plan start = ratio x touchdown velocity
+      stroke: 0.23               # [m] hip travel relative to the foot (the cubic's is 0.2325 m at 1.4 m/s);
+                                 #     capped by the joint limits from the touchdown pose
+      contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes (sim.yaml contact.stiffness)
+      contact_damping: 300.0     # [N s/m] foot pad damping the plan assumes (sim.yaml contact.damping)
+      end_ramp_time: 0.02        # [s] raised-cosine fall of the force to the weight at the end
+      start_time_constant: 0.0   # [s] joint spin-up at touchdown; 0 = |v| k / F_p, the fastest without overshoot
     vmc:
       stiffness: 400.0           # [N/m] virtual vertical spring at the hip
       damping: 180.0             # [N s/m] virtual damper

@@ -69,6 +69,7 @@ class ControllerConfig:
     arm_on_free_fall: bool = True
     input_timeout: float = 0.05
     joint_limit_margin: float = 0.02
+    command_lead_time: float = 0.001
     contact: ContactSettings = field(default_factory=ContactSettings)
     free_fall: FreeFallSettings = field(default_factory=FreeFallSettings)
     drop_height: float = 0.1
@@ -78,10 +79,11 @@ class ControllerConfig:
     cubic_end_acceleration: float = 3.0
     sigmoid_duration: float = 0.3
     sigmoid_steepness: float = 10.0
-    min_peak_force_stroke: float = 0.2325
-    min_peak_force_ramp_time: float = 0.03
-    min_peak_force_end_ramp_time: float = 0.03
-    min_peak_force_start_velocity_ratio: float = 1.0
+    min_peak_force_stroke: float = 0.23
+    min_peak_force_contact_stiffness: float = 1.0e5
+    min_peak_force_contact_damping: float = 300.0
+    min_peak_force_end_ramp_time: float = 0.02
+    min_peak_force_start_time_constant: float = 0.0
     vmc_stiffness: float = 400.0
     vmc_damping: float = 180.0
     vmc_duration: float = 1.0
@@ -101,7 +103,7 @@ class ControllerConfig:
         return cls(
             strategy=p['strategy'], start_phase=p['start_phase'],
             arm_on_free_fall=p['arm_on_free_fall'], input_timeout=p['input_timeout'],
-            joint_limit_margin=p['joint_limit_margin'],
+            joint_limit_margin=p['joint_limit_margin'], command_lead_time=p['command_lead_time'],
             contact=ContactSettings(
                 force_threshold=p['contact.force_threshold'],
                 release_threshold=p['contact.release_threshold'],
@@ -117,9 +119,10 @@ class ControllerConfig:
             cubic_end_acceleration=p['velocity_planning.end_acceleration'],
             sigmoid_duration=p['sigmoid.duration'], sigmoid_steepness=p['sigmoid.steepness'],
             min_peak_force_stroke=p['min_peak_force.stroke'],
-            min_peak_force_ramp_time=p['min_peak_force.ramp_time'],
+            min_peak_force_contact_stiffness=p['min_peak_force.contact_stiffness'],
+            min_peak_force_contact_damping=p['min_peak_force.contact_damping'],
             min_peak_force_end_ramp_time=p['min_peak_force.end_ramp_time'],
-            min_peak_force_start_velocity_ratio=p['min_peak_force.start_velocity_ratio'],
+            min_peak_force_start_time_constant=p['min_peak_force.start_time_constant'],
             vmc_stiffness=p['vmc.stiffness'], vmc_damping=p['vmc.damping'],
             vmc_duration=p['vmc.duration'], vmc_gravity_compensation=p['vmc.gravity_compensation'],
             none_duration=p['none.duration'])
@@ -131,15 +134,18 @@ def make_strategy(leg: LegConfig, config: ControllerConfig, kinematics: LegKinem
         return HoldStrategy(config.none_duration)
     if name == 'velocity_planning':
         return ProfileStrategy(name, kinematics, cubic_profile(config.cubic_duration,
-                                                               config.cubic_end_acceleration))
+                                                               config.cubic_end_acceleration),
+                               config.command_lead_time)
     if name == 'sigmoid':
         return ProfileStrategy(name, kinematics, sigmoid_profile(config.sigmoid_duration,
-                                                                 config.sigmoid_steepness))
+                                                                 config.sigmoid_steepness),
+                               config.command_lead_time)
     if name == 'min_peak_force':
         return ProfileStrategy(name, kinematics, min_peak_force_profile(
-            kinematics, config.min_peak_force_stroke, config.min_peak_force_ramp_time,
-            config.min_peak_force_end_ramp_time, config.min_peak_force_start_velocity_ratio,
-            leg.position_min, leg.position_max, config.joint_limit_margin))
+            kinematics, leg, config.min_peak_force_stroke, config.min_peak_force_contact_stiffness,
+            config.min_peak_force_contact_damping, config.min_peak_force_end_ramp_time,
+            config.min_peak_force_start_time_constant, config.joint_limit_margin),
+            config.command_lead_time)
     if name == 'vmc':
         supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if config.vmc_gravity_compensation else 0.0
         return VirtualModelStrategy(kinematics, config.vmc_stiffness, config.vmc_damping,

@@ -46,3 +46,64 @@ class FootPinnedMapping:
         """Planned joint angles and rates ``t`` seconds after touchdown."""
         q = self.pose(profile.displacement(t))
         return q, self.joint_rates(q, profile.velocity(t))
+
+
+class CenterOfMassModel:
+    """Height of the leg's centre of mass above the pinned foot as a function of the hip's
+    displacement, tabulated once per touchdown (uniform links: thigh and shank masses at their
+    midpoints, the hip block at the hip).
+
+    With the foot pinned the CoM moves slower than the hip (for l1 = l2 with the foot under the
+    hip, r = (m_h + 3/4 m_t + 1/4 m_s) / M times the hip height): the ground force sets the CoM's
+    motion, the joint rates set the hip's, so the impact planner works on the CoM and maps back.
+    """
+
+    def __init__(self, mapping: FootPinnedMapping, hip_mass: float, thigh_mass: float,
+                 shank_mass: float, max_descent: float, points: int = 64):
+        self.mapping = mapping
+        self.total_mass = hip_mass + thigh_mass + shank_mass
+        self._masses = (hip_mass, thigh_mass, shank_mass)
+        self.displacements = np.linspace(0.0, -max_descent, points)
+        heights = np.array([self.height_of_pose(mapping.pose(d)) for d in self.displacements])
+        self.rise = heights - heights[0]           # CoM displacement (<= 0) at each hip displacement
+        if np.any(np.diff(self.rise) >= 0.0):
+            raise ValueError('the centre of mass does not descend monotonically with the hip '
+                             'over this stroke; the impact planner cannot map it')
+        self._slopes = np.diff(self.rise) / np.diff(self.displacements)
+        # Reversed (increasing) copies for np.interp.
+        self._rise_increasing = self.rise[::-1]
+        self._disp_increasing = self.displacements[::-1]
+
+    def height_of_pose(self, q) -> float:
+        """CoM height above the foot for joint angles ``q`` (Eq. 1 geometry)."""
+        k = self.mapping.kinematics
+        hip = float(k.forward(q)[1])                       # hip above the foot
+        knee = k.l2 * float(np.cos(q[0] + q[1]))           # knee above the foot
+        m_h, m_t, m_s = self._masses
+        return (m_h * hip + m_t * 0.5 * (hip + knee) + m_s * 0.5 * knee) / self.total_mass
+
+    @property
+    def max_com_descent(self) -> float:
+        return float(-self.rise[-1])
+
+    def com_descent(self, hip_descent: float) -> float:
+        """CoM descent (m, >= 0) for a hip descent (m, >= 0) relative to the foot."""
+        return float(-np.interp(-hip_descent, self._disp_increasing, self._rise_increasing))
+
+    def hip_displacement(self, com_displacement: float) -> tuple[float, float]:
+        """(hip displacement, d(com)/d(hip)) for a CoM displacement (both z up, relative to the foot)."""
+        rise = self.rise
+        if com_displacement >= 0.0:
+            return 0.0, float(self._slopes[0])
+        if com_displacement <= rise[-1]:
+            return float(self.displacements[-1]), float(self._slopes[-1])
+        # rise is decreasing: find the segment by bisection (fast for 64 points).
+        low, high = 0, len(rise) - 1
+        while high - low > 1:
+            middle = (low + high) // 2
+            if rise[middle] >= com_displacement:
+                low = middle
+            else:
+                high = middle
+        slope = float(self._slopes[low])
+        return float(self.displacements[low] + (com_displacement - rise[low]) / slope), slope

@@ -8,7 +8,6 @@ positive distance). Before 0 a plan reads as its start, after ``duration`` as it
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 
 class HipProfile:
@@ -137,112 +136,187 @@ class SigmoidProfile(HipProfile):
         return self.touchdown_velocity * (t - integral_n)
 
 
-@dataclass(frozen=True)
-class _JerkSegment:
-    start: float
-    acceleration: float
-    jerk: float
-    velocity: float
-    displacement: float
+_BLEND_MOMENT = 0.25 + 1.0 / math.pi ** 2      # ∫0^1 u b(u) du for b(u) = (1 - cos(pi u)) / 2
 
 
 class MinPeakForceProfile(HipProfile):
     """The planner that minimises the peak contact force for a given hip stroke.
 
-    The contact force on the hip mass m is m (g + a(t)); its peak is smallest when the upward
-    acceleration a(t) is CONSTANT, a = v_r² / (2 d), using the whole available stroke d (the lower
-    bound W + m v_r² / (2 d)). A step in a(t) would ring the foot's contact spring, so a(t) rises
-    and falls with constant jerk over ``ramp_time``/``end_ramp_time`` (a trapezoid). For an
-    undamped contact of natural period T_n a ramp lasting T_n leaves no residual oscillation.
+    Physics: the ground force F sets the motion of the leg's centre of mass (CoM),
+    M z̈_cm = F - M g, and its peak over a stop from |v_r| within a CoM stroke d is smallest for a
+    CONSTANT deceleration, F = W + M v_r² / (2 d). The joint rates only set the hip's (and so the
+    CoM's) motion relative to the foot, while the foot pad (stiffness k, damping c) turns the foot's
+    motion into force: F = k δ + c δ̇ for a pad compression δ. So the plan is made for δ(t):
 
-    Given the ramps, the plateau length follows from the stroke: the hip travel of any deceleration
-    pulse that stops v_r is |v_r| times the pulse's time centroid, d = |v_r| t̄, which is a quadratic
-    in the plateau length. If the stroke is too short for the ramps they are shortened together.
+    * start: δ = δ_p - (δ_p + β t) e^{-λt} with δ(0) = 0 and δ̇(0) = |v_r| (the foot arrives at
+      full speed). The CoM rate relative to the foot, ṙ = ż_cm + δ̇, is then ZERO at touchdown:
+      the joints start from rest (no velocity step for the knee motor) and spin up as the pad stops
+      the foot. λ = |v_r| / δ_p (β = 0) is the fastest start without force overshoot;
+      ``start_time_constant`` > 0 sets a slower λ (the force then overshoots the plateau);
+    * plateau: δ = δ_p = F_p / k, a constant force F_p (constant CoM deceleration) with no ringing,
+      since the pad's motion is planned rather than excited;
+    * end: δ blends to the static δ_g = W / k with a raised cosine over ``end_ramp_time`` (force and
+      its rate continuous).
+
+    F_p and the plateau length come from two conditions, closed-form in the pulse's moments: the
+    impulse ∫ (F - W) dt = M |v_r| stops the CoM, and ∫ t (F - W) dt = M d (the CoM travel of a
+    stopping pulse is |v_r| times its time centroid) uses the stroke. F_p is found by bisection.
+    The hip rate relative to the foot is S = ṙ / (dr/dh), through ``com_model``.
     """
 
-    def __init__(self, touchdown_velocity: float, stroke: float, ramp_time: float = 0.03,
-                 end_ramp_time: float | None = None):
-        self.touchdown_velocity = _check_touchdown(touchdown_velocity)
+    def __init__(self, touchdown_velocity: float, stroke: float, com_model, gravity: float,
+                 contact_stiffness: float, contact_damping: float, end_ramp_time: float = 0.02,
+                 start_time_constant: float = 0.0):
+        self.touchdown_velocity = v = _check_touchdown(touchdown_velocity)
         if not stroke > 0.0:
             raise ValueError(f'stroke must be positive, got {stroke}')
-        if ramp_time < 0.0 or (end_ramp_time is not None and end_ramp_time < 0.0):
-            raise ValueError('ramp times must not be negative')
-        speed = -self.touchdown_velocity
-        centroid = float(stroke) / speed
-        t1 = float(ramp_time)
-        t3 = float(ramp_time if end_ramp_time is None else end_ramp_time)
-        plateau = self._plateau(t1, t3, centroid)
-        if plateau is None:
-            # The pulse with no plateau has its centroid at (2 t1² + 3 t1 t3 + t3²) / (3 (t1 + t3)),
-            # linear in a common scale of (t1, t3): shrink both to hit the required centroid.
-            scale = centroid / self._centroid(t1, t3, 0.0)
-            t1, t3, plateau = t1 * scale, t3 * scale, 0.0
-        self.ramp_time, self.end_ramp_time, self.plateau_time = t1, t3, plateau
-        self.duration = t1 + plateau + t3
-        self.peak_acceleration = speed / (t1 / 2.0 + plateau + t3 / 2.0)
-        self._segments = self._build(t1, plateau, t3)
+        if contact_stiffness <= 0.0 or contact_damping < 0.0 or end_ramp_time < 0.0:
+            raise ValueError('contact stiffness must be positive, damping and ramp time not negative')
+        self.com_model = com_model
+        self.mass = M = float(com_model.total_mass)
+        self.gravity = g = float(gravity)
+        self.k, self.c = float(contact_stiffness), float(contact_damping)
+        self.hip_stroke = float(stroke)
+        self.com_stroke = float(com_model.com_descent(stroke))
+        self.start_time_constant = float(start_time_constant)
+        self.weight = M * g
+        self.delta_static = self.weight / self.k
+        speed = -v
+        t3 = float(end_ramp_time)
+        for _ in range(30):
+            solution = self._solve(speed, t3)
+            if solution is not None:
+                break
+            t3 *= 0.5            # stroke too short for the end ramp: shorten it
+        else:
+            raise ValueError(f'no plan stops {speed:.3f} m/s within a CoM stroke of {self.com_stroke:.4f} m')
+        self.plateau_force, self.plateau_end = solution
+        self.end_ramp_time = t3
+        self.duration = self.plateau_end + t3
+        self._end_com = self._com_state(self.duration)
+        self._end_hip = self._hip(self.duration)
 
-    @staticmethod
-    def _centroid(t1: float, t3: float, t2: float) -> float:
-        area = t1 / 2.0 + t2 + t3 / 2.0
-        moment = t1 * t1 / 3.0 + t2 * (t1 + t2 / 2.0) + t3 / 2.0 * (t1 + t2 + t3 / 3.0)
-        return moment / area
+    # -- planning ----------------------------------------------------------------------------------
+    def _start_terms(self, force: float, speed: float):
+        delta_p = force / self.k
+        rate = 1.0 / self.start_time_constant if self.start_time_constant > 0.0 else speed / delta_p
+        beta = rate * delta_p - speed
+        e1 = delta_p / rate + beta / rate ** 2               # ∫ (δ_p - δ_A)
+        e2 = delta_p / rate ** 2 + 2.0 * beta / rate ** 3    # ∫ s (δ_p - δ_A)
+        return delta_p, rate, beta, e1, e2
 
-    @staticmethod
-    def _plateau(t1: float, t3: float, centroid: float) -> float | None:
-        # moment - centroid * area = 0, quadratic in the plateau t2.
-        b = t1 + t3 / 2.0 - centroid
-        c = t1 * t1 / 3.0 + t1 * t3 / 2.0 + t3 * t3 / 6.0 - centroid * (t1 + t3) / 2.0
-        discriminant = b * b - 2.0 * c
-        if discriminant < 0.0:
+    def _plateau_end(self, force: float, speed: float, t3: float) -> tuple[float, tuple]:
+        M, k, c = self.mass, self.k, self.c
+        terms = self._start_terms(force, speed)
+        # Impulse: (F_p - W)(T_c + t3/2) - k E1 + c δ_g = M |v_r|.
+        t_c = (M * speed + k * terms[3] - c * self.delta_static) / (force - self.weight) - t3 / 2.0
+        return t_c, terms
+
+    def _com_travel(self, force: float, speed: float, t3: float) -> float | None:
+        M, k, c, W = self.mass, self.k, self.c, self.weight
+        t_c, (delta_p, rate, beta, e1, e2) = self._plateau_end(force, speed, t3)
+        if t_c < 0.0:
             return None
-        root = -b + math.sqrt(discriminant)
-        return root if root >= 0.0 else None
+        T = t_c + t3
+        dg = self.delta_static
+        moment = (k * (delta_p * T * T / 2.0 - e2)
+                  + k * (dg - delta_p) * t3 * (t_c / 2.0 + t3 * _BLEND_MOMENT)
+                  + c * (T * dg - (delta_p * T - e1 + (dg - delta_p) * t3 / 2.0))
+                  - W * T * T / 2.0)
+        return moment / M
 
-    def _build(self, t1: float, t2: float, t3: float) -> list[_JerkSegment]:
-        peak = self.peak_acceleration
-        pieces = [(t1, 0.0, peak / t1 if t1 > 0 else 0.0), (t2, peak, 0.0),
-                  (t3, peak, -peak / t3 if t3 > 0 else 0.0)]
-        segments, start, v, x = [], 0.0, self.touchdown_velocity, 0.0
-        for length, a0, jerk in pieces:
-            if length <= 0.0:
-                continue
-            segments.append(_JerkSegment(start, a0, jerk, v, x))
-            v, x = (v + a0 * length + jerk * length ** 2 / 2.0,
-                    x + v * length + a0 * length ** 2 / 2.0 + jerk * length ** 3 / 6.0)
-            start += length
-        return segments
+    def _solve(self, speed: float, t3: float):
+        W, M, d = self.weight, self.mass, self.com_stroke
+        bound = M * speed ** 2 / (2.0 * d)
+        low, high = W + 0.5 * bound, W + 50.0 * bound
+        travel_high = self._com_travel(high, speed, t3)
+        if travel_high is None or travel_high > d:
+            return None
+        for _ in range(60):
+            middle = 0.5 * (low + high)
+            travel = self._com_travel(middle, speed, t3)
+            if travel is not None and travel > d:
+                low = middle               # too much travel: push harder
+            else:
+                high = middle
+        force = high
+        t_c, terms = self._plateau_end(force, speed, t3)
+        if t_c < 0.0:
+            return None
+        self._delta_p, self._rate, self._beta = terms[0], terms[1], terms[2]
+        return force, t_c
 
-    def _segment(self, t: float) -> tuple[_JerkSegment, float]:
-        chosen = self._segments[0]
-        for segment in self._segments:
-            if t >= segment.start:
-                chosen = segment
-        return chosen, t - chosen.start
+    # -- the planned motion --------------------------------------------------------------------------
+    def _pad(self, t: float) -> tuple[float, float, float, float]:
+        """Pad compression δ, its rate, ∫0^t δ and ∫0^t∫ δ."""
+        dp, lam, beta = self._delta_p, self._rate, self._beta
+        e = math.exp(-lam * t)
+        delta = dp - (dp + beta * t) * e
+        rate = (lam * (dp + beta * t) - beta) * e
+        integral = dp * t - (dp * (1.0 - e) / lam + beta * (1.0 - e * (1.0 + lam * t)) / lam ** 2)
+        double = (dp * t * t / 2.0 - dp / lam * (t - (1.0 - e) / lam)
+                  - beta / lam ** 2 * (t - (2.0 * (1.0 - e) - lam * t * e) / lam))
+        t3, span = self.end_ramp_time, self.delta_static - dp
+        if t3 > 0.0 and t > self.plateau_end:
+            s = t - self.plateau_end
+            if s < t3:
+                u = s / t3
+                delta += span * (1.0 - math.cos(math.pi * u)) / 2.0
+                rate += span * math.pi / (2.0 * t3) * math.sin(math.pi * u)
+                integral += span * t3 * (u - math.sin(math.pi * u) / math.pi) / 2.0
+                double += span * t3 * t3 / 2.0 * (u * u / 2.0 + (math.cos(math.pi * u) - 1.0) / math.pi ** 2)
+            else:
+                after = s - t3
+                delta += span
+                integral += span * (t3 / 2.0 + after)
+                double += span * (t3 * t3 / 2.0 * (0.5 - 2.0 / math.pi ** 2) + t3 / 2.0 * after
+                                  + after * after / 2.0)
+        return delta, rate, integral, double
 
-    @property
-    def jerk(self) -> float:
-        """Jerk of the start ramp (m/s³)."""
-        return self.peak_acceleration / self.ramp_time if self.ramp_time > 0 else math.inf
+    def _com_state(self, t: float) -> tuple[float, float]:
+        """CoM displacement and velocity relative to the (moving, then pinned) foot: r - r0, ṙ."""
+        v, g, M, k, c = self.touchdown_velocity, self.gravity, self.mass, self.k, self.c
+        delta, rate, integral, double = self._pad(t)
+        com_velocity = v + (k * integral + c * delta) / M - g * t
+        com_displacement = v * t + (k * double + c * integral) / M - g * t * t / 2.0
+        # The foot sinks by δ into the pad: relative to the foot the CoM moves by Δz_cm + δ.
+        return com_displacement + delta, com_velocity + rate
+
+    def _hip(self, t: float) -> tuple[float, float]:
+        relative, relative_rate = self._com_state(t)
+        hip, slope = self.com_model.hip_displacement(relative)
+        return hip, relative_rate / slope
+
+    def contact_force(self, t: float) -> float:
+        """Planned ground force k δ + c δ̇ (N)."""
+        if t >= self.duration:
+            return self.weight
+        delta, rate, _, _ = self._pad(max(t, 0.0))
+        return self.k * delta + self.c * rate
 
     def velocity(self, t: float) -> float:
-        if t <= 0.0:
-            return self.touchdown_velocity
-        if t >= self.duration:
+        """Planned hip velocity relative to the foot (0 at touchdown: the joints start at rest)."""
+        if t <= 0.0 or t >= self.duration:
             return 0.0
-        s, u = self._segment(t)
-        return s.velocity + s.acceleration * u + s.jerk * u * u / 2.0
+        return self._hip(t)[1]
 
-    def acceleration(self, t: float) -> float:
-        if t < 0.0 or t > self.duration:
-            return 0.0
-        s, u = self._segment(t)
-        return s.acceleration + s.jerk * u
+    def acceleration(self, t: float, step: float = 1e-5) -> float:
+        t0, t1 = max(0.0, t - step), min(self.duration, t + step)
+        return (self.velocity(t1) - self.velocity(t0)) / (t1 - t0) if t1 > t0 else 0.0
 
     def displacement(self, t: float) -> float:
+        if t <= 0.0:
+            return 0.0
+        if t >= self.duration:
+            return self._end_hip[0]
+        return self._hip(t)[0]
+
+    def com_velocity(self, t: float) -> float:
+        """Planned CoM velocity in the world (z up)."""
         t = min(max(t, 0.0), self.duration)
-        s, u = self._segment(t)
-        return s.displacement + s.velocity * u + s.acceleration * u * u / 2.0 + s.jerk * u ** 3 / 6.0
+        v, g, M, k, c = self.touchdown_velocity, self.gravity, self.mass, self.k, self.c
+        delta, rate, integral, double = self._pad(t)
+        return v + (k * integral + c * delta) / M - g * t
 
 
 def constant_deceleration_bound(mass: float, gravity: float, touchdown_speed: float,

@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from .joint_mapping import FootPinnedMapping
+from .joint_mapping import CenterOfMassModel, FootPinnedMapping
 from .kinematics import LegKinematics, UnreachableError
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
 
@@ -64,8 +64,12 @@ class ProfileStrategy(Strategy):
     """
 
     def __init__(self, name: str, kinematics: LegKinematics,
-                 make_profile: Callable[[float, np.ndarray, FootPinnedMapping], HipProfile]):
+                 make_profile: Callable[[float, np.ndarray, FootPinnedMapping], HipProfile],
+                 command_lead_time: float = 0.0):
         self.name = name
+        # A rate commanded at sample t acts over the next control period: evaluate the plan that
+        # much ahead so the realised motion is on time (zero-order hold + velocity-loop delay).
+        self.command_lead_time = command_lead_time
         self.kinematics = kinematics
         self._make_profile = make_profile
         self.profile: HipProfile | None = None
@@ -79,7 +83,7 @@ class ProfileStrategy(Strategy):
 
     def step(self, t, position, velocity):
         profile, mapping = self.profile, self.mapping
-        elapsed = t - self._t0
+        elapsed = t - self._t0 + self.command_lead_time
         if elapsed >= profile.duration:
             return StrategyStep((0.0, 0.0), 0.0, True)
         hip_velocity = profile.velocity(elapsed)
@@ -168,15 +172,16 @@ def sigmoid_profile(duration: float, steepness: float):
     return lambda v, position, mapping: SigmoidProfile(v, duration, steepness)
 
 
-def min_peak_force_profile(kinematics: LegKinematics, stroke: float, ramp_time: float,
-                           end_ramp_time: float, start_velocity_ratio: float,
-                           position_min, position_max, margin: float):
-    """The planner: the configured stroke, capped by what the joint limits allow from this pose."""
+def min_peak_force_profile(kinematics: LegKinematics, leg, stroke: float, contact_stiffness: float,
+                           contact_damping: float, end_ramp_time: float, start_time_constant: float,
+                           margin: float):
+    """The planner: the configured hip stroke, capped by what the joint limits allow from this pose."""
     def make(v, position, mapping):
-        allowed = available_stroke(kinematics, position, position_min, position_max, margin)
+        allowed = available_stroke(kinematics, position, leg.position_min, leg.position_max, margin)
         usable = min(stroke, allowed)
-        if usable <= 1e-4:
-            usable = 1e-4
-        start = v * start_velocity_ratio if start_velocity_ratio > 0 else v
-        return MinPeakForceProfile(start, usable, ramp_time, end_ramp_time)
+        if usable < 1e-3:
+            raise ValueError(f'only {allowed * 1000:.1f} mm of hip travel left before a joint limit')
+        com = CenterOfMassModel(mapping, leg.hip_mass, leg.thigh_mass, leg.shank_mass, usable)
+        return MinPeakForceProfile(v, usable, com, leg.gravity, contact_stiffness, contact_damping,
+                                   end_ramp_time, start_time_constant)
     return make
