@@ -31,7 +31,7 @@ buffer_controller:
       duration: 0.3              # [s]
       steepness: 10.0            # logistic k
     min_peak_force:
-      stroke: 0.23               # [m] hip travel relative to the foot (the cubic's is 0.2325 m at 1.4 m/s);
+      stroke: 0.228              # [m] hip travel relative to the foot (the cubic plans 0.2325 m at 1.4 m/s);
                                  #     capped by the joint limits from the touchdown pose
       contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes (sim.yaml contact.stiffness)
       contact_damping: 300.0     # [N s/m] foot pad damping the plan assumes (sim.yaml contact.damping)

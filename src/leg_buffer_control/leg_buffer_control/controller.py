@@ -79,7 +79,7 @@ class ControllerConfig:
     cubic_end_acceleration: float = 3.0
     sigmoid_duration: float = 0.3
     sigmoid_steepness: float = 10.0
-    min_peak_force_stroke: float = 0.23
+    min_peak_force_stroke: float = 0.228
     min_peak_force_contact_stiffness: float = 1.0e5
     min_peak_force_contact_damping: float = 300.0
     min_peak_force_end_ramp_time: float = 0.02

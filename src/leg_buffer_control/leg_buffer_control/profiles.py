@@ -47,7 +47,7 @@ class CubicProfile(HipProfile):
 
     Solving the four conditions: d = v_r, c = 0, a = a_end/T² + 2 v_r/T³, b = -3 v_r/T² - a_end/T.
     With T = 0.3 s and a_end = 3 m/s² this is Eq. 12: a = 100/3 + 2000/27 v_r, b = -(10 + 100/3 v_r).
-    It is monotone (S' >= 0 on [0, T]) when v_r <= -a_end T / 2 (tested).
+    It is monotone (S' >= 0 on [0, T]) exactly when b >= 0, i.e. v_r <= -a_end T / 3 (tested).
     """
 
     def __init__(self, touchdown_velocity: float, duration: float = 0.3, end_acceleration: float = 3.0):
@@ -226,7 +226,8 @@ class MinPeakForceProfile(HipProfile):
         return moment / M
 
     def _solve(self, speed: float, t3: float):
-        W, M, d = self.weight, self.mass, self.com_stroke
+        # The CoM travels its stroke relative to the foot plus the pad's static sinking δ_g.
+        W, M, d = self.weight, self.mass, self.com_stroke + self.delta_static
         bound = M * speed ** 2 / (2.0 * d)
         low, high = W + 0.5 * bound, W + 50.0 * bound
         travel_high = self._com_travel(high, speed, t3)
