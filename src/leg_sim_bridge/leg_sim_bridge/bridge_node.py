@@ -9,6 +9,7 @@ clock. Services ~/drop and ~/reset; health on /diagnostics.
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections import deque
 
@@ -89,18 +90,26 @@ class LegSimBridge(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
 
-        period = self.sim.time_step / p['realtime_factor']
-        self._pacer = Pacer(period)
+        # One lock around the rig and the command state: the executor thread steps in lockstep,
+        # the pacing thread in realtime mode and while free-running.
+        self._lock = threading.Lock()
+        self._pacer = Pacer(self.sim.time_step / p['realtime_factor'])
         self._handshake = Handshake(p['lockstep.timeout'], p['lockstep.resync_quiet'])
         self._publish(self.rig.reset())
+        self._handshake.published(time.monotonic())
         if self.mode == LOCKSTEP:
-            self._handshake.published(time.monotonic())
             check = min(p['lockstep.timeout'] / 4.0, 0.01)
             self._check_timer = self.create_timer(check, self._on_check, clock=self._steady)
-            self._pace_timer = self.create_timer(period, self._on_pace, clock=self._steady)
-            self._pace_timer.cancel()            # only while free-running
-        else:
-            self._pace_timer = self.create_timer(period, self._on_pace, clock=self._steady)
+        self._running = True
+        self._pacing = threading.Event()
+        if self.mode != LOCKSTEP:
+            self._pacer.start(time.monotonic())
+            self._pacing.set()
+        # Wall-clock pacing in a thread of its own: an rclpy timer shares the executor with the
+        # subscriptions and wakes up to ~1 ms late under load; sleeping to an absolute deadline
+        # keeps the step jitter to the scheduler's.
+        self._pace_thread = threading.Thread(target=self._pace_loop, name='pacer', daemon=True)
+        self._pace_thread.start()
         self.get_logger().info(
             f'{self.mode} at {1.0 / self.sim.time_step:.0f} Hz, drop height '
             f'{self.sim.drop_height * 1000:.0f} mm, contact k={self.sim.contact_stiffness:g} N/m '
@@ -175,6 +184,10 @@ class LegSimBridge(Node):
         self._step_rate.tick(time.monotonic())
 
     def _on_command(self, mode: str, message: Float64MultiArray) -> None:
+        with self._lock:
+            self._take_command(mode, message)
+
+    def _take_command(self, mode: str, message: Float64MultiArray) -> None:
         try:
             command = self.validator.check(mode, message.data)
         except CommandRejected as error:
@@ -192,36 +205,48 @@ class LegSimBridge(Node):
                 self._handshake.published(time.monotonic())
 
     def _on_check(self) -> None:
-        transition = self._handshake.on_tick(time.monotonic())
-        if transition == FREE_RUN:
-            self.get_logger().warning(
-                f'no command for {self._handshake.timeout:g} s: free-running on the wall clock '
-                '(lockstep resumes when commands come)')
-            self._pacer.start(time.monotonic())
-            self._pace_timer.reset()
-        elif transition == LOCKSTEP:
-            self._pace_timer.cancel()
-            self.get_logger().info('commands are back: lockstep')
-            self._advance()
-            self._handshake.published(time.monotonic())
+        with self._lock:
+            transition = self._handshake.on_tick(time.monotonic())
+            if transition == FREE_RUN:
+                self.get_logger().warning(
+                    f'no command for {self._handshake.timeout:g} s: free-running on the wall '
+                    'clock (lockstep resumes when commands come)')
+                self._pacer.start(time.monotonic())
+                self._pacing.set()
+            elif transition == LOCKSTEP:
+                self._pacing.clear()
+                self.get_logger().info('commands are back: lockstep')
+                self._advance()
+                self._handshake.published(time.monotonic())
+            elif self._handshake.state != FREE_RUN:
+                self._pacing.clear()
 
-    def _on_pace(self) -> None:
-        if self.mode == LOCKSTEP and self._handshake.state != FREE_RUN:
-            self._pace_timer.cancel()
-            return
-        now = time.monotonic()
-        for _ in range(self._pacer.due(now)):
-            self._latencies.append(time.monotonic() - self._pacer.scheduled())
-            self._advance()
-            self._pacer.took()
+    def _pace_loop(self) -> None:
+        while self._running:
+            if not self._pacing.wait(0.05):
+                continue
+            deadline = self._pacer.scheduled()
+            remaining = deadline - time.monotonic()
+            if remaining > 0.0:
+                time.sleep(remaining)
+            with self._lock:
+                if not (self._running and self._pacing.is_set()):
+                    continue
+                now = time.monotonic()
+                if self._pacer.due(now) == 0:
+                    continue
+                self._latencies.append(now - self._pacer.scheduled())
+                self._advance()
+                self._pacer.took()
 
     # -- services -----------------------------------------------------------------------------
     def _hold_until_commanded(self) -> None:
         self._command_mode, self._command = 'velocity', np.zeros(2)
 
     def _on_drop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        sample = self.rig.drop()
-        self._hold_until_commanded()
+        with self._lock:
+            sample = self.rig.drop()
+            self._hold_until_commanded()
         response.success = True
         response.message = (f'released at t={sample.time:.3f} s with the foot '
                             f'{sample.foot_height * 1000:.1f} mm above the ground')
@@ -229,8 +254,9 @@ class LegSimBridge(Node):
         return response
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        sample = self.rig.reset()
-        self._hold_until_commanded()
+        with self._lock:
+            sample = self.rig.reset()
+            self._hold_until_commanded()
         response.success = True
         response.message = f'standing at the start pose at t={sample.time:.3f} s'
         self.get_logger().info(response.message)
@@ -246,6 +272,10 @@ class LegSimBridge(Node):
                 'step_jitter_max_ms': float(values.max()), 'jitter_samples': len(values)}
 
     def _health(self) -> list[StatusReport]:
+        with self._lock:
+            return self._collect_health()
+
+    def _collect_health(self) -> list[StatusReport]:
         now = time.monotonic()
         state = self._handshake.state if self.mode == LOCKSTEP else 'realtime'
         physics_values = {'mode': self.mode, 'state': state, 'sim_time': self.rig.time,
@@ -273,6 +303,9 @@ class LegSimBridge(Node):
         return [physics, commands, load_cell]
 
     def on_shutdown(self) -> None:
+        self._running = False
+        self._pacing.set()
+        self._pace_thread.join(timeout=2.0)
         jitter = self.jitter()
         if jitter:   # the context is gone by now: no rosout, plain stderr
             print(f'[{NODE_NAME}] step jitter: ' + ', '.join(f'{k}={v:.3g}' for k, v in
