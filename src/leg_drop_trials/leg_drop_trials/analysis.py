@@ -131,10 +131,23 @@ def butter_lowpass_zero_phase(t: np.ndarray, x: np.ndarray, cutoff_hz: float) ->
     return run(run(x)[::-1])[::-1], fc
 
 
-def _first_crossing(series: Series, threshold: float, after: float = -math.inf) -> float | None:
-    mask = (series.v > threshold) & (series.t >= after)
-    index = np.flatnonzero(mask)
-    return float(series.t[index[0]]) if len(index) else None
+MIN_FLIGHT = 0.02   # [s] unloaded at least this long before a touchdown (a free fall, not a glitch)
+
+
+def _first_crossing(series: Series, threshold: float, min_flight: float = MIN_FLIGHT) -> float | None:
+    """First rising crossing of ``threshold`` after at least ``min_flight`` below it (a recording may
+    start with the leg standing, before the drop lifts it: that contact is not the touchdown)."""
+    above = series.v > threshold
+    flight_start = None
+    for i in range(len(above)):
+        if not above[i]:
+            if flight_start is None:
+                flight_start = series.t[i]
+        else:
+            if flight_start is not None and series.t[i] - flight_start >= min_flight:
+                return float(series.t[i])
+            flight_start = None
+    return None
 
 
 def _value_at(series: Series, t: float) -> np.ndarray:

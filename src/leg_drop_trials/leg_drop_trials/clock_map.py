@@ -1,9 +1,10 @@
-"""Map a message's wall-clock receive time to the simulation time of that moment.
+"""Map a message's wall-clock DDS timestamp to the simulation time of that moment.
 
-Under ``use_sim_time`` the recorder stamps each message with the sim time at which it arrived (like
+Under ``use_sim_time`` the recorder stamps each message with the sim time of its moment (like
 ``ros2 bag record --use-sim-time``). The callback may run late (the recorder is not in the control loop),
-so "now" at callback time would be wrong; instead every message keeps its DDS receive time and is
-mapped through the history of /clock arrivals: sim time = the last /clock received at or before it.
+so "now" at callback time would be wrong; instead every message keeps its DDS source timestamp and is
+mapped through the history of /clock messages keyed the same way: sim time = the last /clock sent at or
+before it. All nodes of a sim trial share the machine's clock, so the order is causal.
 """
 from __future__ import annotations
 

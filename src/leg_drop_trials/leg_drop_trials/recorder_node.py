@@ -3,8 +3,8 @@
 Subscriptions are generic (``raw=True``): the bytes received are stored unchanged. A topic is subscribed
 when its first publisher appears, with QoS that matches it (reliable unless a publisher is best effort or
 ``sensor_data_qos``; transient-local when every publisher is, so latched state like the phase arrives).
-Receive time: the DDS reception time (wall), or under ``use_sim_time`` the sim time at that moment
-(``clock_map``). On SIGINT/SIGTERM the queues are drained and the bag closed (``on_shutdown``).
+Log time: the DDS reception time (wall clock), or under ``use_sim_time`` the sim time of the /clock last
+published before the message was sent (``clock_map``, keyed by DDS source timestamps). On SIGINT/SIGTERM the queues are drained and the bag closed (``on_shutdown``).
 """
 from __future__ import annotations
 
@@ -85,8 +85,8 @@ class TrialRecorder(Node):
         self._custom = trial_custom_data(
             p['trial.strategy'], p['trial.drop_height'], p['trial.description'], metadata,
             extra={'recorder.use_sim_time': str(self._sim_time).lower(),
-                   'recorder.receive_time': 'sim time of arrival (/clock)' if self._sim_time
-                   else 'DDS reception time (wall clock)',
+                   'recorder.log_time': 'sim time: the /clock last published before the message was sent'
+                   if self._sim_time else 'DDS reception time (wall clock)',
                    'recorder.publish_time': 'header.stamp where the type has a Header, else receive time'})
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self._store = typestore_with([t for t in self._wanted.values() if t] + [METADATA_TYPE],
@@ -157,18 +157,22 @@ class TrialRecorder(Node):
 
     # --- writing -------------------------------------------------------------------------------
     def _on_message(self, topic: str, data: bytes, info: dict, record: bool = True) -> None:
-        wall = int(info.get('received_timestamp') or 0) or time.time_ns()
+        received = int(info.get('received_timestamp') or 0) or time.time_ns()
         self._rate.tick(time.monotonic())
-        if topic == '/clock' and self._sim_time:
+        if not self._sim_time:
+            if record:
+                self._write(topic, received, data)
+            return
+        # Sim time: key everything by the DDS *source* timestamp (same machine clock for all nodes of
+        # a sim trial), so a message maps to the /clock last published before it was sent. In lockstep
+        # that is exactly its step, however late the recorder takes it.
+        sent = int(info.get('source_timestamp') or 0) or received
+        if topic == '/clock':
             sim = stamp_ns(data)
             if sim is not None:
-                self._clock_map.add(wall, sim)
-        if not record:
-            pass
-        elif not self._sim_time:
-            self._write(topic, wall, data)
-        else:
-            self._pending.append((wall, topic, data))
+                self._clock_map.add(sent, sim)
+        if record:
+            self._pending.append((sent, topic, data))
         if self._pending:
             self._write_mapped(force=False)
 
