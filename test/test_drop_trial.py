@@ -1,0 +1,128 @@
+"""drop_trial end to end through every process (sim bridge, force sensor driver, buffer controller,
+trial recorder): complete bags readable by an independent reader (mcap + mcap_ros2), velocity planning
+below no buffer, report and figures written, and the in-process fast path within 2 % of the node set."""
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+STRATEGIES = ('none', 'velocity_planning')
+
+
+@pytest.fixture(scope='module')
+def node_run(tmp_path_factory):
+    from leg_common.testing import clean_shared_memory, next_domain_id, ros_env
+
+    folder = tmp_path_factory.mktemp('drop_trial')
+    domain = next_domain_id()
+    next_domain_id()   # the second parallel trial uses domain + 1
+    env = ros_env(domain, folder / 'ros_log')
+    result = subprocess.run(
+        ['drop_trial', '--strategies', ','.join(STRATEGIES), '--jobs', '2', '--domain-base', str(domain),
+         '--output', str(folder)], env=env, capture_output=True, text=True, timeout=300)
+    clean_shared_memory()
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    runs = list(folder.glob('*_drop_trial'))
+    assert len(runs) == 1
+    return runs[0], result.stdout
+
+
+def read_independently(bag_dir):
+    """(metadata, {topic: [(log_time, publish_time, decoded)]}) with mcap + mcap_ros2, not rosbags."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    metadata = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    by_topic = {}
+    with open(bag_dir / metadata['relative_file_paths'][0], 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            by_topic.setdefault(channel.topic, []).append((message.log_time, message.publish_time, decoded))
+    return metadata, by_topic
+
+
+def test_bags_complete_and_readable(node_run):
+    run_dir, output = node_run
+    bags = sorted(p for p in run_dir.iterdir() if (p / 'metadata.yaml').exists())
+    assert [b.name.split('_', 1)[1] for b in bags] == sorted(f'{s}_100mm' for s in STRATEGIES)
+    for bag in bags:
+        metadata, by_topic = read_independently(bag)
+        counts = {t['topic_metadata']['name']: t['message_count'] for t in metadata['topics_with_message_count']}
+        for topic, count in counts.items():
+            assert len(by_topic.get(topic, [])) == count, (bag.name, topic)
+        assert metadata['message_count'] == sum(counts.values())
+        custom = metadata['custom_data']
+        strategy = bag.name.split('_', 1)[1].rsplit('_', 1)[0]
+        assert custom['trial.strategy'] == strategy
+        parameters = json.loads(custom['trial.parameters'])
+        assert parameters['buffer_controller']['strategy'] == strategy
+        assert parameters['leg']['leg.hip_mass'] == 8.0
+        # Nothing lost during the trial: every sim step from the drop to the end is in the bag.
+        for topic in ('/sim/foot_contact_wrench', '/joint_states', '/foot_force', '/imu', '/sim/hip_odometry'):
+            stamps = np.array(sorted(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                                     for _, _, m in by_topic[topic]))
+            assert len(stamps) > 1000, (bag.name, topic)
+            steps = np.round(np.diff(stamps) / 0.001).astype(int)
+            assert np.all(steps[-1000:] == 1), (bag.name, topic, np.unique(steps[-1000:]))
+        phases = [m.data for _, _, m in by_topic['/buffer_controller/phase']]
+        assert 'BUFFERING' in phases, phases
+    assert 'nodes connected' in output and 'released at' in output   # progress was shown
+
+
+def test_report_and_velocity_planning_below_no_buffer(node_run):
+    run_dir, output = node_run
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    peaks = {t['strategy']: t['peak_force'] for t in summary['trials']}
+    assert set(peaks) == set(STRATEGIES)
+    assert peaks['velocity_planning'] < peaks['none']
+    velocity = next(t for t in summary['trials'] if t['strategy'] == 'velocity_planning')
+    for key in ('peak_force_W', 'peak_force_vs_none', 'peak_hip_acceleration_g', 'peak_knee_torque',
+                'hip_travel', 'knee_stroke', 'settle_time', 'detection_latency_phase', 'lower_bound',
+                'ratio_to_bound'):
+        assert velocity[key] is not None, key
+    assert velocity['ratio_to_bound'] >= 1.0           # no strategy beats physics
+    report = (run_dir / 'report.md').read_text()
+    for figure in ('contact_force.png', 'knee_torque.png', 'hip_velocity.png', 'knee_velocity.png'):
+        assert (run_dir / figure).stat().st_size > 10_000, figure
+        assert f']({figure})' in report
+    assert '0.671' in report and 'velocity_planning' in output   # paper's numbers, table printed
+
+
+def test_inprocess_matches_node_set_within_two_percent(node_run):
+    from leg_drop_trials.inprocess import run_trial
+
+    run_dir, _ = node_run
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    for trial in summary['trials']:
+        fast = run_trial(trial['strategy'], trial['drop_height'])
+        from leg_drop_trials.analysis import analyse
+        peak = analyse(fast).peak_force
+        assert abs(peak - trial['peak_force']) <= 0.02 * trial['peak_force'], (
+            trial['strategy'], peak, trial['peak_force'])
+
+
+def test_trial_report_on_the_bags(node_run, tmp_path):
+    run_dir, _ = node_run
+    bags = sorted(str(p) for p in run_dir.iterdir() if (p / 'metadata.yaml').exists())
+    out = tmp_path / 'report'
+    result = subprocess.run(['trial_report', *bags, '--output', str(out)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    again = json.loads((out / 'summary.json').read_text())
+    original = json.loads((run_dir / 'summary.json').read_text())
+    assert [t['peak_force'] for t in again['trials']] == [t['peak_force'] for t in original['trials']]
+    assert (out / 'contact_force.png').exists()
+
+
+def test_bad_params_file_stops_before_anything_starts(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    contact:\n      stiffness: -5.0\n')
+    result = subprocess.run(['drop_trial', '--params-file', str(bad), '--output', str(tmp_path)],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "'contact.stiffness'" in result.stderr
+    assert not list(tmp_path.glob('*_drop_trial'))
