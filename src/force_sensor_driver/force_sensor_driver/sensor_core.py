@@ -40,6 +40,7 @@ class ForceSensorCore:
         self._tare_remaining = 0
         self._tare_sum = 0.0
         self._tare_count = 0
+        self.tare_result: TareResult | None = None   # set when the last requested tare completes
 
     def process(self, voltage: float) -> ForceReading | None:
         """Force for one sample, or None when the sample is rejected (NaN, inf, not a number)."""
@@ -66,7 +67,7 @@ class ForceSensorCore:
         self._tare_remaining = samples
         self._tare_sum = 0.0
         self._tare_count = 0
-        self.tare_result: TareResult | None = None
+        self.tare_result = None
 
     @property
     def tare_in_progress(self) -> bool:

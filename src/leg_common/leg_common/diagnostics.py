@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from .health import StatusReport
@@ -21,7 +22,7 @@ def to_message(report: StatusReport, node_name: str, hardware_id: str) -> Diagno
 
 
 class DiagnosticsPublisher:
-    """Calls ``collect()`` every ``period`` seconds (node clock) and publishes the reports."""
+    """Calls ``collect()`` every ``period`` seconds (steady clock) and publishes the reports."""
 
     def __init__(self, node: Node, collect: Callable[[], list[StatusReport]], period: float = 1.0,
                  hardware_id: str = ''):
@@ -29,7 +30,10 @@ class DiagnosticsPublisher:
         self._collect = collect
         self._hardware_id = hardware_id or node.get_name()
         self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, stream_qos())
-        self._timer = node.create_timer(period, self.publish_now)
+        # A steady-clock timer: under use_sim_time a node timer would stop with the simulation, and
+        # then so would the diagnostics that should report the silence.
+        self._timer = node.create_timer(period, self.publish_now,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish_now(self) -> None:
         message = DiagnosticArray()

@@ -9,6 +9,7 @@
 """
 from __future__ import annotations
 
+import re
 import sys
 from typing import Callable
 
@@ -22,6 +23,10 @@ from .params_file import ParamsFileError
 EXIT_BAD_PARAMETER = 2
 
 
+def _snake_case(name: str) -> str:
+    return re.sub(r'(?<!^)(?=[A-Z])', '_', name).lower()
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node = None
@@ -29,7 +34,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         try:
             node = factory()
         except (ParameterValidationError, ParamsFileError) as error:
-            name = getattr(factory, '__name__', 'node')
+            name = getattr(factory, 'NODE_NAME', None) or _snake_case(getattr(factory, '__name__', 'node'))
             print(f'[{name}] refusing to start: {error}', file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMETER
         executor = SingleThreadedExecutor()

@@ -1,0 +1,177 @@
+"""``force_sensor_driver``: load-cell voltage -> /foot_force (geometry_msgs/WrenchStamped, force.z = F_r)."""
+from __future__ import annotations
+
+import struct
+import time
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.task import Future
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.health import ERROR, OK, WARN, Freshness, RateMeter, StatusReport
+from leg_common.node_main import make_main
+from leg_common.param_spec import ParameterValidationError
+from leg_common.qos import stream_qos
+from leg_common.ros_params import declare_parameters
+
+from .calibration import LinearCalibration
+from .can_adc import DATA_TYPES, MAX_EXTENDED_ID, MAX_STANDARD_ID, AdcFrameFormat
+from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
+from .sensor_core import ForceSensorCore
+
+TARE_TIMEOUT_MARGIN = 2.0   # s beyond input_timeout * tare_samples before a tare gives up
+
+
+def make_core(p: dict) -> ForceSensorCore:
+    """The sensor core from validated parameters (shared with the in-process trial path)."""
+    if not p['adc.min_voltage'] < p['adc.max_voltage']:
+        raise ParameterValidationError(
+            f"parameter 'adc.min_voltage' = {p['adc.min_voltage']} is invalid "
+            f"(allowed: below adc.max_voltage = {p['adc.max_voltage']})")
+    return ForceSensorCore(LinearCalibration(p['calibration.gain'], p['calibration.offset']),
+                           p['adc.min_voltage'], p['adc.max_voltage'], p.get('zero_offset', 0.0))
+
+
+def make_frame_format(p: dict) -> AdcFrameFormat:
+    """The ADC frame layout; each inconsistency is reported against the parameter that causes it."""
+    if p['can.scale'] == 0.0:
+        raise ParameterValidationError("parameter 'can.scale' = 0.0 is invalid (allowed: non-zero)")
+    limit = MAX_EXTENDED_ID if p['can.extended_id'] else MAX_STANDARD_ID
+    if p['can.frame_id'] > limit:
+        raise ParameterValidationError(
+            f"parameter 'can.frame_id' = 0x{p['can.frame_id']:X} is invalid (allowed: 0..0x{limit:X} "
+            f"for {'extended' if p['can.extended_id'] else 'standard 11-bit'} ids; see can.extended_id)")
+    size = struct.calcsize(DATA_TYPES[p['can.data_type']])
+    if p['can.byte_offset'] > 8 - size:
+        raise ParameterValidationError(
+            f"parameter 'can.byte_offset' = {p['can.byte_offset']} is invalid (allowed: 0..{8 - size} "
+            f"for a {p['can.data_type']} sample in 8 data bytes)")
+    return AdcFrameFormat(p['can.frame_id'], p['can.extended_id'], p['can.byte_offset'],
+                          p['can.data_type'], p['can.byte_order'], p['can.scale'], p['can.voltage_offset'])
+
+
+class ForceSensorDriver(Node):
+    def __init__(self, **node_options):
+        super().__init__(NODE_NAME, **node_options)
+        self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES)
+        self.core = make_core(p)
+        frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
+        self._frame_id = p['frame_id']
+        self._publisher = self.create_publisher(WrenchStamped, p['force_topic'],
+                                                stream_qos(p['sensor_data_qos']))
+        self._rate = RateMeter(window=1.0)
+        self._freshness = Freshness(p['input_timeout'])
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._tare_future: Future | None = None
+        self._can_source = None
+        if p['source'] == 'topic':
+            self.create_subscription(Float64, p['voltage_topic'], self._on_voltage_message,
+                                     stream_qos(p['sensor_data_qos']))
+        else:
+            self._can_source = self._open_can(p, frame_format)
+        # The tare service awaits samples from the voltage callback: it must not sit in the default
+        # (mutually exclusive) callback group, or it would block the very callback it waits for.
+        self._tare_group = ReentrantCallbackGroup()
+        self.create_service(Trigger, '~/tare', self._on_tare, callback_group=self._tare_group)
+        self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
+        self.get_logger().info(
+            f"source={p['source']} F = {self.core.calibration.gain:.4f} V + "
+            f"{self.core.calibration.offset:.4f} N, publishing {p['force_topic']}")
+
+    def _open_can(self, p: dict, frame_format: AdcFrameFormat):
+        import can
+
+        from .can_source import CanVoltageSource
+        try:
+            bus = can.Bus(interface=p['can.interface'], channel=p['can.channel'], bitrate=p['can.bitrate'])
+        except (can.CanError, ImportError, ValueError, OSError) as error:
+            raise ParameterValidationError(
+                f"parameter 'can.interface' = {p['can.interface']!r} / 'can.channel' = "
+                f"{p['can.channel']!r}: cannot open the bus: {error}") from None
+        guard = self.create_guard_condition(self._drain_can)
+        return CanVoltageSource(bus, frame_format, guard.trigger)
+
+    # --- samples ---
+    def _on_voltage_message(self, message: Float64) -> None:
+        self.process_sample(message.data)
+
+    def _drain_can(self) -> None:
+        for volts in self._can_source.drain():
+            self.process_sample(volts)
+
+    def process_sample(self, volts: float) -> None:
+        now = time.monotonic()
+        self._rate.tick(now)
+        self._freshness.mark(now)
+        reading = self.core.process(volts)
+        if reading is None:
+            self.get_logger().warning(f'rejected non-finite load-cell sample {volts!r} '
+                                      f'({self.core.rejected} so far)', throttle_duration_sec=1.0)
+            return
+        message = WrenchStamped()
+        message.header.stamp = self.get_clock().now().to_msg()
+        message.header.frame_id = self._frame_id
+        message.wrench.force.z = reading.force
+        self._publisher.publish(message)
+        if self._tare_future is not None and self.core.tare_result is not None:
+            self._tare_future.set_result(self.core.tare_result)
+
+    # --- ~/tare ---
+    async def _on_tare(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._tare_future is not None:
+            response.success, response.message = False, 'a tare is already running'
+            return response
+        samples = self.params['tare_samples']
+        self._tare_future = future = Future()
+        self.core.start_tare(samples)
+        timeout = samples * self.params['input_timeout'] + TARE_TIMEOUT_MARGIN
+
+        def give_up():
+            if not future.done():
+                future.set_result(None)
+        timer = self.create_timer(timeout, give_up, clock=self._steady, callback_group=self._tare_group)
+        result = await future
+        self.destroy_timer(timer)
+        self._tare_future = None
+        if result is None:
+            self.core.cancel_tare()
+            response.success = False
+            response.message = (f'tare failed: fewer than {samples} unsaturated samples in {timeout:.1f} s; '
+                                f'zero offset unchanged at {self.core.zero_offset:.4f} N')
+        else:
+            response.success = True
+            response.message = f'zero offset {result.zero_offset:.4f} N (mean of {result.samples} samples)'
+            self.get_logger().info(response.message)
+        return response
+
+    # --- /diagnostics ---
+    def _health(self) -> list[StatusReport]:
+        now = time.monotonic()
+        values = {'input_rate_hz': self._rate.rate(now), 'samples': self._rate.total,
+                  'rejected_non_finite': self.core.rejected, 'saturated': self.core.saturated,
+                  'zero_offset_n': self.core.zero_offset, 'source': self.params['source']}
+        if self._can_source is not None:
+            values.update(bus_errors=self._can_source.bus_errors,
+                          malformed_frames=self._can_source.malformed_frames)
+        age = self._freshness.age(now)
+        values['input_age_s'] = -1.0 if age is None else age
+        if self._freshness.is_stale(now):
+            level = ERROR
+            message = 'no load-cell input' if age is None else f'no load-cell input for {age:.3f} s'
+        elif self.core.rejected or self.core.saturated:
+            level, message = WARN, f'{self.core.rejected} rejected, {self.core.saturated} saturated samples'
+        else:
+            level, message = OK, 'ok'
+        return [StatusReport('load cell', level, message, values)]
+
+    def on_shutdown(self) -> None:
+        if self._can_source is not None:
+            self._can_source.close()
+
+
+main = make_main(ForceSensorDriver)

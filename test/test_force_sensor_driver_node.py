@@ -1,0 +1,176 @@
+"""force_sensor_driver as its own process (and, for the CAN source, in-process on a virtual bus)."""
+from __future__ import annotations
+
+import math
+
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from force_sensor_driver.calibrate_cli import main as calibrate_main
+from leg_common.testing import wait_until
+
+
+class Probe:
+    """Test-side node: publishes voltages, collects forces and diagnostics."""
+
+    def __init__(self, context):
+        self.node = Node('probe', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.voltage = self.node.create_publisher(Float64, '/foot_load_cell/voltage', 10)
+        self.forces: list[WrenchStamped] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        self.node.create_subscription(WrenchStamped, '/foot_force', self.forces.append, 100)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
+
+    def spin(self):
+        self.executor.spin_once(timeout_sec=0.01)
+
+    def connect(self, timeout=15.0):
+        assert wait_until(lambda: self.voltage.get_subscription_count() > 0
+                          and self.node.count_publishers('/foot_force') > 0, timeout, self.spin), \
+            'driver did not come up'
+        # One sample through the whole path proves both directions are matched.
+        assert wait_until(lambda: self.publish(0.0) or bool(self.forces), timeout,
+                          lambda: wait_until(lambda: bool(self.forces), 0.1, self.spin))
+        self.drain()
+
+    def drain(self, quiet=0.3):
+        """Let in-flight forces arrive, then forget them."""
+        wait_until(lambda: False, quiet, self.spin)
+        self.forces.clear()
+
+    def publish(self, volts):
+        self.voltage.publish(Float64(data=volts))
+
+    def send_and_collect(self, volts_list, timeout=10.0):
+        start = len(self.forces)
+        expected = sum(1 for v in volts_list if math.isfinite(v))
+        for volts in volts_list:
+            self.publish(volts)
+            self.spin()
+        assert wait_until(lambda: len(self.forces) - start >= expected, timeout, self.spin)
+        return [f.wrench.force.z for f in self.forces[start:]]
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe(ros_context):
+    probe = Probe(ros_context)
+    yield probe
+    probe.close()
+
+
+def test_forces_follow_the_calibration_file_and_nan_never_passes(probe, start_node, tmp_path):
+    # A calibration written by the CLI (different from the default) must be what the node applies.
+    csv = tmp_path / 'cal.csv'
+    csv.write_text('mass_kg,voltage_v\n1,0.1\n2,0.2\n3,0.3\n')
+    params = tmp_path / 'cal.yaml'
+    assert calibrate_main([str(csv), '--gravity', '10.0', '--output', str(params)]) == 0
+    gain = yaml.safe_load(params.read_text())['/**']['ros__parameters']['calibration']['gain']
+    assert gain == pytest.approx(100.0)
+    start_node('force_sensor_driver', '--ros-args', '--params-file', str(params))
+    probe.connect()
+
+    volts = [0.5, math.nan, 1.0, math.inf, 2.0, -math.inf, 3.0]
+    forces = probe.send_and_collect(volts)
+    assert forces == pytest.approx([50.0, 100.0, 200.0, 300.0], abs=1e-9)
+    assert all(math.isfinite(f) for f in forces)
+    assert all(f.header.frame_id == 'foot_load_cell' for f in probe.forces)
+
+    # The rejected samples are counted on /diagnostics.
+    def reports_rejections():
+        for array in probe.diagnostics:
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if values.get('rejected_non_finite') == '3':
+                    return True
+        return False
+    assert wait_until(reports_rejections, 5.0, probe.spin)
+
+
+def test_tare_sets_the_zero_offset(probe, start_node):
+    start_node('force_sensor_driver', '--ros-args', '-p', 'tare_samples:=20')
+    probe.connect()
+    client = probe.node.create_client(Trigger, '/force_sensor_driver/tare')
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(Trigger.Request())
+    # Feed the unloaded cell (0.1 V) until the tare answers.
+    assert wait_until(lambda: probe.publish(0.1) or future.done(), 15.0, probe.spin)
+    response = future.result()
+    probe.drain()
+    expected_offset = 67.3999 * 0.1 + 4.0161
+    assert response.success, response.message
+    assert f'{expected_offset:.4f} N' in response.message
+    forces = probe.send_and_collect([0.1, 1.1])
+    assert forces[-2:] == pytest.approx([0.0, 67.3999], abs=1e-6)
+
+
+def test_silence_is_an_error_on_diagnostics(probe, start_node):
+    start_node('force_sensor_driver', '--ros-args', '-p', 'input_timeout:=0.2',
+               '-p', 'diagnostics_period:=0.2')
+    probe.connect()
+    probe.diagnostics.clear()
+
+    def error_reported():
+        return any(status.level == b'\x02' and 'no load-cell input' in status.message
+                   for array in probe.diagnostics for status in array.status)
+    assert wait_until(error_reported, 10.0, probe.spin)
+
+
+@pytest.mark.parametrize('override, name', [
+    ('calibration.gain:=0.0', 'calibration.gain'),
+    ('source:=serial', 'source'),
+    ('can.frame_id:=4096', 'can.frame_id'),
+    ('can.byte_offset:=7', 'can.byte_offset'),
+    ('adc.min_voltage:=50.0', 'adc.min_voltage'),
+    ('input_timeout:=-1.0', 'input_timeout'),
+])
+def test_bad_parameter_stops_the_node_naming_it(start_node, override, name):
+    process = start_node('force_sensor_driver', '--ros-args', '-p', override)
+    assert process.wait(timeout=20) == 2
+    assert f"parameter '{name}'" in process.output() and 'allowed' in process.output()
+
+
+def test_can_source_on_a_virtual_bus(ros_context):
+    """The ADC-board source: frames on a python-can virtual bus -> /foot_force. In one process,
+    because the virtual bus does not cross processes (udp_multicast would, see can_motor_driver)."""
+    import can
+    from rclpy.parameter import Parameter
+
+    from force_sensor_driver.can_adc import AdcFrameFormat
+    from force_sensor_driver.driver_node import ForceSensorDriver
+
+    channel = f'adc_test_{ros_context.get_domain_id()}'
+    overrides = [Parameter('source', value='can'), Parameter('can.interface', value='virtual'),
+                 Parameter('can.channel', value=channel), Parameter('can.frame_id', value=0x121),
+                 Parameter('can.data_type', value='int32')]
+    driver = ForceSensorDriver(context=ros_context, parameter_overrides=overrides)
+    probe = Probe(ros_context)
+    probe.executor.add_node(driver)
+    board = can.Bus(interface='virtual', channel=channel)
+    frame = AdcFrameFormat(0x121, False, 0, 'int32', 'little', 0.001, 0.0)
+    try:
+        assert wait_until(lambda: driver.count_subscribers('/foot_force') > 0, 10.0, probe.spin)
+        board.send(can.Message(arbitration_id=0x7FF, data=frame.encode(9.0), is_extended_id=False))
+        board.send(can.Message(arbitration_id=0x121, data=b'\x01', is_extended_id=False))  # too short
+        for volts in (1.0, 2.0):
+            board.send(can.Message(arbitration_id=0x121, data=frame.encode(volts), is_extended_id=False))
+        assert wait_until(lambda: len(probe.forces) >= 2, 10.0, probe.spin)
+        assert [f.wrench.force.z for f in probe.forces] == pytest.approx(
+            [67.3999 + 4.0161, 2 * 67.3999 + 4.0161], abs=1e-6)
+        assert driver._can_source.malformed_frames == 1
+    finally:
+        board.shutdown()
+        driver.on_shutdown()
+        probe.close()
+        driver.destroy_node()
