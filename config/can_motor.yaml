@@ -38,6 +38,7 @@ can_motor_driver:
     reply_timeout: 0.1         # [s] no reply for longer -> ERROR, the joint is left out of /joint_states
     joint_state_period: 0.01   # [s] latest states published at least this often
     enable_on_start: false     # safety: motors enter motor mode only on ~/enable
+    realtime_priority: 0       # SCHED_FIFO priority of the driver threads (robot: e.g. 80; 0 = off)
     diagnostics_period: 1.0    # [s]
 can_motor_emulator:
   ros__parameters:

@@ -61,6 +61,25 @@ def isolation_problem(config: BusConfig) -> str | None:
     return None
 
 
+RECEIVE_BUFFER = 8 * 1024 * 1024
+
+
+def enlarge_receive_buffer(bus: can.BusABC) -> None:
+    """udp_multicast: a few MB of socket buffer so a process descheduled for tens of ms loses no frame
+    (the default ~200 datagrams last 50 ms at 4000 frames/s)."""
+    sock = getattr(getattr(bus, '_multicast', None), '_socket', None)
+    if sock is None:
+        return
+    for option in (getattr(socket, 'SO_RCVBUFFORCE', None), socket.SO_RCVBUF):
+        if option is None:
+            continue
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, option, RECEIVE_BUFFER)
+            return
+        except OSError:
+            continue
+
+
 def open_bus(config: BusConfig) -> can.BusABC:
     kwargs: dict = {'interface': config.interface, 'channel': config.channel}
     if config.interface not in ('virtual', 'udp_multicast'):
@@ -71,6 +90,8 @@ def open_bus(config: BusConfig) -> can.BusABC:
     if config.interface == 'virtual':
         kwargs['receive_own_messages'] = False
     bus = can.Bus(**kwargs)
+    if config.interface == 'udp_multicast':
+        enlarge_receive_buffer(bus)
     if config.interface == 'socketcan':
         # Ask the kernel for error frames (bus-off, error passive, ...), off by default in SocketCAN.
         try:

@@ -1,13 +1,16 @@
 """The can_motor_driver node: velocity/effort commands -> CAN frames, motor replies -> /joint_states.
 
 Thin: parameters (``parameters.py``), topics, services, timers; the logic is ``driver_core.DriverCore``,
-the bus is ``bus.BusConnection`` (its reader thread only queues frames and wakes the executor through a
-guard condition, so the core runs in the executor thread alone).
+the bus is ``bus.BusConnection``. Replies are handled in the bus reader thread as they arrive (core under
+a lock, /joint_states published from there): waking the executor for each of ~4000 frames/s would cost
+more than the commands themselves. Commands, timers and services run in the SingleThreadedExecutor.
 """
 from __future__ import annotations
 
 import collections
+import os
 import sys
+import threading
 import time
 
 import numpy as np
@@ -32,9 +35,22 @@ from .parameters import ALL_DRIVER_PARAMS, CONFIG_FILES, NODE_NAME, bus_config, 
 LATENCY_WINDOW = 5000
 
 
+def set_realtime_priority(priority: int) -> str | None:
+    """SCHED_FIFO for every thread of this process (executor, bus reader, DDS threads); None if done."""
+    try:
+        for task in os.listdir('/proc/self/task'):
+            os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as error:
+        return str(error)
+    return None
+
+
 class CanMotorDriver(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
+        # Two busy threads (executor, bus reader): hand the GIL over after 0.5 ms, not the default 5 ms,
+        # so a command never waits for a whole switch interval.
+        sys.setswitchinterval(0.0005)
         p = declare_parameters(self, ALL_DRIVER_PARAMS, CONFIG_FILES)
         leg = LegConfig.from_params(p)
         specs = motor_specs(p, leg)
@@ -42,17 +58,21 @@ class CanMotorDriver(Node):
         self.core = DriverCore(specs, p['command_timeout'], p['keepalive_period'], p['reply_timeout'])
         self._joint_state_period = p['joint_state_period']
         self._last_publish = 0.0
-        self._rx: collections.deque = collections.deque()
+        self._lock = threading.Lock()
+        # Command -> frames sent: from the DDS receive time (rmw received_timestamp, includes waiting for
+        # the executor) and from the callback entry (the driver's own processing).
         self._latency_ns: collections.deque = collections.deque(maxlen=LATENCY_WINDOW)
+        self._processing_ns: collections.deque = collections.deque(maxlen=LATENCY_WINDOW)
         self._bus_events: collections.deque = collections.deque()
         self.bus_offs = 0
+        self._echo_ids = {f.arbitration_id for m in self.core.motors
+                          for f in m.link.velocity(0.0) + m.link.effort(0.0) + m.link.disable()}
         problem = isolation_problem(self.bus_config)
         if problem:
             self.get_logger().warning(problem)
 
         qos = stream_qos(p['sensor_data_qos'])
         self._joint_states = self.create_publisher(JointState, p['joint_state_topic'], qos)
-        self._wake = self.create_guard_condition(self._drain)
         self.bus = BusConnection(self.bus_config, self._on_bus_frame, self._on_bus_event)
         self.create_subscription(Float64MultiArray, p['velocity_topic'],
                                  lambda msg, info: self._on_command(VELOCITY, msg, info), qos)
@@ -66,6 +86,10 @@ class CanMotorDriver(Node):
         self._diagnostics = DiagnosticsPublisher(self, self._reports, p['diagnostics_period'],
                                                  hardware_id=f'{self.bus_config.interface}:{self.bus_config.channel}')
         self.bus.start()
+        if p['realtime_priority']:
+            problem = set_realtime_priority(p['realtime_priority'])
+            if problem:
+                self.get_logger().warning(f'realtime_priority {p["realtime_priority"]} not applied: {problem}')
         names = ', '.join(f'{s.joint}={s.protocol}#{s.motor_id}' for s in specs)
         self.get_logger().info(f'bus {self.bus_config.interface} {self.bus_config.channel} '
                                f'({"open" if self.bus.is_open else "not open yet"}), motors {names}')
@@ -74,59 +98,59 @@ class CanMotorDriver(Node):
 
     # ---- bus ------------------------------------------------------------------------------------
     def _on_bus_frame(self, frame: Frame, stamp: float) -> None:   # reader thread
-        self._rx.append(frame)
-        self._wake.trigger()
+        if frame.arbitration_id in self._echo_ids and not frame.is_error_frame:
+            return   # our own commands (udp_multicast loops every frame back), counted by nobody
+        with self._lock:
+            now = time.monotonic()
+            result = self.core.on_frame(frame, now)
+            if result == 'state' and self.core.complete_update(now):
+                self._publish(now)
+        if result == 'bus_off':
+            self.bus_offs += 1
+            self.bus.request_reopen('bus-off error frame')
 
     def _on_bus_event(self, text: str) -> None:   # reader thread
         self._bus_events.append(text)
-        self._wake.trigger()
 
     def _send(self, frames: list[Frame]) -> None:
         for frame in frames:
             self.bus.send(frame)
 
-    def _drain(self) -> None:
-        now = time.monotonic()
-        updated = False
-        while self._rx:
-            result = self.core.on_frame(self._rx.popleft(), now)
-            if result == 'state':
-                updated = True
-            elif result == 'bus_off':
-                self.bus_offs += 1
-                self.bus.request_reopen('bus-off error frame')
-        while self._bus_events:
-            self.get_logger().warning(self._bus_events.popleft())
-        if updated and self.core.complete_update(now):
-            self._publish(now)
-
     # ---- commands -------------------------------------------------------------------------------
     def _on_command(self, kind: str, msg: Float64MultiArray, info) -> None:
-        now = time.monotonic()
+        entered = time.perf_counter_ns()
         try:
-            frames = self.core.command(kind, msg.data, now)
+            with self._lock:
+                frames = self.core.command(kind, msg.data, time.monotonic())
         except CommandRejected as error:
             self.get_logger().warning(f'rejected: {error}', throttle_duration_sec=1.0)
             return
         self._send(frames)
-        received = info.get('received_timestamp', 0) if isinstance(info, dict) else 0
-        if frames and received:
-            self._latency_ns.append(time.time_ns() - received)
+        if frames:
+            self._processing_ns.append(time.perf_counter_ns() - entered)
+            received = info.get('received_timestamp', 0) if isinstance(info, dict) else 0
+            if received:
+                self._latency_ns.append(time.time_ns() - received)
 
     def _watchdog(self) -> None:
-        was_timed_out = self.core.timed_out
-        self._send(self.core.tick(time.monotonic()))
+        while self._bus_events:
+            self.get_logger().warning(self._bus_events.popleft())
+        with self._lock:
+            was_timed_out = self.core.timed_out
+            frames = self.core.tick(time.monotonic())
+        self._send(frames)
         if self.core.timed_out and not was_timed_out:
             self.get_logger().warning(
                 f'no command for {self.core.command_timeout * 1e3:.0f} ms: zero velocity, damping hold')
 
     # ---- joint states ---------------------------------------------------------------------------
     def _publish_if_pending(self) -> None:
-        now = time.monotonic()
-        if self.core.pending_update() and now - self._last_publish >= 0.5 * self._joint_state_period:
-            self._publish(now)
+        with self._lock:
+            now = time.monotonic()
+            if self.core.pending_update() and now - self._last_publish >= 0.5 * self._joint_state_period:
+                self._publish(now)
 
-    def _publish(self, now: float) -> None:
+    def _publish(self, now: float) -> None:   # with self._lock held
         sample = self.core.joint_state(now)
         self._last_publish = now
         if sample is None:
@@ -141,7 +165,9 @@ class CanMotorDriver(Node):
 
     # ---- services -------------------------------------------------------------------------------
     def _enable(self, request, response):
-        self._send(self.core.enable(time.monotonic()))
+        with self._lock:
+            frames = self.core.enable(time.monotonic())
+        self._send(frames)
         response.success = self.bus.is_open
         response.message = ('motor mode entered on ' + ', '.join(self.core.joint_names) if self.bus.is_open
                             else f'bus not open ({self.bus.last_error}); enter frames not delivered')
@@ -149,7 +175,9 @@ class CanMotorDriver(Node):
         return response
 
     def _disable(self, request, response):
-        self._send(self.core.disable(time.monotonic()))
+        with self._lock:
+            frames = self.core.disable(time.monotonic())
+        self._send(frames)
         response.success = self.bus.is_open
         response.message = 'motor mode left on ' + ', '.join(self.core.joint_names)
         self.get_logger().info(response.message)
@@ -157,10 +185,12 @@ class CanMotorDriver(Node):
 
     def _set_zero(self, request, response):
         try:
-            self._send(self.core.set_zero(time.monotonic()))
+            with self._lock:
+                frames = self.core.set_zero(time.monotonic())
         except CommandRejected as error:
             response.success, response.message = False, str(error)
             return response
+        self._send(frames)
         response.success = True
         response.message = 'present positions set as the motors\' zero on ' + ', '.join(self.core.joint_names)
         self.get_logger().info(response.message)
@@ -168,14 +198,15 @@ class CanMotorDriver(Node):
 
     # ---- diagnostics ----------------------------------------------------------------------------
     def _reports(self) -> list[StatusReport]:
-        now = time.monotonic()
-        reports = self.core.reports(now)
-        if self._latency_ns:
-            latency = np.array(self._latency_ns) * 1e-6
-            reports[0].values.update({'command_to_frame_p50_ms': float(np.percentile(latency, 50)),
-                                      'command_to_frame_p99_ms': float(np.percentile(latency, 99)),
-                                      'command_to_frame_max_ms': float(latency.max()),
-                                      'command_to_frame_samples': int(latency.size)})
+        with self._lock:
+            reports = self.core.reports(time.monotonic())
+        for key, samples in (('command_to_frame', self._latency_ns), ('callback_to_frame', self._processing_ns)):
+            if samples:
+                latency = np.array(samples) * 1e-6
+                reports[0].values.update({f'{key}_p50_ms': float(np.percentile(latency, 50)),
+                                          f'{key}_p99_ms': float(np.percentile(latency, 99)),
+                                          f'{key}_max_ms': float(latency.max()),
+                                          f'{key}_samples': int(latency.size)})
         stats = self.bus.stats()
         stats['bus_off'] = self.bus_offs
         if not self.bus.is_open:
@@ -192,7 +223,9 @@ class CanMotorDriver(Node):
         """SIGINT/SIGTERM: every motor leaves motor mode before the bus closes."""
         try:
             if self.bus.is_open:
-                self._send(self.core.disable(time.monotonic()))
+                with self._lock:
+                    frames = self.core.disable(time.monotonic())
+                self._send(frames)
                 # The rosout logger is gone once SIGINT shut the context down: plain stderr.
                 print(f'[{NODE_NAME}] shutdown: exit motor mode sent to every motor', file=sys.stderr,
                       flush=True)

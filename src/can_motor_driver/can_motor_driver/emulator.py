@@ -70,6 +70,9 @@ def _stdin_reader(commands: queue.Queue) -> None:
         commands.put(line.strip())
 
 
+TICK = 0.005   # [s] firmware-timeout checks and the loop's longest sleep
+
+
 class _Stop(Exception):
     pass
 
@@ -114,6 +117,7 @@ def run(argv: list[str]) -> int:
         start = time.monotonic()
         next_error = start + args.error_frames if args.error_frames > 0 else float('inf')
         next_bus_off = start + args.bus_off_frames if args.bus_off_frames > 0 else float('inf')
+        next_tick = start
         while True:
             now = time.monotonic()
             if args.duration and now - start > args.duration:
@@ -134,9 +138,11 @@ def run(argv: list[str]) -> int:
             if now >= next_bus_off:
                 bus.send(to_message(core.error_frame('bus-off')))
                 next_bus_off += args.bus_off_frames
-            for frame in core.tick(now):
-                bus.send(to_message(frame))
-            timeout = min(max(core.next_event() - time.monotonic(), 0.0), 0.005)
+            if now >= next_tick:
+                for frame in core.tick(now):
+                    bus.send(to_message(frame))
+                next_tick = min(core.next_event(), now + TICK)
+            timeout = min(max(next_tick - time.monotonic(), 0.0), TICK)
             message = bus.recv(timeout=timeout)
             if message is None or message.is_error_frame:
                 continue

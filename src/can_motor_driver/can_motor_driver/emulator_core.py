@@ -33,6 +33,7 @@ class EmulatedMotor:
     enabled: bool = False          # MIT motor mode / ODrive closed loop
     control_mode: int = odrive.CONTROL_MODE_VELOCITY
     last_frame: float | None = None
+    time: float = 0.0              # the model's own clock (advanced lazily, when the motor is touched)
     timeouts: int = 0
     commands: int = 0
     replies: int = 0
@@ -49,6 +50,11 @@ class EmulatedMotor:
             odrive.SET_AXIS_STATE, odrive.SET_CONTROLLER_MODE, odrive.SET_INPUT_VEL, odrive.SET_INPUT_TORQUE,
             odrive.SET_ABSOLUTE_POSITION, odrive.GET_ENCODER_ESTIMATES, odrive.GET_TORQUES,
             odrive.GET_TEMPERATURE, odrive.HEARTBEAT, odrive.CLEAR_ERRORS)
+
+    def advance_to(self, now: float) -> None:
+        if now > self.time:
+            self.model.advance(now - self.time)
+            self.time = now
 
     def _event(self, now: float, what: str) -> None:
         self.mode_changes.append((now, what))
@@ -177,11 +183,14 @@ class EmulatorCore:
                                         config.step, position=s.transform.zero_offset),
                           config.temperature, config.firmware_timeout)
             for i, s in enumerate(specs)]
+        for m in self.motors:
+            m.time = start
         self.now = start
         self._next_feedback = start
         self._next_heartbeat = start
         self.error_frames_sent = 0
         self.ignored = 0
+        self._has_odrive = any(s.protocol == 'odrive' for s in specs)
 
     def motor(self, joint: str) -> EmulatedMotor:
         for m in self.motors:
@@ -191,26 +200,31 @@ class EmulatorCore:
 
     def advance(self, now: float) -> None:
         for m in self.motors:
-            m.model.advance(now - self.now)
+            m.advance_to(now)
             m.check_timeout(now)
         self.now = max(self.now, now)
 
     def handle(self, frame: Frame, now: float) -> list[Frame]:
-        self.advance(now)
+        """A frame from the bus; only the motor it is for is advanced (the others catch up when touched)."""
         for m in self.motors:
             if m.owns(frame):
+                m.check_timeout(now)
+                m.advance_to(now)
                 return m.handle(frame, now)
         self.ignored += 1
         return []
 
     def next_event(self) -> float:
-        return min(self._next_feedback, self._next_heartbeat)
+        """When ``tick`` next has cyclic frames to send (never for MIT-only buses)."""
+        return min(self._next_feedback, self._next_heartbeat) if self._has_odrive else float('inf')
 
     def tick(self, now: float) -> list[Frame]:
-        """Advance the models; the ODrive cyclic messages that are due."""
-        self.advance(now)
+        """The firmware timeouts; the ODrive cyclic messages that are due."""
+        for m in self.motors:
+            m.check_timeout(now)
         frames: list[Frame] = []
-        if now >= self._next_feedback:
+        if self._has_odrive and now >= self._next_feedback:
+            self.advance(now)
             heartbeat = now >= self._next_heartbeat
             for m in self.motors:
                 frames += m.cyclic(heartbeat)

@@ -81,6 +81,8 @@ DRIVER_PARAMS: tuple[ParamSpec, ...] = BUS_PARAMS + MOTOR_PARAMS + (
     ParamSpec('joint_state_period', 'double', 'latest states published at least this often', 0.001, 1.0,
               unit='s'),
     ParamSpec('enable_on_start', 'bool', 'enter motor mode at start-up (false: call ~/enable)'),
+    ParamSpec('realtime_priority', 'integer', 'SCHED_FIFO priority of every driver thread (0 = normal '
+              'scheduling; needs CAP_SYS_NICE / rtprio limits)', 0, 99),
     ParamSpec('diagnostics_period', 'double', '/diagnostics period', 0.05, 60.0, unit='s'),
 )
 
