@@ -47,9 +47,11 @@ class BufferControllerNode(Node):
                                                        stream_qos())
         self._phase_publisher = self.create_publisher(String, '~/phase', LATCHED_QOS)
         self._plan_publisher = self.create_publisher(TwistStamped, '~/plan', stream_qos())
-        self.create_subscription(WrenchStamped, p['force_topic'], self._on_force, qos)
+        # Joint states and IMU first: when a step's samples are ready together, the executor serves
+        # subscriptions in creation order, so the force callback sees this step's pose.
         self.create_subscription(JointState, p['joint_states_topic'], self._on_joint_state, qos)
         self.create_subscription(Imu, p['imu_topic'], self._on_imu, qos)
+        self.create_subscription(WrenchStamped, p['force_topic'], self._on_force, qos)
         self.create_service(Trigger, '~/arm', self._on_arm)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(p['check_period'], self._check_inputs)
