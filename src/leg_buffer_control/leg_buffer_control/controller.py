@@ -179,9 +179,10 @@ class BufferController:
         self.last_force_time: float | None = None
         self.last_joint_time: float | None = None
         self.last_imu_time: float | None = None
-        self.position: np.ndarray | None = None
-        self.velocity: np.ndarray | None = None
-        self.effort: np.ndarray | None = None
+        # Latest accepted joint state, [hip, knee] tuples of floats (cheap to check and store).
+        self.position: tuple[float, float] | None = None
+        self.velocity: tuple[float, float] | None = None
+        self.effort: tuple[float, float] | None = None
         self.fault_reason = ''
         self.hold_reason = ''
         self.touchdown_time: float | None = None
@@ -218,7 +219,16 @@ class BufferController:
             return False, f'cannot arm while {self._phase.value}'
         self._reset_trial()
         self._set_phase(Phase.ARMED)
+        self._prepare()
         return True, 'armed: waiting for touchdown'
+
+    def _prepare(self) -> None:
+        # Pose-only planning work, done before the touchdown sample (the joints hold while falling).
+        if self.position is not None:
+            try:
+                self.strategy.prepare(self.position)
+            except ValueError:
+                pass                     # reported at touchdown, when the plan is needed
 
     def reset(self) -> tuple[bool, str]:
         """Back to the start phase (clears a FAULT; a still-stale input faults again)."""
@@ -233,7 +243,7 @@ class BufferController:
 
     # -- inputs ----------------------------------------------------------------------------------
     def on_imu(self, t: float, linear_acceleration) -> None:
-        acceleration = _finite_vector(linear_acceleration, 3)
+        acceleration = _finite_floats(linear_acceleration, 3)
         if acceleration is None or not math.isfinite(t):
             self.rejected['imu'] += 1
             return
@@ -249,11 +259,12 @@ class BufferController:
                 self.speed.start_fall(self.free_fall.fall_start)
                 self.speed.update(t, acceleration[2])
                 self._set_phase(Phase.FALLING)
+                self._prepare()
 
     def on_joint_state(self, t: float, position, velocity, effort=()) -> None:
-        q = _finite_vector(position, 2)
-        qd = _finite_vector(velocity, 2)
-        tau = _finite_vector(effort, 2) if len(effort) else np.zeros(2)
+        q = _finite_floats(position, 2)
+        qd = _finite_floats(velocity, 2)
+        tau = _finite_floats(effort, 2) if len(effort) else (0.0, 0.0)
         if q is None or qd is None or tau is None or not math.isfinite(t):
             self.rejected['joint_state'] += 1
             return
@@ -312,7 +323,7 @@ class BufferController:
             self.speed._clamp(self.speed.fallback_speed), 'drop_height')
         self.touchdown_time, self.touchdown_speed, self.touchdown_speed_source = t, speed, source
         try:
-            self.strategy.start(t, self.position.copy(), -speed)
+            self.strategy.start(t, np.array(self.position), -speed)
         except (ValueError, SingularPoseError) as error:
             self._fault(f'cannot plan from the touchdown pose: {error}')
             return
@@ -364,11 +375,15 @@ class BufferController:
         }
 
 
-def _finite_vector(values, length: int) -> np.ndarray | None:
+def _finite_floats(values, length: int) -> tuple | None:
+    """``values`` as a tuple of ``length`` finite floats, or None (wrong length, not numbers, NaN/inf)."""
     try:
-        array = np.asarray(values, dtype=float)
+        if len(values) != length:
+            return None
+        out = tuple([float(v) for v in values])
     except (TypeError, ValueError):
         return None
-    if array.shape != (length,) or not np.all(np.isfinite(array)):
-        return None
-    return array
+    for v in out:
+        if v - v != 0.0:          # NaN or infinite (faster than math.isfinite per element)
+            return None
+    return out

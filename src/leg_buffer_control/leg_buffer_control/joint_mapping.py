@@ -59,7 +59,7 @@ class CenterOfMassModel:
     """
 
     def __init__(self, mapping: FootPinnedMapping, hip_mass: float, thigh_mass: float,
-                 shank_mass: float, max_descent: float, points: int = 64):
+                 shank_mass: float, max_descent: float, points: int = 33):
         self.mapping = mapping
         self.total_mass = hip_mass + thigh_mass + shank_mass
         self._masses = (hip_mass, thigh_mass, shank_mass)
@@ -70,9 +70,12 @@ class CenterOfMassModel:
             raise ValueError('the centre of mass does not descend monotonically with the hip '
                              'over this stroke; the impact planner cannot map it')
         self._slopes = np.diff(self.rise) / np.diff(self.displacements)
-        # Reversed (increasing) copies for np.interp.
+        # Reversed (increasing) copies for np.interp; plain lists for the per-sample lookup.
         self._rise_increasing = self.rise[::-1]
         self._disp_increasing = self.displacements[::-1]
+        self._rise_list = [float(r) for r in self.rise]
+        self._disp_list = [float(d) for d in self.displacements]
+        self._slope_list = [float(k) for k in self._slopes]
 
     def height_of_pose(self, q) -> float:
         """CoM height above the foot for joint angles ``q`` (Eq. 1 geometry)."""
@@ -92,12 +95,12 @@ class CenterOfMassModel:
 
     def hip_displacement(self, com_displacement: float) -> tuple[float, float]:
         """(hip displacement, d(com)/d(hip)) for a CoM displacement (both z up, relative to the foot)."""
-        rise = self.rise
+        rise, slopes = self._rise_list, self._slope_list
         if com_displacement >= 0.0:
-            return 0.0, float(self._slopes[0])
+            return 0.0, slopes[0]
         if com_displacement <= rise[-1]:
-            return float(self.displacements[-1]), float(self._slopes[-1])
-        # rise is decreasing: find the segment by bisection (fast for 64 points).
+            return self._disp_list[-1], slopes[-1]
+        # rise is decreasing: find the segment by bisection.
         low, high = 0, len(rise) - 1
         while high - low > 1:
             middle = (low + high) // 2
@@ -105,5 +108,5 @@ class CenterOfMassModel:
                 low = middle
             else:
                 high = middle
-        slope = float(self._slopes[low])
-        return float(self.displacements[low] + (com_displacement - rise[low]) / slope), slope
+        slope = slopes[low]
+        return self._disp_list[low] + (com_displacement - rise[low]) / slope, slope

@@ -25,6 +25,10 @@ class HipProfile:
     def displacement(self, t: float) -> float:
         raise NotImplementedError
 
+    def state(self, t: float) -> tuple[float, float]:
+        """(displacement, velocity) at ``t`` (one call for the controller's per-sample path)."""
+        return self.displacement(t), self.velocity(t)
+
     @property
     def stroke(self) -> float:
         return -self.displacement(self.duration)
@@ -233,7 +237,7 @@ class MinPeakForceProfile(HipProfile):
         travel_high = self._com_travel(high, speed, t3)
         if travel_high is None or travel_high > d:
             return None
-        for _ in range(60):
+        for _ in range(45):            # bracket / 2^45: far below a micronewton
             middle = 0.5 * (low + high)
             travel = self._com_travel(middle, speed, t3)
             if travel is not None and travel > d:
@@ -311,6 +315,13 @@ class MinPeakForceProfile(HipProfile):
         if t >= self.duration:
             return self._end_hip[0]
         return self._hip(t)[0]
+
+    def state(self, t: float) -> tuple[float, float]:
+        if t <= 0.0:
+            return 0.0, 0.0
+        if t >= self.duration:
+            return self._end_hip[0], 0.0
+        return self._hip(t)
 
     def com_velocity(self, t: float) -> float:
         """Planned CoM velocity in the world (z up)."""

@@ -33,6 +33,9 @@ class Strategy:
     name = ''
     mode = VELOCITY
 
+    def prepare(self, position) -> None:
+        """Optional: precompute what depends only on the pose (called when a fall starts)."""
+
     def start(self, t: float, position: np.ndarray, touchdown_velocity: float) -> None:
         raise NotImplementedError
 
@@ -76,6 +79,11 @@ class ProfileStrategy(Strategy):
         self.mapping: FootPinnedMapping | None = None
         self._t0 = 0.0
 
+    def prepare(self, position) -> None:
+        prepare = getattr(self._make_profile, 'prepare', None)
+        if prepare is not None:
+            prepare(np.asarray(position, float))
+
     def start(self, t, position, touchdown_velocity):
         self._t0 = t
         self.mapping = FootPinnedMapping(self.kinematics, position)
@@ -86,9 +94,9 @@ class ProfileStrategy(Strategy):
         elapsed = t - self._t0 + self.command_lead_time
         if elapsed >= profile.duration:
             return StrategyStep((0.0, 0.0), 0.0, True)
-        hip_velocity = profile.velocity(elapsed)
+        displacement, hip_velocity = profile.state(elapsed)
         try:
-            q = mapping.pose(profile.displacement(elapsed))
+            q = mapping.pose(displacement)
         except UnreachableError:
             q = position
         rates = mapping.joint_rates(q, hip_velocity)
@@ -172,16 +180,44 @@ def sigmoid_profile(duration: float, steepness: float):
     return lambda v, position, mapping: SigmoidProfile(v, duration, steepness)
 
 
-def min_peak_force_profile(kinematics: LegKinematics, leg, stroke: float, contact_stiffness: float,
-                           contact_damping: float, end_ramp_time: float, start_time_constant: float,
-                           margin: float):
-    """The planner: the configured hip stroke, capped by what the joint limits allow from this pose."""
-    def make(v, position, mapping):
-        allowed = available_stroke(kinematics, position, leg.position_min, leg.position_max, margin)
-        usable = min(stroke, allowed)
-        if usable < 1e-3:
-            raise ValueError(f'only {allowed * 1000:.1f} mm of hip travel left before a joint limit')
-        com = CenterOfMassModel(mapping, leg.hip_mass, leg.thigh_mass, leg.shank_mass, usable)
-        return MinPeakForceProfile(v, usable, com, leg.gravity, contact_stiffness, contact_damping,
-                                   end_ramp_time, start_time_constant)
-    return make
+class min_peak_force_profile:
+    """The planner factory: the configured hip stroke, capped by what the joint limits allow.
+
+    The stroke and the CoM model depend only on the touchdown pose, which the held joints keep
+    during the fall: ``prepare`` computes them when the fall starts, so the touchdown sample only
+    solves the speed-dependent part (a bisection of closed forms).
+    """
+
+    POSE_TOLERANCE = 1e-3       # rad: a prepared pose this close is reused
+
+    def __init__(self, kinematics: LegKinematics, leg, stroke: float, contact_stiffness: float,
+                 contact_damping: float, end_ramp_time: float, start_time_constant: float,
+                 margin: float):
+        self.kinematics, self.leg, self.stroke = kinematics, leg, stroke
+        self.contact_stiffness, self.contact_damping = contact_stiffness, contact_damping
+        self.end_ramp_time, self.start_time_constant = end_ramp_time, start_time_constant
+        self.margin = margin
+        self._prepared: tuple[np.ndarray, float, CenterOfMassModel | None] | None = None
+
+    def prepare(self, position: np.ndarray) -> tuple[float, CenterOfMassModel | None]:
+        leg = self.leg
+        allowed = available_stroke(self.kinematics, position, leg.position_min, leg.position_max,
+                                   self.margin)
+        usable = min(self.stroke, allowed)
+        com = None
+        if usable >= 1e-3:
+            com = CenterOfMassModel(FootPinnedMapping(self.kinematics, position), leg.hip_mass,
+                                    leg.thigh_mass, leg.shank_mass, usable)
+        self._prepared = (np.array(position, float), usable, com)
+        return usable, com
+
+    def __call__(self, v, position, mapping):
+        prepared = self._prepared
+        if prepared is not None and np.all(np.abs(prepared[0] - position) <= self.POSE_TOLERANCE):
+            usable, com = prepared[1], prepared[2]
+        else:
+            usable, com = self.prepare(position)
+        if com is None:
+            raise ValueError(f'only {usable * 1000:.1f} mm of hip travel left before a joint limit')
+        return MinPeakForceProfile(v, usable, com, self.leg.gravity, self.contact_stiffness,
+                                   self.contact_damping, self.end_ramp_time, self.start_time_constant)
