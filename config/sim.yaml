@@ -36,6 +36,8 @@ leg_sim_bridge:
     lockstep:
       timeout: 0.5              # [s wall] no command for this long -> free-run with a warning
       resync_quiet: 0.02        # [s wall] pause before (re-)entering lockstep (drains stale commands)
+      lead_steps: 0             # >0: physics runs that many steps ahead of the command loop
+                                # (deterministic still; adds lead_steps x time_step of latency)
     command_timeout: 0.05       # [s sim] no command -> joints hold, diagnostics WARN
     realtime_factor: 1.0        # wall-clock pacing (realtime mode and free-run)
     gui: false

@@ -131,7 +131,8 @@ def test_publishes_every_stream_in_order_and_stands_still(start_node, peer):
     assert bridge.stop(signal.SIGINT) == 0
 
 
-def test_lockstep_one_step_per_command_and_same_trial_twice(start_node, peer):
+@pytest.mark.parametrize('lead_steps', [0, 1])
+def test_lockstep_one_step_per_command_and_same_trial_twice(start_node, peer, lead_steps):
     touchdown_height = 0.5196 + 0.015
 
     state = {'in_contact_steps': 0, 'answered': 0, 'record': False}
@@ -146,7 +147,7 @@ def test_lockstep_one_step_per_command_and_same_trial_twice(start_node, peer):
         return [0.0, knee]
 
     peer.answer_with = controller
-    bridge = start_bridge(start_node, 'lockstep.timeout:=10.0')
+    bridge = start_bridge(start_node, 'lockstep.timeout:=3.0', f'lockstep.lead_steps:={lead_steps}')
     assert peer.spin_until(lambda: peer.diagnostic('physics')[1].get('state') == 'lockstep'
                            and state['answered'] > 200), bridge.output()
 
@@ -176,7 +177,7 @@ def test_lockstep_one_step_per_command_and_same_trial_twice(start_node, peer):
     # exactly one step per answered sample: as many samples as answers (+ the one in flight)
     peer.answer_with = None
     assert peer.spin_until(lambda: False, timeout=0.5) is False
-    assert len(peer.received['odometry']) - state['answered'] in (0, 1)
+    assert len(peer.received['odometry']) - state['answered'] in (0, 1 + lead_steps)
     assert peer.diagnostic('physics')[1].get('free_run_entries') in ('0', '1')
     assert bridge.stop(signal.SIGINT) == 0
 

@@ -195,3 +195,18 @@ def test_bad_config_names_the_key(tmp_path):
         load_rig_config(overrides={'adc.min_voltage': 50.0})
     with pytest.raises(ValueError):
         DropRig.from_config().drop(-1.0)
+
+
+def test_substeps_resolve_the_same_contact():
+    peaks = {}
+    for substeps in (1, 4):
+        with DropRig.from_config(overrides={'physics.substeps': substeps}) as r:
+            sample = r.reset()
+            for _ in range(1000):
+                sample = r.step('velocity', HOLD)
+            assert sample.contact_force_world[2] == pytest.approx(r.leg.weight, rel=0.01)
+            fall_until_contact(r)
+            peaks[substeps] = max(r.step('velocity', HOLD).contact_force_world[2]
+                                  for _ in range(100))
+    # the compliant contact is resolved at 1 kHz: finer substeps change the peak only slightly
+    assert peaks[4] == pytest.approx(peaks[1], rel=0.05)

@@ -47,6 +47,30 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 JITTER_WINDOW = 20000        # step latencies kept for the jitter statistics
 
 
+class LockstepTiming:
+    """Where a lockstep step's wall time goes: waiting for the command vs stepping + publishing."""
+
+    def __init__(self):
+        self.steps = 0
+        self.wait = 0.0
+        self.work = 0.0
+
+    def add(self, wait: float, work: float) -> None:
+        self.steps += 1
+        self.wait += wait
+        self.work += work
+
+    def take(self) -> dict:
+        """Means since the last call [ms]."""
+        if not self.steps:
+            return {}
+        figures = {'command_wait_ms_mean': self.wait / self.steps * 1000.0,
+                   'step_and_publish_ms_mean': self.work / self.steps * 1000.0,
+                   'lockstep_steps': self.steps}
+        self.__init__()
+        return figures
+
+
 def stamp(sim_time: float) -> Time:
     nanoseconds = int(round(sim_time * 1e9))
     return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
@@ -65,6 +89,7 @@ class LegSimBridge(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step_rate = RateMeter(window=1.0)
         self._latencies: deque[float] = deque(maxlen=JITTER_WINDOW)
+        self._timing = LockstepTiming()
         self._saturated = 0
         self._holding = True                   # watchdog: joints held until a command comes
         self._command_mode = 'velocity'
@@ -95,9 +120,11 @@ class LegSimBridge(Node):
         self._lock = threading.Lock()
         self._pacer = Pacer(self.sim.time_step / p['realtime_factor'])
         self._handshake = Handshake(p['lockstep.timeout'], p['lockstep.resync_quiet'])
+        self._lead_steps = p['lockstep.lead_steps']
         self._publish(self.rig.reset())
         self._handshake.published(time.monotonic())
         if self.mode == LOCKSTEP:
+            self._prime()
             check = min(p['lockstep.timeout'] / 4.0, 0.01)
             self._check_timer = self.create_timer(check, self._on_check, clock=self._steady)
         self._running = True
@@ -201,8 +228,16 @@ class LegSimBridge(Node):
             # Accepted or rejected, the controller has answered the last sample: take the next step.
             now = time.monotonic()
             if self._handshake.on_command(now):
+                waited = now - self._handshake.published_at
                 self._advance()
-                self._handshake.published(time.monotonic())
+                done = time.monotonic()
+                self._handshake.published(done)
+                self._timing.add(waited, done - now)
+
+    def _prime(self) -> None:
+        """Run ``lead_steps`` ahead: that many samples more stay in flight, each answer -> one step."""
+        for _ in range(self._lead_steps):
+            self._advance()
 
     def _on_check(self) -> None:
         with self._lock:
@@ -217,6 +252,7 @@ class LegSimBridge(Node):
                 self._pacing.clear()
                 self.get_logger().info('commands are back: lockstep')
                 self._advance()
+                self._prime()
                 self._handshake.published(time.monotonic())
             elif self._handshake.state != FREE_RUN:
                 self._pacing.clear()
@@ -280,7 +316,8 @@ class LegSimBridge(Node):
         state = self._handshake.state if self.mode == LOCKSTEP else 'realtime'
         physics_values = {'mode': self.mode, 'state': state, 'sim_time': self.rig.time,
                           'step_rate': self._step_rate.rate(now),
-                          'free_run_entries': self._handshake.free_run_entries, **self.jitter()}
+                          'free_run_entries': self._handshake.free_run_entries,
+                          **self._timing.take(), **self.jitter()}
         if state == FREE_RUN:
             physics = StatusReport('physics', WARN, 'no controller: free-running on the wall clock',
                                    physics_values)

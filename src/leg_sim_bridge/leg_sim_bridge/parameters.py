@@ -62,6 +62,9 @@ BRIDGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('lockstep.resync_quiet', 'double',
               'quiet wall time before (re-)entering lockstep, so no stale command is in flight',
               0.0, 5.0, unit='s'),
+    ParamSpec('lockstep.lead_steps', 'integer',
+              'steps the physics runs ahead of the command loop: the command answering sample k '
+              'is applied at step k + 1 + lead_steps (0 = the plain hand-shake)', 0, 10),
     ParamSpec('command_timeout', 'double',
               'sim time without a command after which the joints hold (zero velocity)',
               0.001, 10.0, unit='s'),

@@ -76,6 +76,8 @@ class DropRig:
             LinearCalibration(sim.calibration_gain, sim.calibration_offset), sim.load_cell_noise,
             sim.adc_min_voltage, sim.adc_max_voltage, sim.adc_bits)
         self._rng = np.random.default_rng(sim.seed)
+        # With substeps PyBullet reports the last substep's impulses over the whole time step.
+        self._impulse_scale = float(sim.substeps)
         self._build()
         self.reset()
 
@@ -212,14 +214,15 @@ class DropRig:
         q1, q2 = hip[0], knee[0]
         fx = fy = fz = 0.0
         in_contact = False
+        scale = self._impulse_scale
         for point in c.getContactPoints(self.body, self.ground, SHANK_LINK, -1):
-            normal = point[9]
+            normal = point[9] * scale
             if normal <= 0.0:
                 continue
             in_contact = True
             # Force on body A (the leg) from B (the ground): normal along contactNormalOnB (B -> A),
             # plus the two friction components along their directions.
-            n, d1, d2, f1, f2 = point[7], point[11], point[13], point[10], point[12]
+            n, d1, d2, f1, f2 = point[7], point[11], point[13], point[10] * scale, point[12] * scale
             fx += normal * n[0] + f1 * d1[0] + f2 * d2[0]
             fy += normal * n[1] + f1 * d1[1] + f2 * d2[1]
             fz += normal * n[2] + f1 * d1[2] + f2 * d2[2]
@@ -244,7 +247,8 @@ class DropRig:
             imu_rate += sim.gyro_noise * rng.standard_normal(3)
         volts, saturated = self._load_cell.read(axial, rng)
         x2 = leg.thigh_length * math.cos(q1) + leg.shank_length * math.cos(angle)
-        effort = self._command.copy() if self._mode == 'effort' else np.array((hip[3], knee[3]))
+        effort = (self._command.copy() if self._mode == 'effort'
+                  else np.array((hip[3] * scale, knee[3] * scale)))
         return RigSample(
             time=self.time, joint_position=np.array((q1, q2)),
             joint_velocity=np.array((hip[1], knee[1])), joint_effort=effort,

@@ -1,0 +1,64 @@
+"""Hand-shake, wall-clock pacing and command checks of the bridge, without ROS."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from leg_sim_bridge.commands import CommandRejected, CommandValidator
+from leg_sim_bridge.lockstep import FREE_RUN, LOCKSTEP, MAX_CATCH_UP_STEPS, RESYNC, Handshake, Pacer
+
+
+def test_lockstep_steps_once_per_command_then_free_runs_without_one():
+    handshake = Handshake(timeout=0.5, resync_quiet=0.02)
+    handshake.published(0.0)
+    assert handshake.on_command(0.001) is True          # the answer to the last sample: step
+    handshake.published(0.0012)
+    assert handshake.on_tick(0.4) is None               # still waiting (within the timeout)
+    assert handshake.on_tick(0.71) == FREE_RUN          # no controller
+    assert handshake.state == FREE_RUN and handshake.free_run_entries == 1
+
+
+def test_commands_coming_back_resync_before_lockstep():
+    handshake = Handshake(timeout=0.5, resync_quiet=0.02)
+    handshake.published(0.0)
+    handshake.on_tick(1.0)
+    assert handshake.on_command(1.001) is False         # no step on a command while free-running
+    assert handshake.state == RESYNC
+    assert handshake.on_command(1.005) is False         # a stale answer still in flight
+    assert handshake.on_tick(1.02) is None              # not quiet for long enough yet
+    assert handshake.on_tick(1.026) == LOCKSTEP
+    handshake.published(1.026)
+    assert handshake.on_command(1.027) is True
+
+
+def test_pacer_schedules_on_the_wall_clock_and_reanchors_after_a_stall():
+    pacer = Pacer(0.001)
+    pacer.start(10.0)
+    assert pacer.due(10.0) == 1
+    pacer.took()
+    assert pacer.due(10.0005) == 0
+    assert pacer.scheduled() == pytest.approx(10.001)
+    assert pacer.due(10.0031) == 3                       # late: catch up
+    for _ in range(3):
+        pacer.took()
+    assert pacer.due(11.0) == 1                          # stalled for a second: no burst
+    assert pacer.origin == 11.0 and MAX_CATCH_UP_STEPS < 1000
+
+
+def test_command_checks():
+    validator = CommandValidator(np.array([20.0, 20.0]), np.array([150.0, 150.0]))
+    assert validator.check('velocity', [1.0, -19.9]).tolist() == [1.0, -19.9]
+    assert validator.check('effort', [-150.0, 150.0]).tolist() == [-150.0, 150.0]
+    cases = {'wrong_length': [([1.0], 'velocity'), ([1.0, 2.0, 3.0], 'effort'), ([], 'velocity')],
+             'not_finite': [([math.nan, 0.0], 'velocity'), ([0.0, -math.inf], 'effort')],
+             'above_limit': [([0.0, 20.5], 'velocity'), ([151.0, 0.0], 'effort')]}
+    for reason, commands in cases.items():
+        for data, mode in commands:
+            with pytest.raises(CommandRejected) as error:
+                validator.check(mode, data)
+            assert error.value.reason == reason
+    assert validator.accepted == 2
+    assert dict(validator.rejected) == {'wrong_length': 3, 'not_finite': 2, 'above_limit': 2}
+    assert validator.rejected_total == 7
