@@ -1,0 +1,49 @@
+"""Shared helpers of the benchmark scripts: percentiles and the results files in bench/results/."""
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import subprocess
+
+import numpy as np
+
+RESULTS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results')
+
+
+def latency_stats(values_ms) -> dict:
+    values = np.asarray(values_ms, dtype=float)
+    if values.size == 0:
+        return {'p50_ms': float('nan'), 'p99_ms': float('nan'), 'max_ms': float('nan'), 'n': 0}
+    return {'p50_ms': float(np.percentile(values, 50)), 'p99_ms': float(np.percentile(values, 99)),
+            'max_ms': float(values.max()), 'mean_ms': float(values.mean()), 'n': int(values.size)}
+
+
+def _revision() -> str:
+    try:
+        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True, text=True,
+                              cwd=os.path.dirname(RESULTS_DIR), check=False).stdout.strip()
+    except OSError:
+        return ''
+
+
+def write_results(name: str, title: str, columns: list[str], rows: list[dict], notes: str = '') -> str:
+    """Write bench/results/<name>.json and .md; returns the Markdown path."""
+    os.makedirs(RESULTS_DIR, exist_ok=True)
+    meta = {'date_utc': datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
+            'git_revision': _revision(), 'machine': f'{platform.machine()}, {os.cpu_count()} cores',
+            'python': platform.python_version(), 'command': notes}
+    with open(os.path.join(RESULTS_DIR, name + '.json'), 'w', encoding='utf-8') as stream:
+        json.dump({'title': title, 'meta': meta, 'rows': rows}, stream, indent=2)
+
+    def cell(value):
+        return f'{value:.3f}' if isinstance(value, float) else str(value)
+    lines = [f'# {title}', '', f"{meta['date_utc']}, revision {meta['git_revision']}, {meta['machine']}",
+             '', f'Command: `{notes}`', '', '| ' + ' | '.join(columns) + ' |',
+             '|' + '---|' * len(columns)]
+    lines += ['| ' + ' | '.join(cell(row.get(c, '')) for c in columns) + ' |' for row in rows]
+    path = os.path.join(RESULTS_DIR, name + '.md')
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write('\n'.join(lines) + '\n')
+    return path
