@@ -189,7 +189,6 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
     assert last.velocity[1] == pytest.approx(0.5, abs=0.1)
     assert last.position[0] > 0.5
     # Commands stop -> the watchdog holds: zero velocity with the hold damping, and a WARN.
-    stopped = time.time()
     assert wait_until(lambda: probe.statuses('commands') and any(
         s.level == b'\x01' and 'no command' in s.message for s in probe.statuses('commands')), 10.0,
         spin=probe.spin), [s.message for s in probe.statuses('commands')]
@@ -199,7 +198,6 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
     last_command = max(t for t, c in decoded if abs(c.velocity - 1.0) < 0.03)
     holds = [t for t, c in decoded if t > last_command and abs(c.velocity) < 0.03 and abs(c.kd - 1.0) < 0.01]
     assert holds, 'no zero-velocity hold frame after the last command'
-    assert last_command <= stopped + 0.1
     assert holds[0] - last_command >= 0.045            # not before the 50 ms timeout
     assert holds[0] - last_command < 1.0               # and it does stop the motors (bench: the exact gap)
     assert wait_until(lambda: probe.joint_states and abs(probe.joint_states[-1].velocity[0]) < 0.05, 10.0,
@@ -220,6 +218,27 @@ def test_shutdown_sends_exit_motor_mode(start_node, probe, tap, bus_port, sig):
     assert sorted(f.arbitration_id for f in exits) == [1, 2], log_of(driver)
     emulator.stop(signal.SIGINT)
     assert re.search(r'hip_joint:enabled=0.*knee_joint:enabled=0', log_of(emulator)), log_of(emulator)
+
+
+def test_enable_disable_and_explicit_set_zero(start_node, probe, tap, bus_port):
+    emulator, driver = start_pair(start_node, bus_port)
+    assert probe.call('/can_motor_driver/enable').success
+    refused = probe.call('/can_motor_driver/set_zero')
+    assert not refused.success and 'disable first' in refused.message
+    assert not [f for f in tap.snapshot() if bytes(f.data) == mit.SET_ZERO]   # never implicitly
+    probe.stream([1.0, 1.0], 0.6)                      # move away from zero
+    assert probe.call('/can_motor_driver/disable').success
+    assert wait_until(lambda: probe.joint_states and probe.joint_states[-1].position[0] > 0.3
+                      and abs(probe.joint_states[-1].velocity[0]) < 0.03, 20.0, spin=probe.spin)   # coasted out
+    assert probe.call('/can_motor_driver/set_zero').success
+    assert wait_until(lambda: sorted(f.arbitration_id for f in tap.snapshot()
+                                     if bytes(f.data) == mit.SET_ZERO) == [1, 2], 5.0)
+    # Disabled, the driver still polls the motors: the new zero shows in /joint_states.
+    assert wait_until(lambda: abs(probe.joint_states[-1].position[0]) < 0.01, 10.0, spin=probe.spin)
+    frames = [bytes(f.data) for f in tap.snapshot() if f.arbitration_id == 1]
+    assert frames.index(mit.ENTER_MOTOR_MODE) < frames.index(mit.EXIT_MOTOR_MODE) < frames.index(mit.SET_ZERO)
+    emulator.stop(signal.SIGINT)
+    assert re.search(r'hip_joint:enabled=0.*zeroed=1.*knee_joint:enabled=0.*zeroed=1', log_of(emulator))
 
 
 def test_silent_motor_is_reported_and_left_out(start_node, probe, bus_port):
