@@ -67,10 +67,10 @@ def speed(trials: int) -> dict:
 
 def sweep() -> list[dict]:
     rows = []
-    cases = [('default (k=1e5, c=300, 1 kHz)', {})]
+    cases = [('default (k=1e5 N/m, c=1000 N s/m, 1 kHz)', {})]
     for k in (3e4, 3e5, 1e6, 1e7):
         cases.append((f'stiffness {k:g} N/m', {'contact.stiffness': k}))
-    for c in (0.0, 100.0, 1000.0, 3000.0):
+    for c in (0.0, 300.0, 2000.0, 5000.0):
         cases.append((f'damping {c:g} N s/m', {'contact.damping': c}))
     for substeps in (2, 4, 10):
         cases.append((f'substeps {substeps} (1 kHz samples)', {'physics.substeps': substeps}))

@@ -17,10 +17,12 @@ leg_sim_bridge:
       foot_radius: 0.015        # [m] rubber foot, sphere centred at the shank tip (Eq. 1 foot point)
       joint_damping: 0.0        # [N m s/rad]
     contact:
-      # Rubber foot pad as a spring-damper; ~1.9 mm static deflection under the 186.4 N leg, contact
-      # period with the 19 kg leg ~87 ms, so 1 kHz resolves it (~90 samples per period).
+      # Rubber foot pad as a spring-damper (docs/leg_sim_bridge.md): ~1.9 mm static deflection under
+      # the 186.4 N leg; with the 19 kg leg held stiff the contact period is ~87 ms, so 1 kHz resolves
+      # it (~90 samples). Damping ratio ~0.36 with the whole leg: a 5 mm rebound when dropped with
+      # the joints held, peak ~1660 N from 100 mm.
       stiffness: 100000.0       # [N/m]
-      damping: 300.0            # [N s/m]
+      damping: 1000.0           # [N s/m]
       lateral_friction: 0.8
       restitution: 0.0
     motors:

@@ -210,3 +210,16 @@ def test_substeps_resolve_the_same_contact():
                                   for _ in range(100))
     # the compliant contact is resolved at 1 kHz: finer substeps change the peak only slightly
     assert peaks[4] == pytest.approx(peaks[1], rel=0.05)
+
+
+def test_render_strip_headless(tmp_path):
+    import matplotlib.image as mpimg
+
+    from leg_sim_bridge.render import render_strip, snapshot
+    with DropRig.from_config() as r:
+        image = snapshot(r, 64, 48)
+        assert image.shape == (48, 64, 3) and image.std() > 5      # something drawn, not blank
+        shown = render_strip(r, tmp_path / 'strip.png', frames=4, duration=0.2, size=64)
+    assert [round(s.time - shown[0].time, 3) for s in shown] == pytest.approx([0.0, 0.067, 0.133, 0.2],
+                                                                             abs=0.0011)
+    assert mpimg.imread(tmp_path / 'strip.png').shape[1] > 4 * 64

@@ -96,7 +96,11 @@ class DropRig:
                                     numSolverIterations=sim.solver_iterations,
                                     deterministicOverlappingPairs=1)
         plane = c.createCollisionShape(pybullet.GEOM_PLANE)
-        self.ground = c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane)
+        floor = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=[0.6, 0.04, 0.02],
+                                    visualFramePosition=[0.0, 0.0, -0.02],
+                                    rgbaColor=[0.75, 0.75, 0.7, 1.0])   # for the pictures only
+        self.ground = c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane,
+                                        baseVisualShapeIndex=floor)
         self._urdf_path = self._write_temp_urdf()
         self.body = c.loadURDF(self._urdf_path, useFixedBase=True,
                                flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
