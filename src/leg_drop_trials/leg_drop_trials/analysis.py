@@ -19,6 +19,7 @@ import numpy as np
 HIP_ACCEL_CUTOFF_HZ = 100.0      # low-pass of the IMU before its peak is taken (stated in the report)
 TRANSIENT_WINDOW = 0.03          # [s] after touchdown: the foot/shank impact, excluded from the
                                  # "after the touchdown transient" peak
+KNEE_MOVING = 0.5                # [rad/s] knee speed that counts as the buffer having started
 SETTLE_BAND = 0.10               # settled: the contact force stays within +/- 10 % W of its final value
 
 
@@ -88,6 +89,7 @@ class TrialMetrics:
     settle_time: float | None = None            # [s] after touchdown
     detection_latency_phase: float | None = None    # [s] touchdown -> BUFFERING
     detection_latency_command: float | None = None  # [s] touchdown -> first non-hold command
+    actuation_latency: float | None = None      # [s] touchdown -> the knee moves (> KNEE_MOVING)
     lower_bound: float | None = None            # [N] W + m v^2 / (2 d)
     ratio_to_bound: float | None = None
     ratio_to_bound_after_transient: float | None = None
@@ -257,6 +259,12 @@ def analyse(data: TrialData, transient_window: float = TRANSIENT_WINDOW,
         index = np.flatnonzero(changed)
         if len(index):
             m.detection_latency_command = float(c.t[index[0]] - td)
+
+    if data.joint_velocity is not None and len(data.joint_velocity):
+        qd = data.joint_velocity
+        moving = np.flatnonzero((qd.t >= td) & (np.abs(qd.v[:, 1]) > KNEE_MOVING))
+        if len(moving):
+            m.actuation_latency = float(qd.t[moving[0]] - td)
 
     if m.touchdown_speed is not None and m.hip_travel and m.hip_travel > 1e-4:
         m.lower_bound = W + data.mass * m.touchdown_speed ** 2 / (2.0 * m.hip_travel)

@@ -44,6 +44,7 @@ RECORDED = ('/clock', '/foot_load_cell/voltage', '/foot_force', '/joint_states',
             '/buffer_controller/phase', '/buffer_controller/plan', '/sim/foot_contact_wrench',
             '/sim/hip_odometry')
 READY_TIMEOUT = 60.0       # [s wall] start-up of the four processes and discovery
+RESYNC_QUIET = 0.25        # [s wall] bridge: quiet before (re-)entering lockstep (see run_node_trial)
 SETTLE_SIM_TIME = 0.05     # [s sim] standing in lockstep after the controller reset, before the drop
 
 
@@ -62,6 +63,10 @@ class TrialSpec:
 
 class TrialFailed(RuntimeError):
     pass
+
+
+class LockstepLost(TrialFailed):
+    """The machine stalled a node: the trial ran partly on the wall clock (retried once)."""
 
 
 class Progress:
@@ -105,6 +110,7 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
     from std_srvs.srv import Trigger
@@ -118,11 +124,12 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
     metadata_file = os.path.join(logs, 'trial_parameters.json')
     with open(metadata_file, 'w', encoding='utf-8') as stream:
         json.dump(resolved_parameters(spec.strategy, spec.drop_height, spec.params_files), stream, indent=1)
-    env = ros_env(domain_id, logs)
+    env = ros_env(domain_id, os.path.join(logs, 'ros'))
     files = [arg for path in spec.params_files for arg in ('--params-file', path)]
     height = repr(float(spec.drop_height))
     commands = {
-        'leg_sim_bridge': ['leg_sim_bridge', '--ros-args', *files, '-p', f'drop.height:={height}'],
+        'leg_sim_bridge': ['leg_sim_bridge', '--ros-args', *files, '-p', f'drop.height:={height}',
+                           '-p', f'lockstep.resync_quiet:={RESYNC_QUIET!r}', '-p', 'diagnostics_period:=0.2'],
         'force_sensor_driver': ['force_sensor_driver', '--ros-args', *files, '-p', 'use_sim_time:=true'],
         'buffer_controller': ['buffer_controller', '--ros-args', *files, '-p', 'use_sim_time:=true',
                               '-p', f'strategy:={spec.strategy}', '-p', f'touchdown.drop_height:={height}'],
@@ -136,10 +143,13 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
                signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        # The recorder first, so it is listening before anything is published.
-        for key in ('trial_recorder', 'leg_sim_bridge', 'force_sensor_driver', 'buffer_controller'):
+        # The recorder, driver and controller first; the bridge once they listen. The bridge free-runs
+        # until the loop answers, and every free-run sample still queued in the driver/controller after
+        # it re-enters lockstep would leave one more command in flight for the rest of the run (commands
+        # applied steps late): keep that phase short and give it a generous quiet period to drain.
+        for key in ('trial_recorder', 'force_sensor_driver', 'buffer_controller'):
             processes[key] = NodeProcess(commands[key], env, os.path.join(logs, f'{key}.log'))
-        node = rclpy.create_node('drop_trial', context=context)
+        node = rclpy.create_node(f'drop_trial_{spec.index}', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         clock = {'t': None}
@@ -148,6 +158,15 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
             clock['t'] = message.clock.sec + message.clock.nanosec * 1e-9
         node.create_subscription(Clock, '/clock', on_clock,
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        bridge = {'state': None, 'free_run_entries': None, 'reports': 0}
+
+        def on_diagnostics(message):
+            for status in message.status:
+                if status.name == 'leg_sim_bridge: physics':
+                    values = {kv.key: kv.value for kv in status.values}
+                    bridge.update(state=values.get('state'), free_run_entries=values.get('free_run_entries'),
+                                  reports=bridge['reports'] + 1)
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
         drop = node.create_client(Trigger, '/leg_sim_bridge/drop')
         reset = node.create_client(Trigger, '/buffer_controller/reset')
 
@@ -175,13 +194,23 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
             return response.message
 
         started = time.monotonic()
+        wait(lambda: _listening(node), READY_TIMEOUT, 'the driver, controller and recorder to start')
+        processes['leg_sim_bridge'] = NodeProcess(commands['leg_sim_bridge'], env,
+                                                  os.path.join(logs, 'leg_sim_bridge.log'))
         wait(lambda: _wired(node) and drop.service_is_ready() and reset.service_is_ready(),
              READY_TIMEOUT, 'the nodes to connect')
         progress(spec, f'nodes connected ({time.monotonic() - started:.1f} s)')
         wait(lambda: clock['t'] is not None, 30.0, '/clock')
+
+        def in_lockstep(after_reports: int):
+            return lambda: bridge['reports'] > after_reports and bridge['state'] == 'lockstep'
+        # The bridge free-runs until the loop answers, then waits for quiet: drop only in lockstep.
+        wait(in_lockstep(0), READY_TIMEOUT, 'the sim bridge to run in lockstep')
         call(reset, 'buffer_controller reset')
         settle_from = clock['t']
         wait(lambda: clock['t'] >= settle_from + SETTLE_SIM_TIME, 30.0, 'lockstep steps after the reset')
+        wait(in_lockstep(bridge['reports']), 30.0, 'a lockstep report from the sim bridge')
+        free_runs = bridge['free_run_entries']
         message = call(drop, 'leg_sim_bridge drop')
         match = re.search(r't=([0-9.]+)', message)
         released = float(match.group(1)) if match else clock['t']
@@ -198,6 +227,12 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
             return clock['t'] >= end
         wait(done, 60.0 + 100.0 * spec.duration, f'sim time {end:.3f} s')
         progress(spec, f'{spec.duration:g} s of sim time in {time.monotonic() - running:.1f} s wall')
+        wait(in_lockstep(bridge['reports']), 30.0, 'a report from the sim bridge after the trial')
+        if bridge['free_run_entries'] != free_runs:
+            lost = LockstepLost('the sim bridge left lockstep during the trial (a node stalled for more '
+                                'than lockstep.timeout); the trial is not valid')
+            lost.bag = bag
+            raise lost
     finally:
         if node is not None:
             node.destroy_node()
@@ -208,6 +243,14 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
         raise TrialFailed('the recorder did not close its bag cleanly:\n'
                           + _tail(processes['trial_recorder'].output()))
     return bag
+
+
+def _listening(node) -> bool:
+    """Driver, controller and recorder are up with their subscriptions (before the bridge starts)."""
+    for topic, subscriber in LOOP_SUBSCRIPTIONS[:4] + (('/clock', 'trial_recorder'),):
+        if not any(i.node_name == subscriber for i in node.get_subscriptions_info_by_topic(topic)):
+            return False
+    return True
 
 
 def _wired(node) -> bool:
@@ -310,7 +353,15 @@ def main(argv: list[str] | None = None) -> None:
                 domain = domains.get()
                 try:
                     progress(spec, f'starting nodes on ROS_DOMAIN_ID {domain}')
-                    return run_node_trial(spec, run_dir, domain, progress)
+                    try:
+                        return run_node_trial(spec, run_dir, domain, progress)
+                    except LockstepLost as error:
+                        invalid = os.path.join(run_dir, 'invalid')
+                        os.makedirs(invalid, exist_ok=True)
+                        if os.path.isdir(error.bag):
+                            os.rename(error.bag, os.path.join(invalid, os.path.basename(error.bag)))
+                        progress(spec, f'{error}: running it again (bag moved to {invalid})')
+                        return run_node_trial(spec, run_dir, domain, progress)
                 finally:
                     domains.put(domain)
             with ThreadPoolExecutor(max_workers=args.jobs) as pool:

@@ -24,12 +24,14 @@ COLUMNS = (
     ('settle_time', 'settle [ms]', '{:.0f}'),
     ('detection_latency_phase', 'latency phase [ms]', '{:.1f}'),
     ('detection_latency_command', 'latency cmd [ms]', '{:.1f}'),
+    ('actuation_latency', 'knee moves [ms]', '{:.1f}'),
     ('lower_bound', 'bound W+mv2/2d [N]', '{:.1f}'),
     ('ratio_to_bound', 'F / bound', '{:.3f}'),
     ('ratio_to_bound_after_transient', 'F / bound after transient', '{:.3f}'),
 )
 _SCALE = {'height': 1000.0, 'hip_travel': 1000.0, 'knee_stroke': 180.0 / math.pi, 'settle_time': 1000.0,
-          'detection_latency_phase': 1000.0, 'detection_latency_command': 1000.0}
+          'detection_latency_phase': 1000.0, 'detection_latency_command': 1000.0,
+          'actuation_latency': 1000.0}
 
 
 def _cell(key: str, value, fmt: str) -> str:
@@ -85,7 +87,8 @@ without ground truth, the first /foot_force sample > max(10 N, 0.05 W)):
   joint angles); **knee stroke**: maximum knee flexion after touchdown.
 * **settle**: time after touchdown when the contact force last leaves its final value +/- {SETTLE_BAND:.0%} W.
 * **latency phase / cmd**: touchdown to the first BUFFERING phase / to the first command that differs from the
-  hold before touchdown (bag receive times; in lockstep simulation one step is 1 ms).
+  hold before touchdown (bag log times; in lockstep simulation one step is 1 ms). **knee moves**: touchdown
+  to the first knee speed above 0.5 rad/s (joint_states): the whole loop's latency, sensor to motion.
 * **bound**: the physical lower bound on the peak force for that travel, energy balance of the whole leg:
   the ground removes m v^2/2 over the travel d against gravity, so max F >= W + m v^2 / (2 d), v = the
   touchdown speed. **F / bound** >= 1 says how close a strategy comes to the ideal constant force;
