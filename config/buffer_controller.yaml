@@ -3,7 +3,8 @@
 buffer_controller:
   ros__parameters:
     # none | velocity_planning (the paper's cubic, Eq. 12) | sigmoid (the bench's S-curve on the hip)
-    # | vmc (virtual spring-damper, ref. [20]) | min_peak_force (constant deceleration, jerk-limited)
+    # | vmc (virtual spring-damper, ref. [20]) | min_peak_force (constant CoM deceleration planned
+    #   through the foot pad: joints start from rest, no ringing; docs/leg_buffer_control.md)
     strategy: velocity_planning
     start_phase: IDLE            # IDLE (wait for ~/arm or a free fall) or ARMED (trigger on the first touchdown)
     arm_on_free_fall: true       # a free fall seen on /imu arms the touchdown trigger (IDLE/ARMED -> FALLING)
@@ -34,12 +35,12 @@ buffer_controller:
       stroke: 0.228              # [m] hip travel relative to the foot (the cubic plans 0.2325 m at 1.4 m/s);
                                  #     capped by the joint limits from the touchdown pose
       contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes (sim.yaml contact.stiffness)
-      contact_damping: 300.0     # [N s/m] foot pad damping the plan assumes (sim.yaml contact.damping)
+      contact_damping: 1000.0    # [N s/m] foot pad damping the plan assumes (sim.yaml contact.damping)
       end_ramp_time: 0.02        # [s] raised-cosine fall of the force to the weight at the end
       start_time_constant: 0.0   # [s] joint spin-up at touchdown; 0 = |v| k / F_p, the fastest without overshoot
     vmc:
-      stiffness: 400.0           # [N/m] virtual vertical spring at the hip
-      damping: 180.0             # [N s/m] virtual damper
+      stiffness: 800.0           # [N/m] virtual vertical spring at the hip
+      damping: 120.0             # [N s/m] virtual damper (peak barely depends on the gains: bench/results)
       duration: 1.0              # [s] under VMC before the zero-velocity hold
       gravity_compensation: true # add the hip + thigh weight to the virtual force
     none:

@@ -81,11 +81,11 @@ class ControllerConfig:
     sigmoid_steepness: float = 10.0
     min_peak_force_stroke: float = 0.228
     min_peak_force_contact_stiffness: float = 1.0e5
-    min_peak_force_contact_damping: float = 300.0
+    min_peak_force_contact_damping: float = 1000.0
     min_peak_force_end_ramp_time: float = 0.02
     min_peak_force_start_time_constant: float = 0.0
-    vmc_stiffness: float = 400.0
-    vmc_damping: float = 180.0
+    vmc_stiffness: float = 800.0
+    vmc_damping: float = 120.0
     vmc_duration: float = 1.0
     vmc_gravity_compensation: bool = True
     none_duration: float = 0.3

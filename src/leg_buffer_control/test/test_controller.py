@@ -170,7 +170,7 @@ def test_vmc_outputs_torques_from_the_virtual_spring_damper():
     qd = kin.joint_rates(q, (0.0, -1.0))
     c.on_joint_state(1.0, q, qd)
     command = c.on_force(1.0, 300.0)
-    np.testing.assert_allclose(command.values, kin.jacobian(q).T @ [0.0, push + 180.0], rtol=1e-9)
+    np.testing.assert_allclose(command.values, kin.jacobian(q).T @ [0.0, push + 120.0], rtol=1e-9)
 
 
 def test_touchdown_without_joint_states_faults():
