@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import shutil
+import struct
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -71,7 +72,7 @@ def read_damaged_mcap(path: str | os.PathLike):
                     channels[record.id] = record
                 elif isinstance(record, Message):
                     messages.append(record)
-        except (McapError, EOFError, ValueError, OSError):
+        except (McapError, EOFError, ValueError, OSError, struct.error):
             truncated = True
     return schemas, channels, messages, truncated
 
