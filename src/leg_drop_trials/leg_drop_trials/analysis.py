@@ -193,7 +193,7 @@ def analyse(data: TrialData, transient_window: float = TRANSIENT_WINDOW,
 
     # Touchdown speed: ground truth, else free fall from the drop height.
     if data.hip_velocity is not None and len(data.hip_velocity):
-        m.touchdown_speed = float(-_value_at(data.hip_velocity, td))
+        m.touchdown_speed = float(-_value_at(data.hip_velocity, td - 1e-9))   # the last sample in flight
         m.touchdown_speed_source = 'ground truth hip velocity'
     elif data.drop_height:
         m.touchdown_speed = math.sqrt(2.0 * data.gravity * data.drop_height)
