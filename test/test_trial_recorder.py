@@ -149,8 +149,13 @@ def test_sigkill_then_recover(start_node, node_env, ros_context, tmp_path):
         assert publisher.wait_for_all_acked()
     progress = bag_dir / 'recording.json'
     # wait for a checkpoint that holds everything, then kill without a chance to close the bag
-    assert wait_until(lambda: progress.exists() and json.loads(progress.read_text())[
-        'messages_per_topic'].get('/foot_force') == N, timeout=30.0), recorder.output()
+    def checkpoint_holds_everything():
+        if not progress.exists():
+            return False
+        counts = json.loads(progress.read_text())['messages_per_topic']
+        return all(counts.get(topic) == N for topic in publishers)
+
+    assert wait_until(checkpoint_holds_everything, timeout=30.0), recorder.output()
     recorder.send(signal.SIGKILL)
     recorder.wait(timeout=10)
     assert not (bag_dir / 'metadata.yaml').exists()
