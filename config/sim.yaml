@@ -42,6 +42,7 @@ leg_sim_bridge:
                                 # (deterministic still; adds lead_steps x time_step of latency)
     command_timeout: 0.05       # [s sim] no command -> joints hold, diagnostics WARN
     realtime_factor: 1.0        # wall-clock pacing (realtime mode and free-run)
+    realtime_priority: 0        # SCHED_FIFO priority of the bridge's threads (0 = normal; HIL: e.g. 50)
     gui: false
     sensor_data_qos: false
     imu_frame: hip

@@ -8,6 +8,7 @@ clock. Services ~/drop and ~/reset; health on /diagnostics.
 """
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -17,6 +18,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -44,7 +46,9 @@ EFFORT_TOPIC = '/leg_effort_controller/commands'
 # /clock: reliable keep-last 1 (matches rclpy's best-effort TimeSource subscription too).
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-JITTER_WINDOW = 20000        # step latencies kept for the jitter statistics
+JITTER_WINDOW = 10000        # step latencies kept for the jitter statistics (10 s at 1 kHz)
+# Realtime: hand the GIL to the pacing thread within 0.1 ms (Python's default is 5 ms).
+REALTIME_SWITCH_INTERVAL = 0.0001
 
 
 class LockstepTiming:
@@ -69,6 +73,18 @@ class LockstepTiming:
                    'lockstep_steps': self.steps}
         self.__init__()
         return figures
+
+
+def set_realtime_priority(priority: int, pacer_thread: int | None = None) -> str | None:
+    """SCHED_FIFO for every thread of this process (executor, DDS), the pacer one level above the
+    rest so its deadline wins the CPU; None if done."""
+    try:
+        for task in os.listdir('/proc/self/task'):
+            level = min(priority + 1, 99) if int(task) == pacer_thread else priority
+            os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(level))
+    except (OSError, AttributeError) as error:
+        return str(error)
+    return None
 
 
 def stamp(sim_time: float) -> Time:
@@ -130,6 +146,7 @@ class LegSimBridge(Node):
         self._running = True
         self._pacing = threading.Event()
         if self.mode != LOCKSTEP:
+            sys.setswitchinterval(REALTIME_SWITCH_INTERVAL)
             self._pacer.start(time.monotonic())
             self._pacing.set()
         # Wall-clock pacing in a thread of its own: an rclpy timer shares the executor with the
@@ -137,6 +154,13 @@ class LegSimBridge(Node):
         # keeps the step jitter to the scheduler's.
         self._pace_thread = threading.Thread(target=self._pace_loop, name='pacer', daemon=True)
         self._pace_thread.start()
+        self._priority_problem = None
+        if p['realtime_priority']:
+            self._priority_problem = set_realtime_priority(p['realtime_priority'],
+                                                           self._pace_thread.native_id)
+            if self._priority_problem:
+                self.get_logger().warning(f"realtime_priority {p['realtime_priority']} not applied: "
+                                          f'{self._priority_problem}')
         self.get_logger().info(
             f'{self.mode} at {1.0 / self.sim.time_step:.0f} Hz, drop height '
             f'{self.sim.drop_height * 1000:.0f} mm, contact k={self.sim.contact_stiffness:g} N/m '
@@ -272,7 +296,12 @@ class LegSimBridge(Node):
                 if self._pacer.due(now) == 0:
                     continue
                 self._latencies.append(now - self._pacer.scheduled())
-                self._advance()
+                try:
+                    self._advance()
+                except RCLError:
+                    if self.context.ok():
+                        raise
+                    return          # shut down (SIGINT/SIGTERM) between two steps
                 self._pacer.took()
 
     # -- services -----------------------------------------------------------------------------
@@ -318,6 +347,8 @@ class LegSimBridge(Node):
                           'step_rate': self._step_rate.rate(now),
                           'free_run_entries': self._handshake.free_run_entries,
                           **self._timing.take(), **self.jitter()}
+        if self._priority_problem:
+            physics_values['realtime_priority_problem'] = self._priority_problem
         if state == FREE_RUN:
             physics = StatusReport('physics', WARN, 'no controller: free-running on the wall clock',
                                    physics_values)
