@@ -9,7 +9,8 @@ Figures (driver and emulator as their own processes, this script publishes the c
   missed replies (a command frame without its reply), /joint_states rate, driver CPU;
 * watchdog: last command frame -> first zero-velocity hold frame, over several stops.
 Two phases side by side in one run: the driver with normal scheduling (the default) and with
-``realtime_priority:=50`` (SCHED_FIFO, as on the robot), because this 2-core machine is shared.
+``realtime_priority:=50`` (SCHED_FIFO, as on the robot; the emulator then runs under ``chrt -f 45``, being
+the motors' hardware), because this 2-core machine is shared.
 
 Runs in a loopback-only network namespace with a multicast route (re-executes itself with ``unshare -n``
 when needed), so no frame leaves the machine. Writes bench/results/can_motor_driver.{md,json}.
@@ -83,7 +84,7 @@ class Tap:
         self.bus.shutdown()
 
 
-def run_phase(label: str, extra: list[str], args, env, log_dir: Path) -> dict:
+def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_prefix=()) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -96,7 +97,7 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path) -> dict:
 
     bus = ['-p', 'bus.interface{0}udp_multicast', '-p', f'bus.channel{{0}}{GROUP}', '-p', f'bus.port{{0}}{PORT}']
     tap = Tap()
-    emulator = NodeProcess(['can_motor_emulator', *[a.format('=') for a in bus]], env,
+    emulator = NodeProcess([*emulator_prefix, 'can_motor_emulator', *[a.format('=') for a in bus]], env,
                            log_dir / f'emulator-{label}.log')
     assert wait_until(lambda: 'ready' in emulator.output(), 20.0), emulator.output()
     driver = NodeProcess(['can_motor_driver', '--ros-args', *[a.format(':=') for a in bus],
@@ -238,7 +239,9 @@ def main() -> int:
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
     load = os.getloadavg()
     phases = [run_phase('normal scheduling', [], args, env, log_dir),
-              run_phase('realtime_priority 50', ['-p', 'realtime_priority:=50'], args, env, log_dir)]
+              # The emulator stands in for the motors' hardware: real time too, or the RT driver starves it.
+              run_phase('realtime_priority 50', ['-p', 'realtime_priority:=50'], args, env, log_dir,
+                        emulator_prefix=('chrt', '-f', '45'))]
     lines = [
         '# can_motor_driver benchmark', '',
         f'`python bench/can_motor_driver.py --duration {args.duration:g} --rate {args.rate:g}`: driver and '
@@ -263,16 +266,22 @@ def main() -> int:
                      + ', '.join(f'{g:.1f}' for g in r['watchdog_gap_ms']) + ' |')
     verdicts = []
     for r in phases:
-        latency_ok = r['driver_command_to_frame_ms']['p99'] <= 0.5
+        dds_ok = r['driver_command_to_frame_ms']['p99'] <= 0.5
+        callback_ok = r['driver_callback_to_frame_ms']['p99'] <= 0.5
         replies_ok = all(v == 0 for v in r['missed_replies'].values()) and all(
-            v >= 0.95 * r['commands_published'] for v in r['command_frames'].values())
-        r['pass'] = {'command_to_frame_p99_le_0.5ms': latency_ok, 'two_motors_1khz_no_missed_replies': replies_ok}
-        verdicts.append(f'- {r["label"]}: command in -> frame p99 <= 0.5 ms: {"PASS" if latency_ok else "FAIL"}; '
-                        f'two motors at 1 kHz, no missed replies: {"PASS" if replies_ok else "FAIL"}')
+            v >= 0.99 * r['commands_published'] for v in r['command_frames'].values())
+        r['pass'] = {'rmw_receive_to_frame_p99_le_0.5ms': dds_ok, 'callback_to_frame_p99_le_0.5ms': callback_ok,
+                     'two_motors_1khz_no_missed_replies': replies_ok}
+        verdicts.append(
+            f'- {r["label"]}: command in -> frame p99 <= 0.5 ms, from the DDS receive time: '
+            f'{"PASS" if dds_ok else "FAIL"}, from the callback: {"PASS" if callback_ok else "FAIL"}; '
+            f'two motors at 1 kHz (>= 99 % of the commands framed), no missed replies: '
+            f'{"PASS" if replies_ok else "FAIL"}')
     lines += ['', 'Targets:', *verdicts, '',
               'Watchdog gap = last command frame -> first zero-velocity hold frame (command_timeout 50 ms, '
               'checked every 5 ms). Frames per motor below the commands published = commands the driver never '
-              'received (DDS keep-last 10 overflow while the driver was descheduled).', '']
+              'received (DDS keep-last 10 overflow while the driver was descheduled). Driver latency '
+              'figures cover the last 5000 commands (the driver\'s diagnostics window).', '']
     text = '\n'.join(lines)
     print(text)
     out = ROOT / 'bench' / 'results'
