@@ -8,7 +8,10 @@ buffer_controller:
     strategy: velocity_planning
     start_phase: IDLE            # IDLE (wait for ~/arm or a free fall) or ARMED (trigger on the first touchdown)
     arm_on_free_fall: true       # a free fall seen on /imu arms the touchdown trigger (IDLE/ARMED -> FALLING)
-    input_timeout: 0.05          # [s] force or joint data older than this -> zero-velocity hold, FAULT
+    input_timeout: 0.01          # [s] force or joint data older than this -> zero-velocity hold, FAULT
+                                 #     (10 samples at 1 kHz; with check_period the FAULT comes <= 14 ms
+                                 #     after the last sample, inside the 20 ms the robot allows)
+    recover_on_fresh_input: true # a stale-input FAULT clears when both streams are fresh again
     joint_limit_margin: 0.02     # [rad] a joint stops this far before its limit
     command_lead_time: 0.001     # [s] plans are evaluated one control period ahead: a rate commanded
                                  #     at a sample acts over the next period (zero-order hold)
@@ -51,5 +54,5 @@ buffer_controller:
     imu_topic: /imu
     velocity_command_topic: /leg_velocity_controller/commands
     effort_command_topic: /leg_effort_controller/commands
-    check_period: 0.01           # [s] staleness check (also fires when /foot_force stops)
+    check_period: 0.004          # [s] staleness check (also fires when /foot_force stops)
     diagnostics_period: 1.0      # [s]

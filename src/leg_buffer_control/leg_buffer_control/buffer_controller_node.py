@@ -80,8 +80,8 @@ class BufferControllerNode(Node):
         command = self.core.on_force(t, message.wrench.force.z)
         if self.core.rejected['force'] != before:
             self.get_logger().warning(
-                f'rejected a /foot_force sample ({message.wrench.force.z!r} at {t:.6f} s: non-finite '
-                f"or out of order; {self.core.rejected['force']} so far)", throttle_duration_sec=1.0)
+                f'rejected a /foot_force sample ({message.wrench.force.z!r} at {t:.6f} s: non-finite, '
+                f"duplicated or out of order; {self.core.rejected['force']} so far)", throttle_duration_sec=1.0)
         self._publish(command, message.header.stamp)
 
     def _on_joint_state(self, message: JointState) -> None:

@@ -20,8 +20,13 @@ run is deterministic. ``ControlCommand``: ``mode`` ('velocity' | 'effort'), ``va
 [hip, knee] already clamped to the joint limits, ``phase`` (a ``Phase``, a str), and
 ``planned_hip_velocity`` (S(t) in m/s, z up, or None). Phases: IDLE -> ARMED (arm()) -> FALLING
 (free fall on the IMU; also straight from IDLE when ``arm_on_free_fall``) -> BUFFERING (touchdown,
-reacting on the very force sample that triggers) -> HOLD; FAULT on stale or impossible input until
-reset(). Outside BUFFERING the command is a zero-velocity hold.
+reacting on the very force sample that triggers) -> HOLD; FAULT on stale or impossible input. A
+FAULT from stale input (a dropout: the force or joint stream stopped for longer than ``input_timeout``)
+clears by itself when both streams are fresh again (``recover_on_fresh_input``; the controller goes
+back to the phase it was in, so a buffer interrupted by a short dropout resumes its plan at the
+present time); any other FAULT stays until reset(). Outside BUFFERING the command is a zero-velocity
+hold. Force samples whose stamp is not newer than the last accepted one (duplicated or out-of-order
+delivery) are rejected and counted (``duplicate_force``, ``out_of_order_force``).
 """
 from __future__ import annotations
 
@@ -67,7 +72,8 @@ class ControllerConfig:
     strategy: str = 'velocity_planning'
     start_phase: str = 'IDLE'
     arm_on_free_fall: bool = True
-    input_timeout: float = 0.05
+    input_timeout: float = 0.01
+    recover_on_fresh_input: bool = True
     joint_limit_margin: float = 0.02
     command_lead_time: float = 0.001
     contact: ContactSettings = field(default_factory=ContactSettings)
@@ -103,6 +109,7 @@ class ControllerConfig:
         return cls(
             strategy=p['strategy'], start_phase=p['start_phase'],
             arm_on_free_fall=p['arm_on_free_fall'], input_timeout=p['input_timeout'],
+            recover_on_fresh_input=p['recover_on_fresh_input'],
             joint_limit_margin=p['joint_limit_margin'], command_lead_time=p['command_lead_time'],
             contact=ContactSettings(
                 force_threshold=p['contact.force_threshold'],
@@ -175,6 +182,11 @@ class BufferController:
         self._low = tuple(float(v) + margin for v in leg.position_min)
         self._high = tuple(float(v) - margin for v in leg.position_max)
         self.rejected = {'force': 0, 'joint_state': 0, 'imu': 0}
+        self.duplicate_force = 0          # force stamp equal to the last accepted one
+        self.out_of_order_force = 0       # force stamp older than the last accepted one
+        self.fault_recoveries = 0
+        self._fault_recoverable = False
+        self._phase_before_fault = Phase(config.start_phase)
         self.samples = {'force': 0, 'joint_state': 0, 'imu': 0}
         self.last_force_time: float | None = None
         self.last_joint_time: float | None = None
@@ -234,12 +246,25 @@ class BufferController:
         """Back to the start phase (clears a FAULT; a still-stale input faults again)."""
         self._reset_trial()
         self.fault_reason = ''
+        self._fault_recoverable = False
         self._set_phase(Phase(self.config.start_phase))
         return True, f'reset to {self._phase.value}'
 
-    def _fault(self, reason: str) -> None:
+    def _fault(self, reason: str, recoverable: bool = False) -> None:
+        if self._phase != Phase.FAULT:
+            self._phase_before_fault = self._phase
         self.fault_reason = reason
+        self._fault_recoverable = recoverable
         self._set_phase(Phase.FAULT)
+
+    def _recover(self) -> None:
+        # Both streams are fresh again after a dropout: back to where the controller was. A plan
+        # is a function of time since touchdown and the present pose, so BUFFERING resumes at the
+        # present point of the plan (or ends in HOLD if the plan ran out during the dropout).
+        self.fault_recoveries += 1
+        self.fault_reason = ''
+        self._fault_recoverable = False
+        self._set_phase(self._phase_before_fault)
 
     # -- inputs ----------------------------------------------------------------------------------
     def on_imu(self, t: float, linear_acceleration) -> None:
@@ -275,8 +300,14 @@ class BufferController:
     def on_force(self, t: float, axial_force: float) -> ControlCommand:
         """One command for one force sample (every phase). Reacts on the triggering sample itself."""
         valid = math.isfinite(t) and isinstance(axial_force, (int, float)) and math.isfinite(axial_force)
-        if valid and self.last_force_time is not None and t < self.last_force_time:
-            valid = False            # out-of-order stamp: a replay or a clock jump
+        if valid and self.last_force_time is not None and t <= self.last_force_time:
+            # Duplicated delivery (same stamp) or out of order (a replay, a clock jump): acting
+            # on it twice or backwards in time would double-count it in the detector's rate.
+            valid = False
+            if t == self.last_force_time:
+                self.duplicate_force += 1
+            else:
+                self.out_of_order_force += 1
         if not valid:
             self.rejected['force'] += 1
             # A bad sample is skipped, never acted on: keep following the plan, else hold.
@@ -284,7 +315,10 @@ class BufferController:
         self.samples['force'] += 1
         self.last_force_time = t
         if self._phase != Phase.FAULT and self._joints_stale(t):
-            self._fault(f'joint states stale ({self._age(t, self.last_joint_time)})')
+            self._fault(f'joint states stale ({self._age(t, self.last_joint_time)})', recoverable=True)
+        elif (self._phase == Phase.FAULT and self._fault_recoverable
+              and self.config.recover_on_fresh_input and not self._joints_stale(t)):
+            self._recover()
         phase = self._phase
         if phase in _ACTIVE:
             if self.contact.update(t, float(axial_force)):
@@ -300,9 +334,9 @@ class BufferController:
         if self._phase == Phase.FAULT:
             return None
         if self.last_force_time is not None and t - self.last_force_time > self.config.input_timeout:
-            self._fault(f'foot force stale ({self._age(t, self.last_force_time)})')
+            self._fault(f'foot force stale ({self._age(t, self.last_force_time)})', recoverable=True)
         elif self._joints_stale(t):
-            self._fault(f'joint states stale ({self._age(t, self.last_joint_time)})')
+            self._fault(f'joint states stale ({self._age(t, self.last_joint_time)})', recoverable=True)
         else:
             return None
         return self._hold()
@@ -370,7 +404,9 @@ class BufferController:
             'touchdown_time': self.touchdown_time, 'touchdown_speed': self.touchdown_speed,
             'touchdown_speed_source': self.touchdown_speed_source,
             'rejected_force': self.rejected['force'], 'rejected_joint_state': self.rejected['joint_state'],
-            'rejected_imu': self.rejected['imu'], 'force_samples': self.samples['force'],
+            'rejected_imu': self.rejected['imu'], 'duplicate_force': self.duplicate_force,
+            'out_of_order_force': self.out_of_order_force, 'fault_recoveries': self.fault_recoveries,
+            'force_samples': self.samples['force'],
             'joint_state_samples': self.samples['joint_state'], 'imu_samples': self.samples['imu'],
         }
 

@@ -16,6 +16,8 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('arm_on_free_fall', 'bool', 'free fall seen on the IMU arms the touchdown trigger'),
     ParamSpec('input_timeout', 'double', 'force or joint data older than this -> FAULT', 0.001, 10.0,
               unit='s'),
+    ParamSpec('recover_on_fresh_input', 'bool',
+              'a FAULT from stale input clears when both streams are fresh again (else: only ~/reset)'),
     ParamSpec('joint_limit_margin', 'double', 'stop a joint this far before its limit', 0.0, 0.5,
               unit='rad'),
     ParamSpec('command_lead_time', 'double', 'plans are evaluated this far ahead (one control period)',

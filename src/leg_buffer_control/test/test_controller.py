@@ -106,7 +106,7 @@ def test_one_command_per_force_sample_in_every_phase_and_armed_by_service():
 
 
 def test_stale_joint_states_and_stopped_force_fault_until_reset():
-    c = make()
+    c = make(input_timeout=0.05)
     c.arm()
     c.on_joint_state(0.0, [-0.5, 1.0], [0.0, 0.0])
     assert c.on_force(0.01, 0.0).phase == Phase.ARMED
