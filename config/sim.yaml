@@ -17,14 +17,18 @@ leg_sim_bridge:
       foot_radius: 0.015        # [m] rubber foot, sphere centred at the shank tip (Eq. 1 foot point)
       joint_damping: 0.0        # [N m s/rad]
     contact:
-      # Rubber foot pad as a spring-damper (docs/leg_sim_bridge.md): ~1.9 mm static deflection under
-      # the 186.4 N leg; with the 19 kg leg held stiff the contact period is ~87 ms, so 1 kHz resolves
-      # it (~90 samples). Damping ratio ~0.36 with the whole leg: a 5 mm rebound when dropped with
-      # the joints held, peak ~1660 N from 100 mm.
-      stiffness: 100000.0       # [N/m]
-      damping: 1000.0           # [N s/m]
+      # Rubber foot pad (docs/leg_sim_bridge.md). hunt_crossley: F = k d (1 + beta d_dot), computed by
+      # the rig, force rising from zero at first contact; kelvin_voigt: PyBullet's k d + c d_dot, whose
+      # c v jump at first contact caps what any buffer can do (kept to compare).
+      model: hunt_crossley
+      stiffness: 100000.0       # [N/m] ~1.9 mm static deflection under the 186.4 N leg; with the leg
+                                #   held stiff the contact lasts ~40 ms, well resolved at 1 kHz
+      hunt_crossley_damping: 0.4  # [s/m] restitution ~ 1 - 2/3 beta v: ~0.6 at 1.4 m/s, joints held
+      tangential_stiffness: 100000.0  # [N/m] foot stick spring (hunt_crossley)
+      tangential_damping: 300.0 # [N s/m] foot stick damper (hunt_crossley)
+      damping: 1000.0           # [N s/m] kelvin_voigt only
       lateral_friction: 0.8
-      restitution: 0.0
+      restitution: 0.0          # kelvin_voigt only
     motors:
       max_torque: [150.0, 150.0]   # [N m] hip, knee: torque the velocity loop may use
     sensors:

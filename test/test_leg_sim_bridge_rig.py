@@ -223,3 +223,25 @@ def test_render_strip_headless(tmp_path):
     assert [round(s.time - shown[0].time, 3) for s in shown] == pytest.approx([0.0, 0.067, 0.133, 0.2],
                                                                              abs=0.0011)
     assert mpimg.imread(tmp_path / 'strip.png').shape[1] > 4 * 64
+
+
+def test_contact_force_rises_from_zero_at_touchdown_with_the_default_pad(rig):
+    # The default pad (Hunt-Crossley) gives no c*v jump at first contact: the first contact
+    # sample carries at most k * (v dt) * (1 + beta v), the force of one step of compression.
+    samples = fall_until_contact(rig)
+    first, sim = samples[-1], rig.sim
+    speed = abs(samples[-2].rail_velocity)
+    assert sim.contact_model == 'hunt_crossley'
+    assert 0.0 < first.contact_force_world[2] <= (sim.contact_stiffness * speed * rig.time_step
+                                                 * (1.0 + sim.hunt_crossley_damping * speed))
+
+
+def test_kelvin_voigt_pad_stays_available_and_jumps_at_first_contact():
+    with DropRig.from_config(overrides={'contact.model': 'kelvin_voigt'}) as r:
+        sample = r.reset()
+        for _ in range(500):
+            sample = r.step('velocity', HOLD)
+        assert sample.contact_force_world[2] == pytest.approx(r.leg.weight, rel=0.01)
+        first = fall_until_contact(r)[-1]
+    # PyBullet's spring-damper: the damper's c v appears in the very first contact step.
+    assert first.contact_force_world[2] > 0.5 * r.sim.contact_damping * 1.4

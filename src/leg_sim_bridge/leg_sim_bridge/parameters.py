@@ -27,12 +27,24 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
               0.002, 0.1, unit='m'),
     ParamSpec('model.joint_damping', 'double', 'viscous damping of hip and knee', 0.0, 100.0,
               unit='N m s/rad'),
-    # foot-ground contact: compliant (spring-damper), Coulomb friction
-    ParamSpec('contact.stiffness', 'double', 'foot-ground contact stiffness', 1e3, 1e8, unit='N/m'),
-    ParamSpec('contact.damping', 'double', 'foot-ground contact damping', 0.0, 1e5, unit='N s/m'),
+    # foot-ground contact: compliant pad (foot_contact.py), Coulomb friction
+    ParamSpec('contact.model', 'string',
+              'hunt_crossley: F = k d (1 + beta d_dot), computed by the rig (default); kelvin_voigt: '
+              "PyBullet's soft contact F = k d + c d_dot (force jumps to c v at first contact)",
+              choices=('hunt_crossley', 'kelvin_voigt')),
+    ParamSpec('contact.stiffness', 'double', 'foot-ground contact stiffness k (both models)',
+              1e3, 1e8, unit='N/m'),
+    ParamSpec('contact.hunt_crossley_damping', 'double',
+              'Hunt-Crossley damping beta (restitution ~ 1 - 2/3 beta v)', 0.0, 100.0, unit='s/m'),
+    ParamSpec('contact.tangential_stiffness', 'double',
+              'hunt_crossley: stick spring of the foot along the ground', 1e3, 1e8, unit='N/m'),
+    ParamSpec('contact.tangential_damping', 'double',
+              'hunt_crossley: stick damper of the foot along the ground', 0.0, 1e4, unit='N s/m'),
+    ParamSpec('contact.damping', 'double', 'kelvin_voigt: contact damping c', 0.0, 1e5,
+              unit='N s/m'),
     ParamSpec('contact.lateral_friction', 'double', 'foot-ground Coulomb friction coefficient',
               0.0, 5.0),
-    ParamSpec('contact.restitution', 'double', 'foot-ground restitution', 0.0, 1.0),
+    ParamSpec('contact.restitution', 'double', 'kelvin_voigt: foot-ground restitution', 0.0, 1.0),
     # motors
     ParamSpec('motors.max_torque', 'double_array',
               'torque available to the velocity loop of [hip, knee]', 0.0, 10000.0,

@@ -1,7 +1,8 @@
 """The drop rig: the paper's single-leg bench in PyBullet, stepped by the caller (no rclpy).
 
 ``DropRig(leg, sim)`` builds the generated URDF (hip block on a frictionless vertical rail, thigh,
-shank, foot sphere with a compliant contact), ``reset()`` stands it at the start pose, ``drop()``
+shank, foot sphere with a compliant pad: ``foot_contact`` by default, PyBullet's own soft contact with
+``contact.model: kelvin_voigt``), ``reset()`` stands it at the start pose, ``drop()``
 lifts it so the foot is ``drop.height`` above the ground and releases it, ``step(mode, command)``
 applies a velocity [rad/s] or effort [N m] command to [hip_joint, knee_joint] and advances one
 physics step. Every call returns a ``RigSample`` of what the sensors (and ground truth) see.
@@ -22,11 +23,13 @@ from pybullet_utils.bullet_client import BulletClient
 from force_sensor_driver.calibration import LinearCalibration
 from leg_common.leg_config import LegConfig
 
+from .foot_contact import NO_CONTACT, ContactForce, HuntCrossleyFoot
 from .load_cell import LoadCellModel
 from .sim_config import SimConfig, load_rig_config
 from .urdf import RAIL_JOINT, build_urdf
 
 MODES = ('velocity', 'effort')
+HUNT_CROSSLEY = 'hunt_crossley'
 RAIL, HIP, KNEE = 0, 1, 2          # PyBullet joint (= child link) indices, in URDF order
 SHANK_LINK = KNEE                  # the foot sphere is the shank's collision shape
 
@@ -76,8 +79,14 @@ class DropRig:
             LinearCalibration(sim.calibration_gain, sim.calibration_offset), sim.load_cell_noise,
             sim.adc_min_voltage, sim.adc_max_voltage, sim.adc_bits)
         self._rng = np.random.default_rng(sim.seed)
-        # With substeps PyBullet reports the last substep's impulses over the whole time step.
-        self._impulse_scale = float(sim.substeps)
+        self._own_contact = sim.contact_model == HUNT_CROSSLEY
+        self._foot = HuntCrossleyFoot(sim.contact_stiffness, sim.hunt_crossley_damping,
+                                      sim.lateral_friction, sim.tangential_stiffness,
+                                      sim.tangential_damping) if self._own_contact else None
+        self._contact = NO_CONTACT
+        # PyBullet's contact with substeps reports the last substep's impulses over the whole time
+        # step; the rig's own contact substeps itself (one PyBullet step per substep).
+        self._impulse_scale = 1.0 if self._own_contact else float(sim.substeps)
         self._build()
         self.reset()
 
@@ -92,10 +101,17 @@ class DropRig:
         c, sim = self._client, self.sim
         c.resetSimulation()
         c.setGravity(0.0, 0.0, -self.leg.gravity)
-        c.setPhysicsEngineParameter(fixedTimeStep=sim.time_step, numSubSteps=sim.substeps,
-                                    numSolverIterations=sim.solver_iterations,
-                                    deterministicOverlappingPairs=1)
-        plane = c.createCollisionShape(pybullet.GEOM_PLANE)
+        if self._own_contact:
+            c.setPhysicsEngineParameter(fixedTimeStep=sim.time_step / sim.substeps, numSubSteps=0,
+                                        numSolverIterations=sim.solver_iterations,
+                                        deterministicOverlappingPairs=1)
+        else:
+            c.setPhysicsEngineParameter(fixedTimeStep=sim.time_step, numSubSteps=sim.substeps,
+                                        numSolverIterations=sim.solver_iterations,
+                                        deterministicOverlappingPairs=1)
+        # With the rig's own pad model the ground has no collision shape (the force is applied by
+        # _apply_contact); with kelvin_voigt PyBullet's solver makes the contact.
+        plane = -1 if self._own_contact else c.createCollisionShape(pybullet.GEOM_PLANE)
         floor = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=[0.6, 0.04, 0.02],
                                     visualFramePosition=[0.0, 0.0, -0.02],
                                     rgbaColor=[0.75, 0.75, 0.7, 1.0])   # for the pictures only
@@ -147,6 +163,9 @@ class DropRig:
         c.resetJointState(self.body, KNEE, float(q[1]), 0.0)
         self._rng = np.random.default_rng(self.sim.seed)
         self._previous_rail_velocity = 0.0
+        if self._foot is not None:
+            self._foot.reset()
+        self._contact = NO_CONTACT
         self._mode = None
         self._command = np.zeros(2)
         # Joints held (zero velocity) until the first step says otherwise.
@@ -196,9 +215,42 @@ class DropRig:
             hip = min(max(hip, -limit[0]), limit[0])
             knee = min(max(knee, -limit[1]), limit[1])
         self._apply(mode, np.array((hip, knee)))
-        self._client.stepSimulation()
+        if self._own_contact:
+            for substep in range(self.sim.substeps):
+                if substep:
+                    self._contact = self._foot_contact()
+                self._apply_contact(self._contact)
+                self._client.stepSimulation()
+        else:
+            self._client.stepSimulation()
         self.time += self.time_step
         return self._sample()
+
+    # -- the rig's own foot pad (contact.model: hunt_crossley) ------------------------------------
+    def _foot_kinematics(self) -> tuple[float, float, float, float]:
+        """World (x, z) of the pad's lowest point and its velocity, from the joint states (Eq. 1)."""
+        c, l1, l2 = self._client, self.leg.thigh_length, self.leg.shank_length
+        rail, hip, knee = c.getJointStates(self.body, (RAIL, HIP, KNEE))
+        q1, q12 = hip[0], hip[0] + knee[0]
+        w1, w12 = hip[1], hip[1] + knee[1]
+        s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q12), math.cos(q12)
+        # Link direction (-sin q, 0, -cos q) (see urdf): foot = hip + l1 d(q1) + l2 d(q1 + q2).
+        x = -(l1 * s1 + l2 * s12)
+        z = rail[0] - (l1 * c1 + l2 * c12) - self.sim.foot_radius
+        vx = -(l1 * c1 * w1 + l2 * c12 * w12)
+        vz = rail[1] + l1 * s1 * w1 + l2 * s12 * w12
+        return x, z, vx, vz
+
+    def _foot_contact(self) -> ContactForce:
+        return self._foot.force(*self._foot_kinematics())
+
+    def _apply_contact(self, contact: ContactForce) -> None:
+        """Apply the pad force at the contact point for the next PyBullet step (explicit)."""
+        if not contact.in_contact:
+            return
+        x, z, _, _ = self._foot_kinematics()
+        self._client.applyExternalForce(self.body, SHANK_LINK, (contact.tangential, 0.0, contact.normal),
+                                        (x, 0.0, z), pybullet.WORLD_FRAME)
 
     @staticmethod
     def _check_command(command) -> tuple[float, float]:
@@ -219,6 +271,9 @@ class DropRig:
         fx = fy = fz = 0.0
         in_contact = False
         scale = self._impulse_scale
+        if self._own_contact:
+            self._contact = self._foot_contact()
+            fx, fz, in_contact = self._contact.tangential, self._contact.normal, self._contact.in_contact
         for point in c.getContactPoints(self.body, self.ground, SHANK_LINK, -1):
             normal = point[9] * scale
             if normal <= 0.0:

@@ -25,7 +25,11 @@ class SimConfig:
     shank_width: float
     foot_radius: float
     joint_damping: float
+    contact_model: str
     contact_stiffness: float
+    hunt_crossley_damping: float
+    tangential_stiffness: float
+    tangential_damping: float
     contact_damping: float
     lateral_friction: float
     restitution: float
@@ -53,7 +57,10 @@ class SimConfig:
             hip_block_size=tuple(p['model.hip_block_size']), thigh_width=p['model.thigh_width'],
             shank_width=p['model.shank_width'], foot_radius=p['model.foot_radius'],
             joint_damping=p['model.joint_damping'],
-            contact_stiffness=p['contact.stiffness'], contact_damping=p['contact.damping'],
+            contact_model=p['contact.model'], contact_stiffness=p['contact.stiffness'],
+            hunt_crossley_damping=p['contact.hunt_crossley_damping'],
+            tangential_stiffness=p['contact.tangential_stiffness'],
+            tangential_damping=p['contact.tangential_damping'], contact_damping=p['contact.damping'],
             lateral_friction=p['contact.lateral_friction'], restitution=p['contact.restitution'],
             max_torque=np.array(p['motors.max_torque'], float), seed=p['sensors.seed'],
             load_cell_noise=p['sensors.load_cell.noise_stddev'],
