@@ -38,7 +38,8 @@ buffer_controller:
       stroke: 0.228              # [m] hip travel relative to the foot (the cubic plans 0.2325 m at 1.4 m/s);
                                  #     capped by the joint limits from the touchdown pose
       contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes (sim.yaml contact.stiffness)
-      contact_damping: 1000.0    # [N s/m] foot pad damping the plan assumes (sim.yaml contact.damping)
+      contact_damping: 0.0       # [N s/m] linear pad damping the plan assumes (a kelvin_voigt sim: contact.damping)
+      hunt_crossley_damping: 0.4 # [s/m] Hunt-Crossley pad damping the plan assumes (sim.yaml contact.hunt_crossley_damping)
       end_ramp_time: 0.02        # [s] raised-cosine fall of the force to the weight at the end
       start_time_constant: 0.0   # [s] joint spin-up at touchdown; 0 = |v| k / F_p, the fastest without overshoot
     vmc:

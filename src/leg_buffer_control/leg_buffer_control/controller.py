@@ -87,7 +87,8 @@ class ControllerConfig:
     sigmoid_steepness: float = 10.0
     min_peak_force_stroke: float = 0.228
     min_peak_force_contact_stiffness: float = 1.0e5
-    min_peak_force_contact_damping: float = 1000.0
+    min_peak_force_contact_damping: float = 0.0
+    min_peak_force_hunt_crossley_damping: float = 0.4
     min_peak_force_end_ramp_time: float = 0.02
     min_peak_force_start_time_constant: float = 0.0
     vmc_stiffness: float = 800.0
@@ -128,6 +129,7 @@ class ControllerConfig:
             min_peak_force_stroke=p['min_peak_force.stroke'],
             min_peak_force_contact_stiffness=p['min_peak_force.contact_stiffness'],
             min_peak_force_contact_damping=p['min_peak_force.contact_damping'],
+            min_peak_force_hunt_crossley_damping=p['min_peak_force.hunt_crossley_damping'],
             min_peak_force_end_ramp_time=p['min_peak_force.end_ramp_time'],
             min_peak_force_start_time_constant=p['min_peak_force.start_time_constant'],
             vmc_stiffness=p['vmc.stiffness'], vmc_damping=p['vmc.damping'],
@@ -151,7 +153,8 @@ def make_strategy(leg: LegConfig, config: ControllerConfig, kinematics: LegKinem
         return ProfileStrategy(name, kinematics, min_peak_force_profile(
             kinematics, leg, config.min_peak_force_stroke, config.min_peak_force_contact_stiffness,
             config.min_peak_force_contact_damping, config.min_peak_force_end_ramp_time,
-            config.min_peak_force_start_time_constant, config.joint_limit_margin),
+            config.min_peak_force_start_time_constant, config.joint_limit_margin,
+            config.min_peak_force_hunt_crossley_damping),
             config.command_lead_time)
     if name == 'vmc':
         supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if config.vmc_gravity_compensation else 0.0

@@ -150,7 +150,10 @@ class MinPeakForceProfile(HipProfile):
     M z̈_cm = F - M g, and its peak over a stop from |v_r| within a CoM stroke d is smallest for a
     CONSTANT deceleration, F = W + M v_r² / (2 d). The joint rates only set the hip's (and so the
     CoM's) motion relative to the foot, while the foot pad (stiffness k, damping c) turns the foot's
-    motion into force: F = k δ + c δ̇ for a pad compression δ. So the plan is made for δ(t):
+    motion into force: F = k δ + c δ̇ for a pad compression δ. A Hunt-Crossley pad (the sim's
+    default, F = k δ (1 + β δ̇)) is planned with its damping linearised at the plateau compression,
+    c = k β δ_p = β F_p (``damping_per_force`` = β; exact on the plateau, where δ̇ = 0, and an
+    overestimate while the pad is still filling). So the plan is made for δ(t):
 
     * start: δ = δ_p - (δ_p + β t) e^{-λt} with δ(0) = 0 and δ̇(0) = |v_r| (the foot arrives at
       full speed). The CoM rate relative to the foot, ṙ = ż_cm + δ̇, is then ZERO at touchdown:
@@ -170,16 +173,18 @@ class MinPeakForceProfile(HipProfile):
 
     def __init__(self, touchdown_velocity: float, stroke: float, com_model, gravity: float,
                  contact_stiffness: float, contact_damping: float, end_ramp_time: float = 0.02,
-                 start_time_constant: float = 0.0):
+                 start_time_constant: float = 0.0, damping_per_force: float = 0.0):
         self.touchdown_velocity = v = _check_touchdown(touchdown_velocity)
         if not stroke > 0.0:
             raise ValueError(f'stroke must be positive, got {stroke}')
-        if contact_stiffness <= 0.0 or contact_damping < 0.0 or end_ramp_time < 0.0:
+        if (contact_stiffness <= 0.0 or contact_damping < 0.0 or end_ramp_time < 0.0
+                or damping_per_force < 0.0):
             raise ValueError('contact stiffness must be positive, damping and ramp time not negative')
         self.com_model = com_model
         self.mass = M = float(com_model.total_mass)
         self.gravity = g = float(gravity)
         self.k, self.c = float(contact_stiffness), float(contact_damping)
+        self._linear_damping, self.damping_per_force = self.c, float(damping_per_force)
         self.hip_stroke = float(stroke)
         self.com_stroke = float(com_model.com_descent(stroke))
         self.start_time_constant = float(start_time_constant)
@@ -195,12 +200,17 @@ class MinPeakForceProfile(HipProfile):
         else:
             raise ValueError(f'no plan stops {speed:.3f} m/s within a CoM stroke of {self.com_stroke:.4f} m')
         self.plateau_force, self.plateau_end = solution
+        self.c = self._damping(self.plateau_force)
         self.end_ramp_time = t3
         self.duration = self.plateau_end + t3
         self._end_com = self._com_state(self.duration)
         self._end_hip = self._hip(self.duration)
 
     # -- planning ----------------------------------------------------------------------------------
+    def _damping(self, force: float) -> float:
+        """Pad damping the plan assumes with plateau force ``force``: c + β F_p (see the class)."""
+        return self._linear_damping + self.damping_per_force * force
+
     def _start_terms(self, force: float, speed: float):
         delta_p = force / self.k
         rate = 1.0 / self.start_time_constant if self.start_time_constant > 0.0 else speed / delta_p
@@ -210,14 +220,14 @@ class MinPeakForceProfile(HipProfile):
         return delta_p, rate, beta, e1, e2
 
     def _plateau_end(self, force: float, speed: float, t3: float) -> tuple[float, tuple]:
-        M, k, c = self.mass, self.k, self.c
+        M, k, c = self.mass, self.k, self._damping(force)
         terms = self._start_terms(force, speed)
         # Impulse: (F_p - W)(T_c + t3/2) - k E1 + c δ_g = M |v_r|.
         t_c = (M * speed + k * terms[3] - c * self.delta_static) / (force - self.weight) - t3 / 2.0
         return t_c, terms
 
     def _com_travel(self, force: float, speed: float, t3: float) -> float | None:
-        M, k, c, W = self.mass, self.k, self.c, self.weight
+        M, k, c, W = self.mass, self.k, self._damping(force), self.weight
         t_c, (delta_p, rate, beta, e1, e2) = self._plateau_end(force, speed, t3)
         if t_c < 0.0:
             return None

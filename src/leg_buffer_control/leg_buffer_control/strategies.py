@@ -192,9 +192,10 @@ class min_peak_force_profile:
 
     def __init__(self, kinematics: LegKinematics, leg, stroke: float, contact_stiffness: float,
                  contact_damping: float, end_ramp_time: float, start_time_constant: float,
-                 margin: float):
+                 margin: float, damping_per_force: float = 0.0):
         self.kinematics, self.leg, self.stroke = kinematics, leg, stroke
         self.contact_stiffness, self.contact_damping = contact_stiffness, contact_damping
+        self.damping_per_force = damping_per_force
         self.end_ramp_time, self.start_time_constant = end_ramp_time, start_time_constant
         self.margin = margin
         self._prepared: tuple[np.ndarray, float, CenterOfMassModel | None] | None = None
@@ -220,4 +221,5 @@ class min_peak_force_profile:
         if com is None:
             raise ValueError(f'only {usable * 1000:.1f} mm of hip travel left before a joint limit')
         return MinPeakForceProfile(v, usable, com, self.leg.gravity, self.contact_stiffness,
-                                   self.contact_damping, self.end_ramp_time, self.start_time_constant)
+                                   self.contact_damping, self.end_ramp_time, self.start_time_constant,
+                                   self.damping_per_force)

@@ -131,3 +131,18 @@ def test_min_peak_force_slow_start_overshoots_and_short_stroke_shortens_the_ramp
     assert short.end_ramp_time < 0.2 and short.stroke == pytest.approx(0.03, rel=1e-6)
     with pytest.raises(ValueError, match='stroke'):
         planner(stroke=0.0)
+
+
+def test_min_peak_force_plans_a_hunt_crossley_pad_with_damping_linearised_at_the_plateau():
+    beta = 0.4
+    p = planner(contact_damping=0.0, damping_per_force=beta)
+    # c = k beta delta_p = beta F_p: exact on the plateau (no pad motion there).
+    assert p.c == pytest.approx(beta * p.plateau_force, rel=1e-12)
+    assert p.com_velocity(p.duration) == pytest.approx(0.0, abs=1e-6)
+    assert p.stroke == pytest.approx(0.23, rel=1e-6)
+    # The planner's start force (c |v|) is what the linearised damper gives, not the pad's zero:
+    # the plan is conservative there, and the plateau sits between the undamped and KV-300 plans.
+    undamped, kelvin_voigt = planner(contact_damping=0.0), planner(contact_damping=300.0)
+    assert kelvin_voigt.plateau_force < p.plateau_force < undamped.plateau_force
+    with pytest.raises(ValueError):
+        planner(damping_per_force=-1.0)
