@@ -216,6 +216,9 @@ def test_shutdown_sends_exit_motor_mode(start_node, probe, tap, bus_port, sig):
                                    and bytes(f.data) == mit.EXIT_MOTOR_MODE]) >= 2, 5.0)
     exits = [f for f in tap.snapshot() if f.timestamp >= stopping and bytes(f.data) == mit.EXIT_MOTOR_MODE]
     assert sorted(f.arbitration_id for f in exits) == [1, 2], log_of(driver)
+    # The bus reader thread publishes /joint_states until on_shutdown() stops it: a publish after the
+    # signal shut the context down must not kill it with a traceback.
+    assert 'Exception in thread' not in log_of(driver), log_of(driver)
     emulator.stop(signal.SIGINT)
     assert re.search(r'hip_joint:enabled=0.*knee_joint:enabled=0', log_of(emulator)), log_of(emulator)
 

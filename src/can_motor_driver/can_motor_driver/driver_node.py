@@ -153,7 +153,7 @@ class CanMotorDriver(Node):
     def _publish(self, now: float) -> None:   # with self._lock held
         sample = self.core.joint_state(now)
         self._last_publish = now
-        if sample is None:
+        if sample is None or not self.context.ok():
             return
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
@@ -161,7 +161,14 @@ class CanMotorDriver(Node):
         msg.position = sample.position
         msg.velocity = sample.velocity
         msg.effort = sample.effort
-        self._joint_states.publish(msg)
+        try:
+            self._joint_states.publish(msg)
+        except RuntimeError:
+            # SIGINT/SIGTERM shut the context down while the bus reader thread was publishing (rclpy's
+            # RCLError "publisher's context is invalid"): nothing to publish to any more, and the reader
+            # thread must live on until on_shutdown() has sent the exit-motor-mode frames.
+            if self.context.ok():
+                raise
 
     # ---- services -------------------------------------------------------------------------------
     def _enable(self, request, response):
