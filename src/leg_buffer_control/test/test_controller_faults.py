@@ -1,9 +1,13 @@
 """Dropouts, duplicated and out-of-order force samples (issue 6: fault injection, core level)."""
+import os
+import sys
+
 import numpy as np
 
 from leg_buffer_control.controller import Phase
 
-from test_controller import DT, drop, make
+sys.path.insert(0, os.path.dirname(__file__))   # --import-mode=importlib: reuse the helpers next door
+from test_controller import DT, drop, make  # noqa: E402
 
 
 def test_duplicated_and_out_of_order_force_stamps_are_rejected_and_counted():
