@@ -3,6 +3,7 @@ trial recorder): complete bags readable by an independent reader (mcap + mcap_ro
 below no buffer, report and figures written, and the in-process fast path within 2 % of the node set."""
 from __future__ import annotations
 
+import datetime as dt
 import json
 import subprocess
 
@@ -11,6 +12,15 @@ import pytest
 import yaml
 
 STRATEGIES = ('none', 'velocity_planning')
+STARTED = dt.datetime.now(dt.timezone.utc)
+
+
+def is_commit_of_this_repo(revision: str) -> bool:
+    """``git describe --always --dirty`` output (others may commit meanwhile: any commit of the repo)."""
+    if subprocess.run(['git', 'rev-parse', '--git-dir'], capture_output=True).returncode != 0:
+        return revision == 'unknown'           # run outside a git checkout
+    commit = revision.removesuffix('-dirty')
+    return subprocess.run(['git', 'cat-file', '-e', f'{commit}^{{commit}}'], capture_output=True).returncode == 0
 
 
 @pytest.fixture(scope='module')
@@ -21,9 +31,13 @@ def node_run(tmp_path_factory):
     domain = next_domain_id()
     next_domain_id()   # the second parallel trial uses domain + 1
     env = ros_env(domain, folder / 'ros_log')
+    # A controller value that leaves the physics alone but shows in the bag: start (and reset) in ARMED.
+    params = folder / 'my_rig.yaml'
+    params.write_text('buffer_controller:\n  ros__parameters:\n    start_phase: ARMED\n')
     result = subprocess.run(
         ['drop_trial', '--strategies', ','.join(STRATEGIES), '--jobs', '2', '--domain-base', str(domain),
-         '--output', str(folder)], env=env, capture_output=True, text=True, timeout=300)
+         '--output', str(folder), '--params-file', str(params)], env=env, capture_output=True, text=True,
+        timeout=300)
     clean_shared_memory()
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
     runs = list(folder.glob('*_drop_trial'))
@@ -61,6 +75,14 @@ def test_bags_complete_and_readable(node_run):
         parameters = json.loads(custom['trial.parameters'])
         assert parameters['buffer_controller']['strategy'] == strategy
         assert parameters['leg']['leg.hip_mass'] == 8.0
+        assert parameters['buffer_controller']['start_phase'] == 'ARMED'      # from the --params-file
+        assert float(custom['trial.drop_height_m']) == 0.1
+        assert is_commit_of_this_repo(custom['trial.git_revision']), custom['trial.git_revision']
+        recorded = dt.datetime.fromisoformat(custom['trial.date_utc'])
+        assert recorded.utcoffset() == dt.timedelta(0) and abs(recorded - STARTED) < dt.timedelta(minutes=10)
+        # The latched metadata topic is in the bag too, with the same content as custom_data.
+        (_, _, latched), = by_topic['/trial_recorder/metadata']
+        assert json.loads(latched.data) == custom
         # Nothing lost during the trial: every sim step from the drop to the end is in the bag.
         for topic in ('/sim/foot_contact_wrench', '/joint_states', '/foot_force', '/imu', '/sim/hip_odometry'):
             stamps = np.array(sorted(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
@@ -70,6 +92,8 @@ def test_bags_complete_and_readable(node_run):
             assert np.all(steps[-1000:] == 1), (bag.name, topic, np.unique(steps[-1000:]))
         phases = [m.data for _, _, m in by_topic['/buffer_controller/phase']]
         assert 'BUFFERING' in phases, phases
+        # The params file reached the buffer_controller process: it started (and was reset) ARMED.
+        assert phases[0] == 'ARMED' and 'IDLE' not in phases, phases
     assert 'nodes connected' in output and 'released at' in output   # progress was shown
 
 
@@ -126,3 +150,30 @@ def test_bad_params_file_stops_before_anything_starts(tmp_path):
     assert result.returncode == 2
     assert "'contact.stiffness'" in result.stderr
     assert not list(tmp_path.glob('*_drop_trial'))
+
+
+def test_sweep_in_process_peak_force_against_height_with_a_params_file(tmp_path):
+    """--heights with several values: the in-process path, one figure of peak force against height, and
+    the --params-file reaches the rig (the leg's weight in every trial)."""
+    heavy = tmp_path / 'heavy_hip.yaml'
+    heavy.write_text('/**:\n  ros__parameters:\n    leg:\n      hip_mass: 10.0\n')
+    result = subprocess.run(['drop_trial', '--heights', '50,100', '--strategies', 'none,velocity_planning',
+                             '--duration', '0.5', '--params-file', str(heavy), '--output', str(tmp_path)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    run_dir, = tmp_path.glob('*_drop_trial')
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['run']['mode'] == 'inprocess' and summary['run']['params_files'] == [str(heavy)]
+    trials = {(t['strategy'], round(t['drop_height'] * 1000)): t for t in summary['trials']}
+    assert set(trials) == {(s, h) for s in ('none', 'velocity_planning') for h in (50, 100)}
+    for trial in trials.values():
+        assert trial['weight'] == pytest.approx((10.0 + 8.0 + 3.0) * 9.81)   # hip 10 kg, not leg.yaml's 8
+        assert trial['source'] == 'in-process'
+    assert trials[('none', 100)]['peak_force'] > trials[('none', 50)]['peak_force']
+    assert (run_dir / 'peak_force_vs_height.png').stat().st_size > 10_000
+    report = (run_dir / 'report.md').read_text()
+    assert '](peak_force_vs_height.png)' in report
+    for height in (50, 100):                      # the per-trial figures, one set per height
+        assert f'](contact_force_{height}mm.png)' in report
+        assert (run_dir / f'contact_force_{height}mm.png').exists()
+    assert not [p for p in run_dir.iterdir() if (p / 'metadata.yaml').exists()]   # no bags in-process
