@@ -203,6 +203,13 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
     assert wait_until(lambda: probe.joint_states and abs(probe.joint_states[-1].velocity[0]) < 0.05, 10.0,
                       spin=probe.spin)
     assert driver.poll() is None and emulator.poll() is None
+    # Diagnostics per motor: frame and reply rates, reply age, the temperature from the replies.
+    assert wait_until(lambda: len(probe.statuses('knee_joint motor')) >= 1, 10.0, spin=probe.spin)
+    for joint in ('hip_joint', 'knee_joint'):
+        values = values_of(probe.statuses(f'{joint} motor')[-1])
+        assert float(values['frame_rate']) > 0.0 and float(values['reply_rate']) > 0.0, values
+        assert float(values['reply_age']) < 0.1, values
+        assert float(values['temperature']) == 35.0 and values['fault'] == 'none', values
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

@@ -124,8 +124,16 @@ def test_closed_loop_with_emulator_reports_joint_states(mit_specs):
     assert sample.names == ['hip_joint', 'knee_joint']
     assert sample.velocity[0] == pytest.approx(1.0, abs=0.05)
     assert sample.position[0] == pytest.approx(0.5, abs=0.05)
-    assert all(r.level == OK for r in loop.core.reports(loop.now))
+    reports = loop.core.reports(loop.now)
+    assert all(r.level == OK for r in reports)
     assert loop.emulator.motors[0].commands >= 490
+    # Per motor: frame and reply rates, reply age, the temperature the T-Motor reply carries, no fault.
+    for report in reports[1:]:
+        values = report.values
+        assert values['frame_rate'] >= 450.0 and values['reply_rate'] >= 450.0, values
+        assert 0.0 <= values['reply_age'] <= 0.002, values
+        assert values['temperature'] == 35.0 and values['fault'] == 'none', values
+    assert reports[0].values['command_rate'] >= 450.0 and reports[0].values['accepted'] == 500
 
 
 def test_firmware_timeout_releases_the_motor(mit_specs):
