@@ -177,3 +177,16 @@ def test_sweep_in_process_peak_force_against_height_with_a_params_file(tmp_path)
         assert f'](contact_force_{height}mm.png)' in report
         assert (run_dir / f'contact_force_{height}mm.png').exists()
     assert not [p for p in run_dir.iterdir() if (p / 'metadata.yaml').exists()]   # no bags in-process
+
+
+def test_refuses_to_overwrite_a_run_folder(tmp_path):
+    """A run started in the same second as another one with the same --output does not write into it."""
+    now = dt.datetime.now(dt.timezone.utc)
+    taken = [tmp_path / f"{(now + dt.timedelta(seconds=s)).strftime('%Y%m%dT%H%M%SZ')}_drop_trial"
+             for s in range(-2, 60)]
+    for folder in taken:
+        folder.mkdir()
+    result = subprocess.run(['drop_trial', '--mode', 'inprocess', '--strategies', 'none', '--duration', '0.2',
+                             '--output', str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and 'refusing to overwrite a run' in result.stderr, result.stderr
+    assert sorted(tmp_path.iterdir()) == sorted(taken) and not any(any(f.iterdir()) for f in taken)

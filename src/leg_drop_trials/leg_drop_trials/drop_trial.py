@@ -338,7 +338,13 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(2)
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
     run_dir = os.path.abspath(os.path.join(args.output, f'{stamp}_drop_trial'))
-    os.makedirs(run_dir, exist_ok=False)
+    try:
+        os.makedirs(run_dir, exist_ok=False)
+    except FileExistsError:
+        # Another run started in the same second with the same --output: never mix two runs.
+        print(f'drop_trial: {run_dir} exists already; refusing to overwrite a run (start it again)',
+              file=sys.stderr)
+        sys.exit(1)
     progress(None, f'{len(specs)} trials ({args.mode}), run folder {run_dir}')
     started = time.monotonic()
     results: dict[int, object] = {}
