@@ -43,8 +43,9 @@ from .urdf import RAIL_JOINT
 
 VELOCITY_TOPIC = '/leg_velocity_controller/commands'
 EFFORT_TOPIC = '/leg_effort_controller/commands'
-# /clock: reliable keep-last 1 (matches rclpy's best-effort TimeSource subscription too).
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+# /clock: reliable keep-last 10 (matches rclpy's best-effort TimeSource subscription too). Depth 1
+# let a reliable reader that lagged by one step under load (a recorder, a test) lose a clock tick.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 JITTER_WINDOW = 10000        # step latencies kept for the jitter statistics (10 s at 1 kHz)
 # Realtime: hand the GIL to the pacing thread within 0.1 ms (Python's default is 5 ms).

@@ -12,6 +12,7 @@ puts the foot right under the hip (x1 = 0).
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass, field
@@ -36,7 +37,7 @@ SHANK_LINK = KNEE                  # the foot sphere is the shank's collision sh
 __all__ = ['DropRig', 'RigSample', 'SimConfig', 'MODES', 'foot_point', 'load_rig_config']
 
 
-@dataclass
+@dataclass(slots=True)
 class RigSample:
     """One physics step as seen by the sensors, plus ground truth. SI units, world z up."""
     time: float                          # [s] sim time (monotonic across drop/reset)
@@ -75,6 +76,14 @@ class DropRig:
         self.drop_time: float | None = None   # sim time of the last drop()
         self.urdf = build_urdf(leg, sim)
         self._client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        # The per-step calls bound once: BulletClient's __getattr__ costs ~5 µs per call.
+        cid = self._client._client
+        self._step_simulation = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
+        self._joint_states = functools.partial(pybullet.getJointStates, physicsClientId=cid)
+        self._motor_array = functools.partial(pybullet.setJointMotorControlArray, physicsClientId=cid)
+        self._external_force = functools.partial(pybullet.applyExternalForce, physicsClientId=cid)
+        self._contact_points = functools.partial(pybullet.getContactPoints, physicsClientId=cid)
+        self._max_torque = [float(f) for f in sim.max_torque]
         self._load_cell = LoadCellModel(
             LinearCalibration(sim.calibration_gain, sim.calibration_offset), sim.load_cell_noise,
             sim.adc_min_voltage, sim.adc_max_voltage, sim.adc_bits)
@@ -83,7 +92,7 @@ class DropRig:
         self._foot = HuntCrossleyFoot(sim.contact_stiffness, sim.hunt_crossley_damping,
                                       sim.lateral_friction, sim.tangential_stiffness,
                                       sim.tangential_damping) if self._own_contact else None
-        self._contact = NO_CONTACT
+        self._contact, self._foot_point = NO_CONTACT, (0.0, 0.0)
         # PyBullet's contact with substeps reports the last substep's impulses over the whole time
         # step; the rig's own contact substeps itself (one PyBullet step per substep).
         self._impulse_scale = 1.0 if self._own_contact else float(sim.substeps)
@@ -165,7 +174,7 @@ class DropRig:
         self._previous_rail_velocity = 0.0
         if self._foot is not None:
             self._foot.reset()
-        self._contact = NO_CONTACT
+        self._contact, self._foot_point = NO_CONTACT, (0.0, 0.0)
         self._mode = None
         self._command = np.zeros(2)
         # Joints held (zero velocity) until the first step says otherwise.
@@ -190,18 +199,21 @@ class DropRig:
 
     # -- stepping -----------------------------------------------------------------------------
     def _apply(self, mode: str, command: np.ndarray) -> None:
-        c, joints = self._client, [HIP, KNEE]
+        motors, joints = self._motor_array, (HIP, KNEE)
         if mode == 'velocity':
-            c.setJointMotorControlArray(self.body, joints, pybullet.VELOCITY_CONTROL,
-                                        targetVelocities=[float(command[0]), float(command[1])],
-                                        forces=[float(f) for f in self.sim.max_torque])
+            # A velocity motor keeps its target between steps: only a change is sent.
+            if (self._mode != 'velocity' or command[0] != self._command[0]
+                    or command[1] != self._command[1]):
+                motors(self.body, joints, pybullet.VELOCITY_CONTROL,
+                       targetVelocities=(float(command[0]), float(command[1])), forces=self._max_torque)
         elif mode == 'effort':
             if self._mode != 'effort':
                 # Release the velocity motors, or they fight the torque.
-                c.setJointMotorControlArray(self.body, joints, pybullet.VELOCITY_CONTROL,
-                                            targetVelocities=[0.0, 0.0], forces=[0.0, 0.0])
-            c.setJointMotorControlArray(self.body, joints, pybullet.TORQUE_CONTROL,
-                                        forces=[float(command[0]), float(command[1])])
+                motors(self.body, joints, pybullet.VELOCITY_CONTROL,
+                       targetVelocities=(0.0, 0.0), forces=(0.0, 0.0))
+            # Torques are cleared after every stepSimulation: sent each step.
+            motors(self.body, joints, pybullet.TORQUE_CONTROL,
+                   forces=(float(command[0]), float(command[1])))
         else:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
         self._mode = mode
@@ -218,19 +230,20 @@ class DropRig:
         if self._own_contact:
             for substep in range(self.sim.substeps):
                 if substep:
-                    self._contact = self._foot_contact()
+                    self._contact, self._foot_point = self._foot_contact(
+                        self._joint_states(self.body, (RAIL, HIP, KNEE)))
                 self._apply_contact(self._contact)
-                self._client.stepSimulation()
+                self._step_simulation()
         else:
-            self._client.stepSimulation()
+            self._step_simulation()
         self.time += self.time_step
         return self._sample()
 
     # -- the rig's own foot pad (contact.model: hunt_crossley) ------------------------------------
-    def _foot_kinematics(self) -> tuple[float, float, float, float]:
+    def _foot_kinematics(self, states) -> tuple[float, float, float, float]:
         """World (x, z) of the pad's lowest point and its velocity, from the joint states (Eq. 1)."""
-        c, l1, l2 = self._client, self.leg.thigh_length, self.leg.shank_length
-        rail, hip, knee = c.getJointStates(self.body, (RAIL, HIP, KNEE))
+        l1, l2 = self.leg.thigh_length, self.leg.shank_length
+        rail, hip, knee = states
         q1, q12 = hip[0], hip[0] + knee[0]
         w1, w12 = hip[1], hip[1] + knee[1]
         s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q12), math.cos(q12)
@@ -241,16 +254,18 @@ class DropRig:
         vz = rail[1] + l1 * s1 * w1 + l2 * s12 * w12
         return x, z, vx, vz
 
-    def _foot_contact(self) -> ContactForce:
-        return self._foot.force(*self._foot_kinematics())
+    def _foot_contact(self, states) -> tuple[ContactForce, tuple[float, float]]:
+        """The pad's force for these joint states, and the contact point (x, z)."""
+        x, z, vx, vz = self._foot_kinematics(states)
+        return self._foot.force(x, z, vx, vz), (x, z)
 
     def _apply_contact(self, contact: ContactForce) -> None:
         """Apply the pad force at the contact point for the next PyBullet step (explicit)."""
         if not contact.in_contact:
             return
-        x, z, _, _ = self._foot_kinematics()
-        self._client.applyExternalForce(self.body, SHANK_LINK, (contact.tangential, 0.0, contact.normal),
-                                        (x, 0.0, z), pybullet.WORLD_FRAME)
+        x, z = self._foot_point
+        self._external_force(self.body, SHANK_LINK, (contact.tangential, 0.0, contact.normal),
+                             (x, 0.0, z), pybullet.WORLD_FRAME)
 
     @staticmethod
     def _check_command(command) -> tuple[float, float]:
@@ -259,22 +274,24 @@ class DropRig:
             hip, knee = float(hip), float(knee)
         except (TypeError, ValueError):
             raise ValueError(f'command must be 2 numbers [hip, knee], got {command!r}') from None
-        if not (math.isfinite(hip) and math.isfinite(knee)):
+        if hip - hip != 0.0 or knee - knee != 0.0:          # NaN or inf (cheaper than isfinite x2)
             raise ValueError(f'command must be finite, got {command!r}')
         return hip, knee
 
     # -- sensors ------------------------------------------------------------------------------
     def _sample(self, placed_acceleration: float | None = None) -> RigSample:
-        c, leg, sim = self._client, self.leg, self.sim
-        rail, hip, knee = c.getJointStates(self.body, (RAIL, HIP, KNEE))
+        leg, sim = self.leg, self.sim
+        states = self._joint_states(self.body, (RAIL, HIP, KNEE))
+        rail, hip, knee = states
         q1, q2 = hip[0], knee[0]
         fx = fy = fz = 0.0
         in_contact = False
         scale = self._impulse_scale
         if self._own_contact:
-            self._contact = self._foot_contact()
+            self._contact, self._foot_point = self._foot_contact(states)
             fx, fz, in_contact = self._contact.tangential, self._contact.normal, self._contact.in_contact
-        for point in c.getContactPoints(self.body, self.ground, SHANK_LINK, -1):
+        points = () if self._own_contact else self._contact_points(self.body, self.ground, SHANK_LINK, -1)
+        for point in points:
             normal = point[9] * scale
             if normal <= 0.0:
                 continue
@@ -298,12 +315,13 @@ class DropRig:
             acceleration_z = placed_acceleration
         self._previous_rail_velocity = rail_velocity
         imu_acceleration = np.array((0.0, 0.0, acceleration_z + leg.gravity))
-        imu_rate = np.zeros(3)
         rng = self._rng
         if sim.accel_noise > 0.0:
             imu_acceleration += sim.accel_noise * rng.standard_normal(3)
         if sim.gyro_noise > 0.0:
-            imu_rate += sim.gyro_noise * rng.standard_normal(3)
+            imu_rate = sim.gyro_noise * rng.standard_normal(3)
+        else:
+            imu_rate = np.zeros(3)
         volts, saturated = self._load_cell.read(axial, rng)
         x2 = leg.thigh_length * math.cos(q1) + leg.shank_length * math.cos(angle)
         effort = (self._command.copy() if self._mode == 'effort'
