@@ -14,6 +14,7 @@ import sys
 from typing import Callable
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -43,6 +44,12 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        except RCLError:
+            # SIGTERM shuts the context down from the signal handler; if that lands while the
+            # executor is busy between two waits (a recorder draining a 1 kHz trial), the next
+            # wait set fails with "context is not valid" instead of ExternalShutdownException.
+            if rclpy.ok():
+                raise
         return 0
     finally:
         if node is not None:
