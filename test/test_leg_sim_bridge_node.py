@@ -197,8 +197,17 @@ def test_bad_commands_are_rejected_and_never_reach_the_leg(start_node, peer):
     assert values['rejected_not_finite'] == '2'
     assert values['rejected_above_limit'] == '2'
     assert values['accepted'] == '0'
-    # the joints never moved (held at the touchdown pose)
-    for joints in peer.received['joints']:
+    # the joints were never driven: held in the air, where an accepted command would spin the free
+    # knee at once (after touchdown the 150 N m knee yields a little to the impact, so the check
+    # stops at the first ground contact after the drop)
+    airborne = [stamp_ns(w) for w in peer.received['wrench'] if w.wrench.force.z == 0.0]
+    assert airborne, 'the leg never left the ground'
+    landing = min((stamp_ns(w) for w in peer.received['wrench']
+                   if w.wrench.force.z > 0.0 and stamp_ns(w) > airborne[0]), default=None)
+    assert landing is not None, 'no touchdown after the drop'
+    in_air = [j for j in peer.received['joints'] if airborne[0] <= stamp_ns(j) < landing]
+    assert len(in_air) > 50
+    for joints in in_air:
         assert abs(joints.velocity[1]) < 0.05
     assert 'rejected' in bridge.output()
     assert bridge.stop(signal.SIGINT) == 0
