@@ -226,6 +226,7 @@ class FaultTrial:
         for name in ('trial_recorder', 'force_sensor_driver', 'buffer_controller', 'leg_sim_bridge'):
             self.start_process(name)
         self.wait(lambda: self._wired() and self._drop.service_is_ready(), timeout, 'the nodes to connect')
+        self.events['wired'] = time.monotonic() + 0.5      # matched; a little later, surely delivered
         # The loop runs: commands come back for the sensor samples.
         self.wait(lambda: len(self.record.commands) > 100 and len(self.record.forces) > 100, timeout,
                   'commands from the loop')
