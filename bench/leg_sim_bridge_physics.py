@@ -67,11 +67,14 @@ def speed(trials: int) -> dict:
 
 def sweep() -> list[dict]:
     rows = []
-    cases = [('default (k=1e5 N/m, c=1000 N s/m, 1 kHz)', {})]
-    for k in (3e4, 3e5, 1e6, 1e7):
+    cases = [('default: Hunt-Crossley k=1e5 N/m, beta=0.4 s/m, 1 kHz', {})]
+    for k in (3e4, 3e5, 1e6):
         cases.append((f'stiffness {k:g} N/m', {'contact.stiffness': k}))
-    for c in (0.0, 300.0, 2000.0, 5000.0):
-        cases.append((f'damping {c:g} N s/m', {'contact.damping': c}))
+    for beta in (0.0, 0.2, 1.0, 2.0):
+        cases.append((f'Hunt-Crossley damping {beta:g} s/m', {'contact.hunt_crossley_damping': beta}))
+    for c in (300.0, 1000.0):
+        cases.append((f'kelvin_voigt (PyBullet) k=1e5, c={c:g} N s/m',
+                       {'contact.model': 'kelvin_voigt', 'contact.damping': c}))
     for substeps in (2, 4, 10):
         cases.append((f'substeps {substeps} (1 kHz samples)', {'physics.substeps': substeps}))
     cases.append(('time step 0.25 ms (4 kHz)', {'physics.time_step': 0.00025}))

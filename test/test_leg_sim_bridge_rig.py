@@ -245,3 +245,13 @@ def test_kelvin_voigt_pad_stays_available_and_jumps_at_first_contact():
         first = fall_until_contact(r)[-1]
     # PyBullet's spring-damper: the damper's c v appears in the very first contact step.
     assert first.contact_force_world[2] > 0.5 * r.sim.contact_damping * 1.4
+
+
+def test_a_pad_too_stiff_for_the_time_step_is_refused_naming_the_key():
+    with pytest.raises(ParameterValidationError, match=r"'contact.stiffness'.*physics.substeps >= 4"):
+        DropRig.from_config(overrides={'contact.stiffness': 1e7})
+    with DropRig.from_config(overrides={'contact.stiffness': 1e7, 'physics.substeps': 10}) as r:
+        first = fall_until_contact(r)[-1]
+        peak = max(r.step('velocity', HOLD).contact_force_world[2] for _ in range(30))
+    # stiff, yet a bounded impact: below the rigid-leg spring peak v sqrt(k m) + W (~19.5 kN)
+    assert 0.0 < max(first.contact_force_world[2], peak) < 1.4 * math.sqrt(1e7 * 19.0) + 186.4

@@ -65,6 +65,21 @@ def foot_point(leg: LegConfig, q: np.ndarray) -> tuple[float, float]:
             leg.thigh_length * math.cos(q1) + leg.shank_length * math.cos(q1 + q2))
 
 
+def _check_pad_stability(leg: LegConfig, sim: SimConfig) -> None:
+    """The rig's pad force is explicit in time: keep ω·dt <= 1 for the lightest mass at the foot
+    (the shank swinging about the knee, m/3), or the contact blows up instead of bouncing."""
+    from leg_common.param_spec import ParameterValidationError
+
+    light_mass = leg.shank_mass / 3.0
+    substep = sim.time_step / sim.substeps
+    if sim.contact_stiffness * substep ** 2 > light_mass:
+        needed = math.ceil(sim.time_step * math.sqrt(sim.contact_stiffness / light_mass))
+        raise ParameterValidationError(
+            f"parameter 'contact.stiffness' = {sim.contact_stiffness:g} is too stiff for "
+            f"'physics.time_step' = {sim.time_step:g} with 'physics.substeps' = {sim.substeps} "
+            f"(allowed: <= {light_mass / substep ** 2:.3g} N/m; use physics.substeps >= {needed})")
+
+
 class DropRig:
     """PyBullet single-leg drop rig; one physics client per rig (several rigs may coexist)."""
 
@@ -89,6 +104,8 @@ class DropRig:
             sim.adc_min_voltage, sim.adc_max_voltage, sim.adc_bits)
         self._rng = np.random.default_rng(sim.seed)
         self._own_contact = sim.contact_model == HUNT_CROSSLEY
+        if self._own_contact:
+            _check_pad_stability(leg, sim)
         self._foot = HuntCrossleyFoot(sim.contact_stiffness, sim.hunt_crossley_damping,
                                       sim.lateral_friction, sim.tangential_stiffness,
                                       sim.tangential_damping) if self._own_contact else None
