@@ -35,7 +35,10 @@ def ros_env(domain_id: int, log_dir: str | os.PathLike, extra: dict | None = Non
     })
     env.setdefault('HOME', str(log_dir))
     venv_bin = os.path.dirname(sys.executable)
-    env['PATH'] = venv_bin + os.pathsep + env.get('PATH', '')
+    # The venv's console scripts must be found; if PATH has them already, keep its order, so a
+    # wrapper folder in front (scripts/two_host_trial puts a node into another netns) still wins.
+    if venv_bin not in env.get('PATH', '').split(os.pathsep):
+        env['PATH'] = venv_bin + os.pathsep + env.get('PATH', '')
     prefix = os.path.dirname(venv_bin)
     if prefix not in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         env['AMENT_PREFIX_PATH'] = prefix + (os.pathsep + env['AMENT_PREFIX_PATH']
