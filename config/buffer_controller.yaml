@@ -39,11 +39,12 @@ buffer_controller:
                                  #     capped by the joint limits from the touchdown pose
       contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes (sim.yaml contact.stiffness)
       contact_damping: 0.0       # [N s/m] linear pad damping the plan assumes (a kelvin_voigt sim: contact.damping)
-      hunt_crossley_damping: 0.4 # [s/m] Hunt-Crossley pad damping the plan assumes (sim.yaml contact.hunt_crossley_damping)
+      hunt_crossley_damping: 0.7 # [s/m] Hunt-Crossley pad damping the plan assumes (sim.yaml contact.hunt_crossley_damping)
       end_ramp_time: 0.02        # [s] raised-cosine fall of the force to the weight at the end
-      start_time_constant: 0.003 # [s] joint spin-up at touchdown (0 = delta_p / |v|, the fastest without force
-                                 #     overshoot, ~2 ms here); 3 ms is what the 150 N m motors follow: faster
-                                 #     starts saturate the hip motor and set stiffer pads ringing (bench/results)
+      start_time_constant: 0.002 # [s] joint spin-up at touchdown (0 = delta_p / |v|, the fastest without force
+                                 #     overshoot, ~2 ms here); a floor of 2 ms is what the 150 N m motors follow
+                                 #     on stiffer pads, where faster starts saturate the hip motor and set the
+                                 #     pad ringing (bench/results/drop_trial_targets.md)
     vmc:
       stiffness: 800.0           # [N/m] virtual vertical spring at the hip
       damping: 120.0             # [N s/m] virtual damper (peak barely depends on the gains: bench/results)

@@ -23,7 +23,8 @@ leg_sim_bridge:
       model: hunt_crossley
       stiffness: 100000.0       # [N/m] ~1.9 mm static deflection under the 186.4 N leg; with the leg
                                 #   held stiff the contact lasts ~40 ms, well resolved at 1 kHz
-      hunt_crossley_damping: 0.4  # [s/m] restitution ~ 1 - 2/3 beta v: ~0.6 at 1.4 m/s, joints held
+      hunt_crossley_damping: 0.7  # [s/m] restitution ~ 1 - 2/3 beta v: ~0.35 at 1.4 m/s, joints held;
+                                  #   at rest ~130 N s/m, so the standing leg settles in ~0.3 s
       tangential_stiffness: 100000.0  # [N/m] foot stick spring (hunt_crossley)
       tangential_damping: 300.0 # [N s/m] foot stick damper (hunt_crossley)
       damping: 1000.0           # [N s/m] kelvin_voigt only

@@ -88,9 +88,9 @@ class ControllerConfig:
     min_peak_force_stroke: float = 0.228
     min_peak_force_contact_stiffness: float = 1.0e5
     min_peak_force_contact_damping: float = 0.0
-    min_peak_force_hunt_crossley_damping: float = 0.4
+    min_peak_force_hunt_crossley_damping: float = 0.7
     min_peak_force_end_ramp_time: float = 0.02
-    min_peak_force_start_time_constant: float = 0.0
+    min_peak_force_start_time_constant: float = 0.002
     vmc_stiffness: float = 800.0
     vmc_damping: float = 120.0
     vmc_duration: float = 1.0

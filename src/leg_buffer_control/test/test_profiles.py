@@ -118,7 +118,7 @@ def test_min_peak_force_beats_the_cubic_on_the_same_stroke():
     cubic = CubicProfile(-1.4)
     p = planner(-1.4, cubic.stroke)
     # The cubic's peak force if the whole leg followed its hip deceleration (it does not: the
-    # rig measurement in bench/buffer_controller_impact.py also counts the touchdown transient).
+    # rig measurement in bench/drop_trial_targets.py also counts the touchdown transient).
     cubic_peak = 19.0 * (9.81 + cubic.peak_deceleration())
     assert p.plateau_force < cubic_peak
 

@@ -7,7 +7,7 @@ contact instead of jumping to c·v in the first instant: a Kelvin-Voigt pad hand
 same c·v spike before any controller can act (1033 N of a 1660 N unbuffered peak with c = 1000 N s/m
 at 1.4 m/s), which is a property of the model, not of rubber (Hunt & Crossley 1975; Gilardi & Sharf
 2002). β sets the energy lost in an impact: the coefficient of restitution is about
-e ≈ 1 - (2/3) β v at impact speed v (so β = 0.4 s/m gives e ≈ 0.6 at 1.4 m/s with the joints held).
+e ≈ 1 - (2/3) β v at impact speed v (so β = 0.7 s/m gives e ≈ 0.35 at 1.4 m/s with the joints held).
 
 Tangential force: a stick spring-damper anchored where the foot touched, F_t = -k_t (x - x_a) - c_t ẋ,
 capped at the Coulomb limit μ F_n; beyond it the foot slides and the anchor follows.
