@@ -18,6 +18,7 @@ from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
+from leg_common.sim_clock import MonotonicStamper
 
 from .calibration import LinearCalibration
 from .can_adc import DATA_TYPES, MAX_EXTENDED_ID, MAX_STANDARD_ID, AdcFrameFormat
@@ -62,6 +63,7 @@ class ForceSensorDriver(Node):
         self.core = make_core(p)
         frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
         self._frame_id = p['frame_id']
+        self._stamper = MonotonicStamper(self)   # sim time without racing /clock
         self._publisher = self.create_publisher(WrenchStamped, p['force_topic'],
                                                 stream_qos(p['sensor_data_qos']))
         self._rate = RateMeter(window=1.0)
@@ -114,7 +116,7 @@ class ForceSensorDriver(Node):
                                       f'({self.core.rejected} so far)', throttle_duration_sec=1.0)
             return
         message = WrenchStamped()
-        message.header.stamp = self.get_clock().now().to_msg()
+        message.header.stamp = self._stamper.now().to_msg()
         message.header.frame_id = self._frame_id
         message.wrench.force.z = reading.force
         self._publisher.publish(message)
