@@ -74,6 +74,9 @@ def targets(rows: dict) -> dict:
         bound = new['ratio_to_bound_after_transient']
         out['new_vs_bound_after_transient'] = {'value': bound, 'target': f'<= {BOUND_RATIO}',
                                                'met': bound is not None and bound <= BOUND_RATIO}
+        com = new.get('ratio_to_com_bound_after_transient')
+        out['new_vs_com_bound_after_transient'] = {'value': com, 'target': f'<= {BOUND_RATIO}',
+                                                   'met': com is not None and com <= BOUND_RATIO}
     return out
 
 
@@ -125,11 +128,12 @@ def main() -> None:
                       f'`drop_trial` (5 strategies, 100 mm, 4 processes per trial, 3 trials side by side): '
                       f'**{wall:.1f} s wall** end to end (target < 60 s: {"met" if wall < 60 else "MISSED"}).', '',
                       '| strategy | peak F [N] | F / none | hip travel [mm] | F / bound | F / bound after transient '
-                      '| knee moves [ms] |', '|---|---|---|---|---|---|---|']
+                      '| F / CoM bound after transient | knee moves [ms] |', '|---|---|---|---|---|---|---|---|']
             for s, t in rows.items():
                 lines.append(f'| {s} | {fmt(t["peak_force"], 1)} | {fmt(t["peak_force_vs_none"])} | '
                              f'{fmt(t["hip_travel"] and t["hip_travel"] * 1000, 1)} | {fmt(t["ratio_to_bound"])} | '
                              f'{fmt(t["ratio_to_bound_after_transient"])} | '
+                             f'{fmt(t.get("ratio_to_com_bound_after_transient"))} | '
                              f'{fmt(t.get("actuation_latency") and t["actuation_latency"] * 1000, 1)} |')
             lines += ['', '| target | value | required | met |', '|---|---|---|---|']
             for name, check in report['default_run']['targets'].items():
@@ -147,7 +151,8 @@ def main() -> None:
         # other rigs, in-process
         lines += ['', '## Other rigs (in-process; params files as a user would write them)', '',
                   '| rig | none [N] | cubic [N] | new [N] | cubic / none | new / cubic | new travel - cubic [mm] '
-                  '| new / bound after transient | all targets |', '|---|---|---|---|---|---|---|---|---|']
+                  '| new / bound after transient | new / CoM bound after transient | all targets (hip bound) |',
+                  '|---|---|---|---|---|---|---|---|---|---|']
         report['rigs'] = {}
         started = time.monotonic()
         for name, rig in RIGS.items():
@@ -166,17 +171,20 @@ def main() -> None:
             report['rigs'][name] = {'params': rig, 'new_planner_stroke': stroke,
                                     'peaks': {s: r['peak_force'] for s, r in rows.items()},
                                     'targets': checks}
-            met = all(c['met'] for c in checks.values())
+            met = all(c['met'] for k, c in checks.items() if k != 'new_vs_com_bound_after_transient')
             lines.append(f'| {name} | {rows[NONE]["peak_force"]:.1f} | {rows[CUBIC]["peak_force"]:.1f} | '
                          f'{rows[NEW]["peak_force"]:.1f} | {checks["cubic_vs_none"]["value"]:.3f} | '
                          f'{checks["new_vs_cubic"]["value"]:.3f} | {checks["new_travel_minus_cubic_mm"]["value"]:+.1f} | '
-                         f'{fmt(checks["new_vs_bound_after_transient"]["value"])} | {"yes" if met else "NO"} |')
+                         f'{fmt(checks["new_vs_bound_after_transient"]["value"])} | '
+                         f'{fmt(checks["new_vs_com_bound_after_transient"]["value"])} | {"yes" if met else "NO"} |')
             print(f'{name}: ' + ', '.join(f'{k}={c["value"]:.3f} ({"ok" if c["met"] else "MISSED"})'
                                           for k, c in checks.items()))
         report['rigs_wall_time_s'] = time.monotonic() - started
         lines += ['', f'{len(RIGS)} rigs x 3 strategies in-process: {report["rigs_wall_time_s"]:.1f} s wall.', '',
                   'Targets: cubic <= 0.671 x none; new planner <= 0.85 x cubic (whole-trial peak), hip travel '
-                  'not above the cubic\'s (1 mm tolerance), <= 1.15 x W + m v^2/(2 d) after the first 30 ms.',
+                  'not above the cubic\'s (1 mm tolerance), <= 1.15 x W + m v^2/(2 d) after the first 30 ms, d = the '
+                  'hip travel ("bound"); the CoM bound uses the centre of mass\'s travel instead, the true physical '
+                  'lower bound (the hip travels farther than the CoM, so the hip "bound" is stricter than physics).',
                   f'On every rig but the default the new planner is given the cubic\'s measured hip travel less '
                   f'{STROKE_MARGIN * 1000:g} mm as its stroke (min_peak_force.stroke), so both are compared at equal '
                   'travel; the default rig runs config/buffer_controller.yaml as shipped (stroke 0.228 m).']

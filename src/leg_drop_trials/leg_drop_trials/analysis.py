@@ -7,7 +7,13 @@ Everything is measured from touchdown: the first ground-truth contact force samp
 The physical lower bound on the peak contact force for a given hip travel ``d`` (energy balance of the
 whole leg of mass ``m`` arriving at ``v``): the ground must remove ``m v^2 / 2`` plus the work of gravity
 over ``d``, ``integral (F - W) dz = m v^2 / 2``, so ``max F >= W + m v^2 / (2 d)``; a constant force at
-exactly that value is the ideal a planner can approach (its ratio to the bound, >= 1, says how close).
+exactly that value is the ideal a planner can approach.
+
+With ``d`` the HIP travel (the figure the issue and the report tabulate) this is stricter than physics: the
+shank stays on the ground and the thigh moves half as far, so the leg's centre of mass (CoM) travels less
+than the hip. The momentum/work balance of the CoM, ``integral (F - W) dz_cm = m v^2 / 2``, gives the true
+lower bound ``W + m v^2 / (2 d_cm)`` with the CoM travel ``d_cm`` (from the link masses and Eq. 1); a peak
+force below it is impossible, so its ratio is >= 1 and says how close a strategy comes to the physical ideal.
 """
 from __future__ import annotations
 
@@ -61,6 +67,7 @@ class TrialData:
     command_modes: list = field(default_factory=list)
     source: str = ''
     metadata: dict = field(default_factory=dict)
+    link_masses: tuple[float, float, float] | None = None   # [kg] hip, thigh, shank (CoM travel)
 
     @property
     def weight(self) -> float:
@@ -93,6 +100,9 @@ class TrialMetrics:
     lower_bound: float | None = None            # [N] W + m v^2 / (2 d)
     ratio_to_bound: float | None = None
     ratio_to_bound_after_transient: float | None = None
+    com_travel: float | None = None             # [m] touchdown -> lowest CoM (link masses, Eq. 1)
+    lower_bound_com: float | None = None        # [N] W + m v^2 / (2 d_cm): the physical lower bound
+    ratio_to_com_bound_after_transient: float | None = None
     weight: float = 0.0
     notes: list = field(default_factory=list)
 
@@ -271,7 +281,33 @@ def analyse(data: TrialData, transient_window: float = TRANSIENT_WINDOW,
         m.ratio_to_bound = m.peak_force / m.lower_bound
         if m.peak_force_after_transient is not None:
             m.ratio_to_bound_after_transient = m.peak_force_after_transient / m.lower_bound
+    m.com_travel = _com_travel(data, td)
+    if m.touchdown_speed is not None and m.com_travel and m.com_travel > 1e-4:
+        m.lower_bound_com = W + data.mass * m.touchdown_speed ** 2 / (2.0 * m.com_travel)
+        if m.peak_force_after_transient is not None:
+            m.ratio_to_com_bound_after_transient = m.peak_force_after_transient / m.lower_bound_com
     return m
+
+
+def _com_travel(data: TrialData, td: float) -> float | None:
+    """Descent of the leg's centre of mass after touchdown: hip height (ground truth, else x2 of Eq. 1
+    above the pinned foot) less the thigh's and shank's CoM offsets below the hip (Eq. 1, mid-links)."""
+    q = data.joint_position
+    if data.link_masses is None or q is None or not len(q):
+        return None
+    hip_mass, thigh_mass, shank_mass = data.link_masses
+    l1, l2 = data.thigh_length, data.shank_length
+    c1, c12 = np.cos(q.v[:, 0]), np.cos(q.v[:, 0] + q.v[:, 1])
+    below_hip = (thigh_mass * l1 / 2.0 * c1 + shank_mass * (l1 * c1 + l2 / 2.0 * c12)) / data.mass
+    if data.hip_height is not None and len(data.hip_height):
+        hip = np.interp(q.t, data.hip_height.t, data.hip_height.v)
+    else:
+        hip = l1 * c1 + l2 * c12         # above the foot, which stays on the ground after touchdown
+    com = hip - below_hip
+    sel = q.t >= td
+    if not np.any(sel):
+        return None
+    return float(np.interp(td, q.t, com) - np.min(com[sel]))
 
 
 def compare_to_none(metrics: list[TrialMetrics], rig_keys: list[str] | None = None) -> None:

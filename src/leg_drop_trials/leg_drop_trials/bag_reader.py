@@ -114,5 +114,6 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
         hip_velocity=Series([r[0] for r in odometry], [r[1][1] for r in odometry]) if odometry else None,
         plan=make('/buffer_controller/plan'), phases=sorted(phases, key=lambda p: p[0]),
         commands=commands, command_modes=[command_modes[i] for i in order],
-        source=str(path), metadata=info)
+        source=str(path), metadata=info,
+        link_masses=(leg['leg.hip_mass'], leg['leg.thigh_mass'], leg['leg.shank_mass']))
     return data

@@ -129,4 +129,5 @@ def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
         hip_height=Series(t, rows['z']), hip_velocity=Series(t, rows['vz']),
         plan=Series(rows['plan_t'], rows['plan']) if rows['plan'] else None, phases=phases,
         commands=Series(rows['cmd_t'], np.array(rows['cmd']).reshape(-1, 2)), command_modes=modes,
-        source='in-process', metadata={'strategy': strategy, 'drop_height': drop_height})
+        source='in-process', metadata={'strategy': strategy, 'drop_height': drop_height},
+        link_masses=(leg.hip_mass, leg.thigh_mass, leg.shank_mass))

@@ -28,6 +28,7 @@ COLUMNS = (
     ('lower_bound', 'bound W+mv2/2d [N]', '{:.1f}'),
     ('ratio_to_bound', 'F / bound', '{:.3f}'),
     ('ratio_to_bound_after_transient', 'F / bound after transient', '{:.3f}'),
+    ('ratio_to_com_bound_after_transient', 'F / CoM bound after transient', '{:.3f}'),
 )
 _SCALE = {'height': 1000.0, 'hip_travel': 1000.0, 'knee_stroke': 180.0 / math.pi, 'settle_time': 1000.0,
           'detection_latency_phase': 1000.0, 'detection_latency_command': 1000.0,
@@ -89,10 +90,13 @@ without ground truth, the first /foot_force sample > max(10 N, 0.05 W)):
 * **latency phase / cmd**: touchdown to the first BUFFERING phase / to the first command that differs from the
   hold before touchdown (bag log times; in lockstep simulation one step is 1 ms). **knee moves**: touchdown
   to the first knee speed above 0.5 rad/s (joint_states): the whole loop's latency, sensor to motion.
-* **bound**: the physical lower bound on the peak force for that travel, energy balance of the whole leg:
+* **bound**: the lower bound on the peak force for that travel, energy balance of the whole leg:
   the ground removes m v^2/2 over the travel d against gravity, so max F >= W + m v^2 / (2 d), v = the
-  touchdown speed. **F / bound** >= 1 says how close a strategy comes to the ideal constant force;
-  **after transient** ignores the first {TRANSIENT_WINDOW * 1000:.0f} ms (the foot/shank impact).
+  touchdown speed, d = the hip travel. **F / bound** says how close a strategy comes to the ideal constant
+  force; **after transient** ignores the first {TRANSIENT_WINDOW * 1000:.0f} ms (the foot/shank impact).
+  The hip travels farther than the leg's centre of mass (the shank stays on the ground), so with d = hip
+  travel the "bound" is stricter than physics; **F / CoM bound** uses the CoM's travel (link masses, Eq. 1),
+  the true physical lower bound, which no strategy can go below (ratio >= 1).
 * **paper** rows: the paper's numbers (0.671 x no buffer and 1.5505 W in the experiment, 0.583 x torque in
   ADAMS; 1.7 W for the VMC of its ref. [20]) beside ours.
 """

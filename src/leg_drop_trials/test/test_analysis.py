@@ -104,3 +104,38 @@ def test_butterworth_keeps_dc_and_removes_high_frequency():
     y, fc = butter_lowpass_zero_phase(t, slow + fast, 100.0)
     assert fc == 100.0
     assert np.allclose(y[50:-50], 9.81, atol=0.15)
+
+
+def test_com_bound_uses_the_centre_of_mass_travel_and_is_looser_than_the_hip_one():
+    # Foot pinned under the hip at the paper's touchdown pose (q1 = -30°, q2 = 60°), the hip lowered
+    # 0.1 m by folding the leg (Eq. 2); the CoM moves less than the hip: by the link masses.
+    l1 = l2 = 0.3
+    masses = (8.0, 8.0, 3.0)
+
+    def pose(height):            # foot right under the hip, symmetric links: q1 = -q2 / 2
+        q2 = 2.0 * math.acos(height / (2 * l1))
+        return -q2 / 2.0, q2
+
+    def com_below_hip(q1, q2):
+        c1, c12 = math.cos(q1), math.cos(q1 + q2)
+        return (masses[1] * l1 / 2 * c1 + masses[2] * (l1 * c1 + l2 / 2 * c12)) / sum(masses)
+
+    data = synthetic(travel=0.1)
+    z = data.hip_height.v
+    start = 2 * l1 * math.cos(math.pi / 6)              # hip height above the foot at touchdown
+    # joint angles follow the hip height above the pinned foot after touchdown, held before it
+    heights = np.where(data.hip_height.t >= 0.2, start - (0.6 - z), start)
+    q = np.array([pose(h) for h in heights])
+    data.joint_position = Series(data.hip_height.t, q)
+    data.link_masses = masses
+    m = analyse(data)
+    expected = 0.1 - com_below_hip(*pose(start)) + com_below_hip(*pose(start - 0.1))
+    assert m.hip_travel == pytest.approx(0.1, abs=1e-6)
+    assert m.com_travel == pytest.approx(expected, rel=1e-6)
+    assert m.com_travel == pytest.approx(0.1 * (8 + 6 + 0.75) / 19, rel=1e-3)   # linear for l1 = l2
+    assert m.lower_bound_com == pytest.approx(W + MASS * 1.4 ** 2 / (2 * expected), rel=1e-6)
+    assert m.lower_bound_com > m.lower_bound
+    assert m.ratio_to_com_bound_after_transient == pytest.approx(
+        m.peak_force_after_transient / m.lower_bound_com, rel=1e-9)
+    data.link_masses = None              # unknown masses: no CoM figures, nothing invented
+    assert analyse(data).com_travel is None
