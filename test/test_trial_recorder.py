@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
+import time
 
 import pytest
 import yaml
@@ -82,8 +83,12 @@ def publish_trial(publishers):
 
 def wait_subscribed(node, publishers, phase, recorder):
     every = [p for p, _ in publishers.values()] + [phase]
-    assert wait_until(lambda: all(p.get_subscription_count() > 0 for p in every) or
-                      recorder.poll() is not None, timeout=30.0), recorder.output()
+    # The recorder's own raw subscriptions (under use_sim_time its clock also subscribes to /clock,
+    # which alone would satisfy a subscription count).
+    logged = [f'subscribed {topic} ' for topic in list(publishers) + ['/buffer_controller/phase']]
+    assert wait_until(lambda: (all(p.get_subscription_count() > 0 for p in every)
+                               and all(line in recorder.output() for line in logged))
+                      or recorder.poll() is not None, timeout=30.0), recorder.output()
     assert recorder.poll() is None, recorder.output()
 
 
@@ -102,7 +107,8 @@ def check_bag(bag_dir, clock_values, sim_time):
         assert publish_time == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
     if sim_time:   # receive time is the sim time at arrival: one of the published clock values
         valid = set(clock_values)
-        assert all(log in valid for log, _, _ in by_topic['/leg_velocity_controller/commands'])
+        off = [log for log, _, _ in by_topic['/leg_velocity_controller/commands'] if log not in valid]
+        assert not off, (len(off), off[:5], min(valid), max(valid))
     metadata = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert metadata['version'] == 9 and metadata['storage_identifier'] == 'mcap'
     counts = {t['topic_metadata']['name']: t['message_count'] for t in metadata['topics_with_message_count']}
@@ -132,6 +138,63 @@ def test_signal_leaves_a_complete_bag(start_node, ros_context, tmp_path, stop_si
     bags = list((tmp_path / 'trials').iterdir())
     assert len(bags) == 1 and bags[0].name.endswith('_velocity_planning_100mm'), bags
     check_bag(bags[0], clock_values, sim_time)
+    node.destroy_node()
+
+
+def test_sim_time_recorder_subscribes_to_publishers_that_appear_before_the_first_clock(
+        start_node, ros_context, tmp_path):
+    """Under use_sim_time no /clock runs until the sim starts: discovery must not wait for sim time."""
+    meta = tmp_path / 'meta.json'
+    meta.write_text(json.dumps({'rig': {'mass': 19.0}}))
+    recorder = start_node('trial_recorder', '--ros-args', '-p', f'output_dir:={tmp_path / "trials"}',
+                          '-p', 'trial.strategy:=velocity_planning', '-p', f'trial.metadata_file:={meta}',
+                          '-p', 'use_sim_time:=true')
+    assert wait_until(lambda: 'recording' in recorder.output() or recorder.poll() is not None, 30.0)
+    time.sleep(1.0)                       # its start-up discovery is over: nobody published yet
+    node, publishers, phase = make_publishers(ros_context)
+    wait_subscribed(node, publishers, phase, recorder)
+    clock_values = publish_trial(publishers)
+    for publisher, _ in publishers.values():
+        assert publisher.wait_for_all_acked()
+    recorder.send(signal.SIGINT)
+    assert recorder.wait(timeout=60) == 0, recorder.output()
+    bag, = (tmp_path / 'trials').iterdir()
+    check_bag(bag, clock_values, sim_time=True)
+    node.destroy_node()
+
+
+def test_sim_time_messages_wait_for_a_late_clock_and_are_written_once_it_stops(
+        start_node, ros_context, tmp_path):
+    """Under use_sim_time a message is stamped with the sim time of its moment: a checkpoint must not
+    write it with no /clock known yet (it would get 0), and must write it once the clock has stopped."""
+    from builtin_interfaces.msg import Time
+
+    bag_dir = tmp_path / 'late_clock'
+    recorder = start_node('trial_recorder', '--ros-args', '-p', f'bag_path:={bag_dir}',
+                          '-p', 'use_sim_time:=true', '-p', 'checkpoint_period:=0.1')
+    node, publishers, phase = make_publishers(ros_context)
+    wait_subscribed(node, publishers, phase, recorder)
+    command, command_type = publishers['/leg_velocity_controller/commands']
+    clock, clock_type = publishers['/clock']
+    progress = bag_dir / 'recording.json'
+
+    def on_disk(topic):
+        return json.loads(progress.read_text())['messages_per_topic'].get(topic, 0) if progress.exists() else 0
+
+    command.publish(command_type(data=[1.0, 2.0]))        # before any /clock
+    assert command.wait_for_all_acked()
+    time.sleep(1.5)                                        # many checkpoints: it must stay pending
+    assert on_disk('/leg_velocity_controller/commands') == 0
+    clock.publish(clock_type(clock=Time(sec=7, nanosec=0)))
+    command.publish(command_type(data=[3.0, 4.0]))        # after the last /clock: the clock then stops
+    assert clock.wait_for_all_acked() and command.wait_for_all_acked()
+    assert wait_until(lambda: on_disk('/leg_velocity_controller/commands') == 2, timeout=20.0), \
+        recorder.output()                                 # written without a later /clock
+    recorder.send(signal.SIGINT)
+    assert recorder.wait(timeout=60) == 0, recorder.output()
+    logs = [(log, list(m.data)) for topic, log, _, m in read_with_mcap(bag_dir)
+            if topic == '/leg_velocity_controller/commands']
+    assert logs == [(7 * 10**9, [1.0, 2.0]), (7 * 10**9, [3.0, 4.0])], logs
     node.destroy_node()
 
 

@@ -11,8 +11,11 @@ from __future__ import annotations
 import importlib
 import json
 import os
+import signal
 import time
 
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
@@ -96,6 +99,9 @@ class TrialRecorder(Node):
         self._clock_map = SimClockMap()
         self._pending: list[tuple[int, str, bytes]] = []
         self._first_log_time: int | None = None
+        self._last_clock_received: int | None = None      # [ns wall] the newest /clock's arrival
+        # A running sim publishes /clock every step: this long without one, it has stopped.
+        self._clock_stopped_after_ns = int(max(2.0 * self._checkpoint_period, 1.0) * 1e9)
         self._rate = RateMeter(1.0)
         self._errors = 0
         self._closed = False
@@ -108,10 +114,40 @@ class TrialRecorder(Node):
         self._metadata_publisher = self.create_publisher(String, METADATA_TOPIC, LATCHED_QOS)
         self._metadata_publisher.publish(String(data=json.dumps(self._custom, sort_keys=True)))
         self._discover()
-        self.create_timer(p['discovery_period'], self._discover)
-        self.create_timer(self._checkpoint_period, self._checkpoint)
+        # Discovery and checkpoints on the steady clock: under use_sim_time a ROS-time timer would not
+        # fire before the first /clock (so no topic, /clock included, would ever be subscribed) nor after
+        # the simulation stopped (no checkpoint of the end of a trial).
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p['discovery_period'], self._discover, clock=steady)
+        self.create_timer(self._checkpoint_period, self._checkpoint, clock=steady)
+        self._install_stop_signals()
         DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
+
+    # --- stopping ------------------------------------------------------------------------------
+    def _install_stop_signals(self) -> None:
+        """SIGINT/SIGTERM stop the spin only between callbacks.
+
+        Python raises KeyboardInterrupt at whatever bytecode runs when SIGINT arrives, which can be
+        after the executor took a message from DDS and before the callback wrote it: that message would
+        be lost. rclpy's SIGTERM handler shuts the context down under the executor, which can fail the
+        next wait set with an RCLError instead of a clean ExternalShutdownException. Here both only
+        trigger a guard condition; its callback, run by the executor between two callbacks, ends the
+        spin, and on_shutdown() then drains DDS and closes the bag.
+        """
+        self._stop_signal: int | None = None
+        self._stop_guard = self.create_guard_condition(self._stop_spinning)
+
+        def request_stop(signum, frame):
+            self._stop_signal = signum
+            self._stop_guard.trigger()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, request_stop)
+
+    def _stop_spinning(self) -> None:
+        if self._stop_signal == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise ExternalShutdownException()
 
     # --- subscriptions -------------------------------------------------------------------------
     def _discover(self) -> None:
@@ -171,6 +207,7 @@ class TrialRecorder(Node):
             sim = stamp_ns(data)
             if sim is not None:
                 self._clock_map.add(sent, sim)
+                self._last_clock_received = received
         if record:
             self._pending.append((sent, topic, data))
         if self._pending:
@@ -203,10 +240,29 @@ class TrialRecorder(Node):
     def _checkpoint(self) -> None:
         if self._closed:
             return
-        cutoff = time.time_ns() - int(self._checkpoint_period * 1e9)
-        if any(wall < cutoff for wall, _, _ in self._pending):
-            self._write_mapped(force=True)   # the clock stopped (end of a lockstep trial)
+        if self._pending and self._last_clock_received is not None:
+            # Messages sent after the newest /clock wait for the next one. When no /clock has come for
+            # CLOCK_STOPPED_AFTER (the end of a lockstep trial) they belong to the newest: write them.
+            # Take what DDS still holds for /clock first: a busy recorder lags behind a running clock.
+            # Never with no /clock at all: that would stamp them 0 (a late /clock maps them right).
+            self._take_clock()
+            if time.time_ns() - self._last_clock_received > self._clock_stopped_after_ns:
+                self._write_mapped(force=True)
         self.bag.checkpoint()
+
+    def _take_clock(self) -> None:
+        subscription = self._recorded_subs.get('/clock')
+        if subscription is None:
+            return
+        while True:
+            try:
+                with subscription.handle:
+                    taken = subscription.handle.take_message(subscription.msg_type, True)
+            except Exception:  # noqa: BLE001 - handle gone: nothing more to take
+                return
+            if taken is None:
+                return
+            subscription.callback(*taken)
 
     def _diagnostics(self) -> list[StatusReport]:
         subscribed = sorted(t for t, s in self._recorded_subs.items() if s is not None)
