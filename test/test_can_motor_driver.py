@@ -181,13 +181,14 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
         moving = [c for c in commands if abs(c.velocity - velocity) < 0.03 and abs(c.kd - 2.0) < 0.01]
         assert len(moving) > 100, f'motor {motor_id}: {len(moving)} velocity frames'
         assert all(c.kp == 0.0 for c in moving)
-    # Replies -> /joint_states with both joints tracking the command.
+    # Replies -> /joint_states with both joints tracking the command (while it was streamed: by now
+    # the watchdog may have stopped them, which is checked below).
     assert wait_until(lambda: len(probe.joint_states) > 50, 10.0, spin=probe.spin)
-    last = probe.joint_states[-1]
-    assert list(last.name) == ['hip_joint', 'knee_joint']
-    assert last.velocity[0] == pytest.approx(1.0, abs=0.1)
-    assert last.velocity[1] == pytest.approx(0.5, abs=0.1)
-    assert last.position[0] > 0.5
+    assert list(probe.joint_states[-1].name) == ['hip_joint', 'knee_joint']
+    tracking = [s for s in probe.joint_states
+                if abs(s.velocity[0] - 1.0) < 0.1 and abs(s.velocity[1] - 0.5) < 0.1]
+    assert len(tracking) > 50, [tuple(s.velocity) for s in probe.joint_states[-5:]]
+    assert max(s.position[0] for s in tracking) > 0.5
     # Commands stop -> the watchdog holds: zero velocity with the hold damping, and a WARN.
     assert wait_until(lambda: probe.statuses('commands') and any(
         s.level == b'\x01' and 'no command' in s.message for s in probe.statuses('commands')), 10.0,

@@ -105,9 +105,13 @@ def test_report_and_velocity_planning_below_no_buffer(node_run):
     assert peaks['velocity_planning'] < peaks['none']
     velocity = next(t for t in summary['trials'] if t['strategy'] == 'velocity_planning')
     for key in ('peak_force_W', 'peak_force_vs_none', 'peak_hip_acceleration_g', 'peak_knee_torque',
-                'hip_travel', 'knee_stroke', 'settle_time', 'detection_latency_phase', 'lower_bound',
-                'ratio_to_bound'):
+                'hip_travel', 'knee_stroke', 'detection_latency_phase', 'lower_bound',
+                'ratio_to_bound', 'com_travel', 'lower_bound_com'):
         assert velocity[key] is not None, key
+    # The cubic stops with S'(T) = 3 m/s^2 and then holds: the leg rings on the pad for longer than the
+    # 1 s recording, and the summary says so rather than inventing a settle time.
+    assert velocity['settle_time'] is not None or any(
+        'not settled' in note for note in velocity['notes']), velocity['notes']
     assert velocity['ratio_to_bound'] >= 1.0           # no strategy beats physics
     report = (run_dir / 'report.md').read_text()
     for figure in ('contact_force.png', 'knee_torque.png', 'hip_velocity.png', 'knee_velocity.png'):

@@ -27,7 +27,7 @@ class LegKinematics:
             raise ValueError('link lengths must be positive')
         self.l1 = float(thigh_length)
         self.l2 = float(shank_length)
-        # |sin q2| below this counts as singular (det J = l1 l2 sin q2).
+        # |sin q2| below this counts as singular (det J = -l1 l2 sin q2).
         self.singular_sine = float(singular_sine)
 
     @classmethod
@@ -93,7 +93,7 @@ class LegKinematics:
         c1, s1, c12, s12 = math.cos(q1), math.sin(q1), math.cos(q12), math.sin(q12)
         a, b = self.l1 * c1 + self.l2 * c12, self.l2 * c12
         c, d = -(self.l1 * s1 + self.l2 * s12), -self.l2 * s12
-        det = a * d - b * c           # = l1 l2 sin q2
+        det = a * d - b * c           # = -l1 l2 sin q2
         v1, v2 = float(foot_velocity[0]), float(foot_velocity[1])
         return np.array([(d * v1 - b * v2) / det, (-c * v1 + a * v2) / det])
 
