@@ -10,6 +10,8 @@ export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 # Default discovery multicasts on every interface: never let a DDS packet leave the machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+# Faster DDS discovery (config/dds/fastdds_discovery.xml says why), unless the user has a profile.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$PROJECT_ROOT/config/dds/fastdds_discovery.xml}"
 export ROS_LOG_DIR="${ROS_LOG_DIR:-$PROJECT_ROOT/log/ros}"
 export HOME="${HOME:-$PROJECT_ROOT/log/home}"   # rclpy logging needs a HOME
 export PYTHONDONTWRITEBYTECODE=1

@@ -1,19 +1,24 @@
 """Stamping samples with sim time without racing /clock (rclpy; used by nodes that stamp messages).
 
-Under ``use_sim_time`` a node's clock is set by rclpy's /clock subscription. The sim bridge publishes
-step k's /clock before step k's sensor messages, but they are different topics: the executor can run
-the sensor callback before the clock callback of the same step, and the message then carries the
-previous step's time (a duplicated stamp, and a gap after it). ``MonotonicStamper.now()`` takes any
-/clock message DDS already holds before giving a stamp that would not advance, and waits briefly for
-the step's /clock when none has arrived yet.
+Under ``use_sim_time`` a node's clock is set by rclpy's /clock subscription (best effort, depth 1).
+The sim bridge publishes step k's /clock before step k's sensor messages, but they are different
+topics: the executor can run the sensor callback before the clock callback of the same step, and under
+load the best-effort clock sample can even be dropped; the message then carries the previous step's
+time (a duplicated stamp, and a gap after it). ``MonotonicStamper`` keeps its own RELIABLE /clock
+subscription and, when a stamp would not advance, takes the /clock messages DDS already holds and waits
+briefly for the step's one.
 """
 from __future__ import annotations
 
 import time
 
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 
-CLOCK_WAIT = 0.005      # [s wall] longest wait for the step's /clock before stamping with the old time
+CLOCK_WAIT = 0.02       # [s wall] longest wait for the step's /clock before stamping with the old time
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
 class MonotonicStamper:
@@ -21,35 +26,44 @@ class MonotonicStamper:
         self._node = node
         self._wait = wait
         self._last_ns: int | None = None
+        self._clock_ns: int | None = None       # newest /clock seen by this stamper
+        self._subscription = node.create_subscription(Clock, '/clock', self._on_clock, CLOCK_QOS)
 
-    def _take_pending_clock(self) -> bool:
-        source = getattr(self._node, '_time_source', None)
-        subscription = getattr(source, '_clock_sub', None)
-        if subscription is None:
-            return False
-        taken = False
+    def _on_clock(self, message: Clock) -> None:
+        ns = message.clock.sec * 1_000_000_000 + message.clock.nanosec
+        if self._clock_ns is None or ns > self._clock_ns:
+            self._clock_ns = ns
+
+    def _take_pending_clock(self) -> None:
+        subscription = self._subscription
         while True:
             try:
                 with subscription.handle:
-                    message = subscription.handle.take_message(subscription.msg_type, False)
+                    taken = subscription.handle.take_message(Clock, False)
             except Exception:  # noqa: BLE001 - subscription gone (shutting down)
-                return taken
-            if message is None:
-                return taken
-            source.clock_callback(message[0])
-            taken = True
+                return
+            if taken is None:
+                return
+            self._on_clock(taken[0])
+
+    def _newest(self) -> int:
+        ns = self._node.get_clock().now().nanoseconds
+        return max(ns, self._clock_ns) if self._clock_ns is not None else ns
 
     def now(self) -> Time:
         """The node clock's time, later than the previous stamp whenever /clock allows it."""
         clock = self._node.get_clock()
-        stamp = clock.now()
-        if self._last_ns is not None and stamp.nanoseconds <= self._last_ns and clock.ros_time_is_active:
+        if not clock.ros_time_is_active:
+            stamp = clock.now()
+            self._last_ns = stamp.nanoseconds
+            return stamp
+        self._take_pending_clock()
+        ns = self._newest()
+        if self._last_ns is not None and ns <= self._last_ns:
             deadline = time.monotonic() + self._wait
-            while True:
-                self._take_pending_clock()
-                stamp = clock.now()
-                if stamp.nanoseconds > self._last_ns or time.monotonic() >= deadline:
-                    break
+            while ns <= self._last_ns and time.monotonic() < deadline:
                 time.sleep(0.0001)
-        self._last_ns = stamp.nanoseconds
-        return stamp
+                self._take_pending_clock()
+                ns = self._newest()
+        self._last_ns = ns
+        return Time(nanoseconds=ns, clock_type=clock.clock_type)

@@ -43,8 +43,22 @@ def ros_env(domain_id: int, log_dir: str | os.PathLike, extra: dict | None = Non
     if prefix not in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         env['AMENT_PREFIX_PATH'] = prefix + (os.pathsep + env['AMENT_PREFIX_PATH']
                                              if env.get('AMENT_PREFIX_PATH') else '')
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' not in env:
+        profile = discovery_profile()
+        if profile:
+            env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
     env.update(extra or {})
     return env
+
+
+def discovery_profile() -> str | None:
+    """The installed config/dds/fastdds_discovery.xml (faster DDS discovery), if it is there."""
+    from .params_file import config_dir
+    try:
+        path = os.path.join(config_dir(), 'dds', 'fastdds_discovery.xml')
+    except Exception:  # noqa: BLE001 - no ament index: run without it
+        return None
+    return path if os.path.isfile(path) else None
 
 
 class NodeProcess:

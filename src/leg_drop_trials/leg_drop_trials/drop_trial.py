@@ -322,6 +322,11 @@ def parse_args(argv):
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    from leg_common.testing import discovery_profile
+    # This process and the nodes it starts: faster DDS discovery (config/dds/fastdds_discovery.xml).
+    profile = discovery_profile()
+    if profile:
+        os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', profile)
     specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration) for i, (h, s) in enumerate(
         (h, s) for h in args.height_list for s in args.strategy_list)]
     progress = Progress(len(specs))
