@@ -281,8 +281,9 @@ def wall_clock_fault_latency(work, repeats: int):
     node.destroy_node()
     context.try_shutdown()
     controller.stop(signal.SIGINT)
-    recovered = sum(1 for w, p in phases if p == 'IDLE') - 1
-    return delays, missed, recovered - len(delays)
+    recoveries = sum(1 for w, p in phases if p == 'IDLE') - 1      # the first IDLE is the start
+    # every dropout but the last is followed by a feed (and its recovery): the rest are stalls
+    return delays, missed, recoveries - (len(delays) - 1)
 
 
 def figures(traces, delays, path_prefix):
