@@ -9,13 +9,11 @@ from __future__ import annotations
 
 import collections
 import os
-import signal
 import sys
 import threading
 import time
 
 import numpy as np
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -27,6 +25,7 @@ from leg_common.leg_config import LegConfig
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
+from leg_common.stop_signals import install_stop_signals
 
 from .bus import BusConnection, isolation_problem
 from .driver_core import EFFORT, VELOCITY, DriverCore
@@ -97,29 +96,7 @@ class CanMotorDriver(Node):
                                f'({"open" if self.bus.is_open else "not open yet"}), motors {names}')
         if p['enable_on_start']:
             self._send(self.core.enable(time.monotonic()))
-        self._install_stop_signals()
-
-    def _install_stop_signals(self) -> None:
-        """SIGINT/SIGTERM end the spin between two callbacks (then on_shutdown() leaves motor mode).
-
-        rclpy's own SIGTERM handler shuts the context down under the executor, and when that lands
-        between its context check and its next wait set the spin fails with an RCLError (exit code 1)
-        instead of ExternalShutdownException; a KeyboardInterrupt can land inside a callback. Here a
-        signal only triggers a guard condition whose callback ends the spin at a safe point.
-        """
-        self._stop_signal: int | None = None
-        self._stop_guard = self.create_guard_condition(self._stop_spinning)
-
-        def request_stop(signum, frame):
-            self._stop_signal = signum
-            self._stop_guard.trigger()
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, request_stop)
-
-    def _stop_spinning(self) -> None:
-        if self._stop_signal == signal.SIGINT:
-            raise KeyboardInterrupt
-        raise ExternalShutdownException()
+        install_stop_signals(self)   # SIGINT/SIGTERM stop the spin between callbacks
 
     # ---- bus ------------------------------------------------------------------------------------
     def _on_bus_frame(self, frame: Frame, stamp: float) -> None:   # reader thread

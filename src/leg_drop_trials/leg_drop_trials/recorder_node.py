@@ -11,11 +11,9 @@ from __future__ import annotations
 import importlib
 import json
 import os
-import signal
 import time
 
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
@@ -28,6 +26,7 @@ from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import LATCHED_QOS
 from leg_common.ros_params import declare_parameters
+from leg_common.stop_signals import install_stop_signals
 
 from .bag import TrialBag, typestore_with
 from .cdr import stamp_ns
@@ -120,35 +119,11 @@ class TrialRecorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p['discovery_period'], self._discover, clock=steady)
         self.create_timer(self._checkpoint_period, self._checkpoint, clock=steady)
-        self._install_stop_signals()
+        install_stop_signals(self)   # SIGINT/SIGTERM stop the spin between callbacks: nothing lost
         DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
 
     # --- stopping ------------------------------------------------------------------------------
-    def _install_stop_signals(self) -> None:
-        """SIGINT/SIGTERM stop the spin only between callbacks.
-
-        Python raises KeyboardInterrupt at whatever bytecode runs when SIGINT arrives, which can be
-        after the executor took a message from DDS and before the callback wrote it: that message would
-        be lost. rclpy's SIGTERM handler shuts the context down under the executor, which can fail the
-        next wait set with an RCLError instead of a clean ExternalShutdownException. Here both only
-        trigger a guard condition; its callback, run by the executor between two callbacks, ends the
-        spin, and on_shutdown() then drains DDS and closes the bag.
-        """
-        self._stop_signal: int | None = None
-        self._stop_guard = self.create_guard_condition(self._stop_spinning)
-
-        def request_stop(signum, frame):
-            self._stop_signal = signum
-            self._stop_guard.trigger()
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, request_stop)
-
-    def _stop_spinning(self) -> None:
-        if self._stop_signal == signal.SIGINT:
-            raise KeyboardInterrupt
-        raise ExternalShutdownException()
-
     # --- subscriptions -------------------------------------------------------------------------
     def _discover(self) -> None:
         for topic, type_name in self._wanted.items():
