@@ -114,7 +114,11 @@ class BufferControllerNode(Node):
     def _check_inputs(self) -> None:
         command = self.core.check_inputs(self.get_clock().now().nanoseconds * 1e-9)
         if command is not None:
-            self.get_logger().error(f'FAULT: {self.core.fault_reason}; holding zero velocity')
+            # Throttled: on an overloaded machine a 10 ms input_timeout can flip FAULT <-> running
+            # hundreds of times a second, and a log line each (stderr + /rosout) makes it worse.
+            self.get_logger().error(f'FAULT: {self.core.fault_reason}; holding zero velocity '
+                                    f"({self.core.status()['fault_recoveries']} recoveries so far)",
+                                    throttle_duration_sec=1.0)
             self._publish(command, self.get_clock().now().to_msg())
         elif self.core.phase != self._published_phase:
             self._publish_phase()
@@ -149,7 +153,11 @@ class BufferControllerNode(Node):
                 detail = f' ({self.core.hold_reason})'
             elif phase == Phase.FAULT:
                 detail = f' ({self.core.fault_reason})'
-            self.get_logger().info(f'phase {previous.value} -> {phase.value}{detail}')
+            if Phase.FAULT in (phase, previous):      # dropouts and recoveries: throttled (see above)
+                self.get_logger().info(f'phase {previous.value} -> {phase.value}{detail}',
+                                       throttle_duration_sec=1.0)
+            else:
+                self.get_logger().info(f'phase {previous.value} -> {phase.value}{detail}')
 
     # -- services --------------------------------------------------------------------------------
     def _on_arm(self, request, response):
