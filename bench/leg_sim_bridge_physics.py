@@ -67,7 +67,10 @@ def speed(trials: int) -> dict:
 
 def sweep() -> list[dict]:
     rows = []
-    cases = [('default: Hunt-Crossley k=1e5 N/m, beta=0.4 s/m, 1 kHz', {})]
+    with DropRig.from_config() as rig:
+        sim = rig.sim
+    cases = [(f'default: {sim.contact_model} k={sim.contact_stiffness:g} N/m, '
+              f'beta={sim.hunt_crossley_damping:g} s/m, {1.0 / sim.time_step:g} Hz', {})]
     for k in (3e4, 3e5, 1e6):
         cases.append((f'stiffness {k:g} N/m', {'contact.stiffness': k}))
     for beta in (0.0, 0.2, 1.0, 2.0):
