@@ -280,7 +280,7 @@ def main() -> int:
     lines += ['', 'Targets:', *verdicts, '',
               'Watchdog gap = last command frame -> first zero-velocity hold frame (command_timeout 50 ms, '
               'checked every 5 ms). Frames per motor below the commands published = commands the driver never '
-              'received (DDS keep-last 10 overflow while the driver was descheduled). Driver latency '
+              'received (DDS history overflow while the driver was descheduled). Driver latency '
               'figures cover the last 5000 commands (the driver\'s diagnostics window).', '']
     text = '\n'.join(lines)
     print(text)
