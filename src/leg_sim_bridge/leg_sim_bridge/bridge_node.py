@@ -164,8 +164,10 @@ class LegSimBridge(Node):
                                           f'{self._priority_problem}')
         self.get_logger().info(
             f'{self.mode} at {1.0 / self.sim.time_step:.0f} Hz, drop height '
-            f'{self.sim.drop_height * 1000:.0f} mm, contact k={self.sim.contact_stiffness:g} N/m '
-            f'c={self.sim.contact_damping:g} N s/m')
+            f'{self.sim.drop_height * 1000:.0f} mm, {self.sim.contact_model} pad '
+            f'k={self.sim.contact_stiffness:g} N/m, ' + (
+                f'beta={self.sim.hunt_crossley_damping:g} s/m' if self.sim.contact_model == 'hunt_crossley'
+                else f'c={self.sim.contact_damping:g} N s/m'))
 
     # -- messages -----------------------------------------------------------------------------
     def _prepare_messages(self) -> None:
