@@ -16,6 +16,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
+from .take import take_pending
+
 CLOCK_WAIT = 0.02       # [s wall] longest wait for the step's /clock before stamping with the old time
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -35,16 +37,8 @@ class MonotonicStamper:
             self._clock_ns = ns
 
     def _take_pending_clock(self) -> None:
-        subscription = self._subscription
-        while True:
-            try:
-                with subscription.handle:
-                    taken = subscription.handle.take_message(Clock, False)
-            except Exception:  # noqa: BLE001 - subscription gone (shutting down)
-                return
-            if taken is None:
-                return
-            self._on_clock(taken[0])
+        for message, _ in take_pending(self._subscription):
+            self._on_clock(message)
 
     def _newest(self) -> int:
         ns = self._node.get_clock().now().nanoseconds

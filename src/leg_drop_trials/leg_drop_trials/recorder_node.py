@@ -27,6 +27,7 @@ from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import LATCHED_QOS
 from leg_common.ros_params import declare_parameters
 from leg_common.stop_signals import install_stop_signals
+from leg_common.take import take_pending
 
 from .bag import TrialBag, typestore_with
 from .cdr import stamp_ns
@@ -229,15 +230,8 @@ class TrialRecorder(Node):
         subscription = self._recorded_subs.get('/clock')
         if subscription is None:
             return
-        while True:
-            try:
-                with subscription.handle:
-                    taken = subscription.handle.take_message(subscription.msg_type, True)
-            except Exception:  # noqa: BLE001 - handle gone: nothing more to take
-                return
-            if taken is None:
-                return
-            subscription.callback(*taken)
+        for data, info in take_pending(subscription, raw=True):
+            subscription.callback(data, info)
 
     def _diagnostics(self) -> list[StatusReport]:
         subscribed = sorted(t for t, s in self._recorded_subs.items() if s is not None)
@@ -256,15 +250,7 @@ class TrialRecorder(Node):
         for topic, subscription in self._recorded_subs.items():
             if subscription is None:
                 continue
-            while True:
-                try:
-                    with subscription.handle:
-                        taken = subscription.handle.take_message(subscription.msg_type, True)
-                except Exception:  # noqa: BLE001 - handle gone: nothing more to take
-                    break
-                if taken is None:
-                    break
-                data, info = taken
+            for data, info in take_pending(subscription, raw=True):
                 subscription.callback(data, info)
                 drained += 1
         return drained
