@@ -28,14 +28,25 @@ def _revision() -> str:
         return ''
 
 
-def write_results(name: str, title: str, columns: list[str], rows: list[dict], notes: str = '') -> str:
-    """Write bench/results/<name>.json and .md; returns the Markdown path."""
+def write_report(name: str, markdown: str, data) -> str:
+    """Write bench/results/<name>.md (the text as given) and <name>.json; returns the Markdown path."""
     os.makedirs(RESULTS_DIR, exist_ok=True)
+    with open(os.path.join(RESULTS_DIR, name + '.json'), 'w', encoding='utf-8') as stream:
+        json.dump(data, stream, indent=2)
+        stream.write('\n')
+    path = os.path.join(RESULTS_DIR, name + '.md')
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write(markdown if markdown.endswith('\n') else markdown + '\n')
+    return path
+
+
+def write_results(name: str, title: str, columns: list[str], rows: list[dict], notes: str = '',
+                  extra: dict | None = None) -> str:
+    """Write a table to bench/results/<name>.json and .md (``extra`` keys go into the JSON too);
+    returns the Markdown path."""
     meta = {'date_utc': datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
             'git_revision': _revision(), 'machine': f'{platform.machine()}, {os.cpu_count()} cores',
             'python': platform.python_version(), 'command': notes}
-    with open(os.path.join(RESULTS_DIR, name + '.json'), 'w', encoding='utf-8') as stream:
-        json.dump({'title': title, 'meta': meta, 'rows': rows}, stream, indent=2)
 
     def cell(value):
         return f'{value:.3f}' if isinstance(value, float) else str(value)
@@ -43,7 +54,4 @@ def write_results(name: str, title: str, columns: list[str], rows: list[dict], n
              '', f'Command: `{notes}`', '', '| ' + ' | '.join(columns) + ' |',
              '|' + '---|' * len(columns)]
     lines += ['| ' + ' | '.join(cell(row.get(c, '')) for c in columns) + ' |' for row in rows]
-    path = os.path.join(RESULTS_DIR, name + '.md')
-    with open(path, 'w', encoding='utf-8') as stream:
-        stream.write('\n'.join(lines) + '\n')
-    return path
+    return write_report(name, '\n'.join(lines), {'title': title, 'meta': meta, 'rows': rows, **(extra or {})})

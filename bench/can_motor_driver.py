@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import json
 import os
 import shlex
 import subprocess
@@ -31,6 +30,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'bench'))   # bench_support, also when imported from elsewhere
+from bench_support import write_report  # noqa: E402
 # This file's name is the package's: keep bench/ off the import path so `import can_motor_driver` finds it.
 sys.path[:] = [p for p in sys.path if Path(p or '.').resolve() != Path(__file__).resolve().parent]
 GROUP, PORT = '239.74.163.2', 43190
@@ -284,12 +285,9 @@ def main() -> int:
               'figures cover the last 5000 commands (the driver\'s diagnostics window).', '']
     text = '\n'.join(lines)
     print(text)
-    out = ROOT / 'bench' / 'results'
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'can_motor_driver.md').write_text(text)
-    result = {'duration_s': args.duration, 'rate_hz': args.rate, 'load_average': load, 'phases': phases,
-              'targets': {'command_to_frame_p99_ms': 0.5, 'missed_replies': 0}}
-    (out / 'can_motor_driver.json').write_text(json.dumps(result, indent=2) + '\n')
+    write_report('can_motor_driver', text, {
+        'duration_s': args.duration, 'rate_hz': args.rate, 'load_average': load, 'phases': phases,
+        'targets': {'command_to_frame_p99_ms': 0.5, 'missed_replies': 0}})
     return 0
 
 

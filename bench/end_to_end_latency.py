@@ -396,13 +396,7 @@ def main() -> None:
              f'{load_after[0]:.2f} after (other agents share the machine); breakdown: {json.dumps(breakdown)}')
     columns = ['configuration', 'samples', 'lost', 'fault_holds', 'p50_ms', 'p99_ms', 'max_ms', 'mean_ms', 'within_1ms_%', 'note']
     path = write_results('end_to_end_latency', 'End-to-end loop latency: sample -> force -> command -> bridge',
-                         columns, rows, notes)
-    from bench_support import RESULTS_DIR
-    with open(os.path.join(RESULTS_DIR, 'end_to_end_latency.json')) as stream:
-        data = json.load(stream)
-    data['breakdown'] = breakdown
-    with open(os.path.join(RESULTS_DIR, 'end_to_end_latency.json'), 'w') as stream:
-        json.dump(data, stream, indent=2)
+                         columns, rows, notes, extra={'breakdown': breakdown})
     print(json.dumps(breakdown, indent=1))
     print(path)
 

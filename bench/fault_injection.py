@@ -389,12 +389,8 @@ def main() -> None:
                'last_command', 'exit_code', 'names_parameter', 'forces_lost_in_bag', 'note']
     notes = (f'scripts/bench bench/fault_injection.py --repeats {args.repeats}; load average '
              f'{load[0]:.2f} before, {load_after[0]:.2f} after; summary: {json.dumps(summary)}')
-    path = write_results('fault_injection', 'Fault injection across the running node set', columns, rows, notes)
-    with open(os.path.join(RESULTS_DIR, 'fault_injection.json')) as stream:
-        data = json.load(stream)
-    data['summary'] = summary
-    with open(os.path.join(RESULTS_DIR, 'fault_injection.json'), 'w') as stream:
-        json.dump(data, stream, indent=2)
+    path = write_results('fault_injection', 'Fault injection across the running node set', columns, rows, notes,
+                         extra={'summary': summary})
     print(json.dumps(summary, indent=1))
     print(path)
 

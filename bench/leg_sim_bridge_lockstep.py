@@ -32,6 +32,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'bench'))   # bench_support, also when imported from elsewhere
+from bench_support import write_report  # noqa: E402
 
 
 def reexec_in_netns() -> None:
@@ -236,10 +238,7 @@ def main() -> None:
                      f'{hops} |')
     text = '\n'.join(lines) + '\n'
     print(text)
-    out = ROOT / 'bench' / 'results'
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'leg_sim_bridge_lockstep.md').write_text(text)
-    (out / 'leg_sim_bridge_lockstep.json').write_text(json.dumps(results, indent=2) + '\n')
+    write_report('leg_sim_bridge_lockstep', text, results)
 
 
 if __name__ == '__main__':

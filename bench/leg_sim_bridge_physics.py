@@ -14,8 +14,8 @@ Writes bench/results/leg_sim_bridge_physics.{md,json}.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -24,6 +24,8 @@ import numpy as np
 from leg_sim_bridge.rig import DropRig
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'bench'))   # bench_support, also when imported from elsewhere
+from bench_support import write_report  # noqa: E402
 HOLD = np.zeros(2)
 TRIAL_STEPS = 600       # 143 ms of fall, the impact, standing
 
@@ -119,10 +121,7 @@ def main() -> None:
         lines.append(f'| {row["case"]} | {row["peak_N"]:.1f} | {row["time_to_peak_ms"]:.1f} |')
     text = '\n'.join(lines) + '\n'
     print(text)
-    out = ROOT / 'bench' / 'results'
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'leg_sim_bridge_physics.md').write_text(text)
-    (out / 'leg_sim_bridge_physics.json').write_text(json.dumps(figures, indent=2) + '\n')
+    write_report('leg_sim_bridge_physics', text, figures)
 
 
 if __name__ == '__main__':

@@ -14,7 +14,6 @@ Runs in a loopback-only network namespace. Writes bench/results/leg_sim_bridge_r
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import signal
@@ -27,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'bench'))   # bench_support, also when imported from elsewhere
+from bench_support import write_report  # noqa: E402
 LOCKSTEP_BENCH = Path(__file__).resolve().parent / 'leg_sim_bridge_lockstep.py'
 
 
@@ -148,10 +149,7 @@ def main() -> None:
     print(text)
     if args.no_write:
         return
-    out = ROOT / 'bench' / 'results'
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'leg_sim_bridge_realtime.md').write_text(text)
-    (out / 'leg_sim_bridge_realtime.json').write_text(json.dumps(results, indent=2) + '\n')
+    write_report('leg_sim_bridge_realtime', text, results)
 
 
 if __name__ == '__main__':
