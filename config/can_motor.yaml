@@ -8,8 +8,10 @@ can_motor_driver:
       channel: can0            # udp_multicast: an IPv4 group like 239.74.163.2
       bitrate: 1000000         # [bit/s] set on the link (ip link set can0 type can bitrate 1000000)
       port: 43113              # udp_multicast only: UDP port of the group
-      reopen_period: 1.0       # [s] between attempts to reopen a failed bus
+      reopen_period: 0.02      # [s] first wait before reopening a failed bus: below safety.firmware_timeout
+      reopen_max_period: 1.0   # [s] the wait doubles after every failed reopen, up to this
       max_send_errors: 3       # consecutive send failures -> reopen
+      error_window: 5.0        # [s] bus / reply errors warn while one happened within this window
     motors:
       # T-Motor AK80-9 (MIT mode) on both joints, CAN ids 1 and 2, replies on master id 0.
       protocol: [mit, mit]                 # mit (T-Motor AK, CubeMars, Damiao) or odrive (CANSimple)
@@ -28,6 +30,12 @@ can_motor_driver:
       zero_offset: [0.0, 0.0]              # [rad] motor position at joint zero (motor side)
       velocity_limit: [20.0, 20.0]         # [rad/s] joint side; the smaller of this and joints.velocity_limit
       effort_limit: [18.0, 18.0]           # [N m]   joint side; the smaller of this and joints.effort_limit
+    safety:
+      firmware_timeout: 0.1    # [s] the CAN timeout set on the motors: a longer reply gap = out of motor mode
+      braking_zone: 0.1        # [rad] soft stop: motion towards a position limit ramps to 0 over this
+      fault_policy: hold_others  # a motor faulted / out of motor mode: hold_others (damp all) or disable_all
+      enable_timeout: 0.2      # [s] ~/enable waits this long for replies inside the limits, no fault
+      shutdown_damping: 0.3    # [s] SIGINT/SIGTERM: zero-velocity damping this long, then exit motor mode
     velocity_topic: /leg_velocity_controller/commands
     effort_topic: /leg_effort_controller/commands
     joint_state_topic: /joint_states
@@ -46,6 +54,7 @@ can_motor_emulator:
       inertia: [0.002, 0.002]      # [kg m^2] motor side
       damping: [0.01, 0.01]        # [N m s/rad]
       torque_limit: [18.0, 18.0]   # [N m]
+      start_position: [0.0, 1.0]   # [rad] joint side, inside joints.position_min/max (~/enable checks it)
       firmware_timeout: 0.1        # [s] the firmware's CAN timeout (0 = off)
       step: 0.0002                 # [s] model integration step
       odrive_feedback_period: 0.001  # [s] ODrive encoder_msg_rate / torques_msg_rate

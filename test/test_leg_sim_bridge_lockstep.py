@@ -1,12 +1,8 @@
-"""Hand-shake, wall-clock pacing and command checks of the bridge, without ROS."""
+"""Hand-shake and wall-clock pacing of the bridge, without ROS (its command checks: leg_common.joint_command)."""
 from __future__ import annotations
 
-import math
-
-import numpy as np
 import pytest
 
-from leg_sim_bridge.commands import CommandRejected, CommandValidator
 from leg_sim_bridge.lockstep import FREE_RUN, LOCKSTEP, MAX_CATCH_UP_STEPS, RESYNC, Handshake, Pacer
 
 
@@ -47,18 +43,3 @@ def test_pacer_schedules_on_the_wall_clock_and_reanchors_after_a_stall():
     assert pacer.origin == 11.0 and MAX_CATCH_UP_STEPS < 1000
 
 
-def test_command_checks():
-    validator = CommandValidator(np.array([20.0, 20.0]), np.array([150.0, 150.0]))
-    assert validator.check('velocity', [1.0, -19.9]).tolist() == [1.0, -19.9]
-    assert validator.check('effort', [-150.0, 150.0]).tolist() == [-150.0, 150.0]
-    cases = {'wrong_length': [([1.0], 'velocity'), ([1.0, 2.0, 3.0], 'effort'), ([], 'velocity')],
-             'not_finite': [([math.nan, 0.0], 'velocity'), ([0.0, -math.inf], 'effort')],
-             'above_limit': [([0.0, 20.5], 'velocity'), ([151.0, 0.0], 'effort')]}
-    for reason, commands in cases.items():
-        for data, mode in commands:
-            with pytest.raises(CommandRejected) as error:
-                validator.check(mode, data)
-            assert error.value.reason == reason
-    assert validator.accepted == 2
-    assert dict(validator.rejected) == {'wrong_length': 3, 'not_finite': 2, 'above_limit': 2}
-    assert validator.rejected_total == 7

@@ -143,19 +143,12 @@ def test_velocity_and_effort_commands_drive_the_joints(rig):
     for _ in range(20):
         sample = rig.step('effort', np.array([0.0, 10.0]))
     assert sample.joint_velocity[1] > start[1] + 0.5    # positive torque speeds the knee up (+q2)
-    # a torque above the limit is clipped to it, never beyond
-    sample = rig.step('effort', np.array([0.0, 1e6]))
-    assert sample.joint_effort[1] == pytest.approx(rig.leg.effort_limit[1])
     # back to velocity: the motors hold again
     for _ in range(30):
         sample = rig.step('velocity', HOLD)
     assert sample.joint_velocity == pytest.approx([0.0, 0.0], abs=1e-3)
     with pytest.raises(ValueError):
         rig.step('position', HOLD)
-    with pytest.raises(ValueError):
-        rig.step('velocity', np.array([math.nan, 0.0]))
-    with pytest.raises(ValueError):
-        rig.step('velocity', np.zeros(3))
 
 
 def test_load_cell_saturates_at_the_adc_range():

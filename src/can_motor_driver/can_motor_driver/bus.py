@@ -2,7 +2,7 @@
 
 No rclpy. The reader thread hands every received frame (with its receive time) to ``on_frame``; the
 driver node queues them for its executor thread. A failing bus (send errors, bus-off, a dead socket) is
-closed and reopened every ``reopen_period`` until it works again.
+closed and reopened after ``reopen_period``, the wait doubling up to ``reopen_max_period`` while it fails.
 """
 from __future__ import annotations
 
@@ -132,6 +132,8 @@ class BusConnection:
         self.reopens = 0
         self.open_failures = 0
         self.last_error = ''
+        self.last_problem: float | None = None     # monotonic time of the last error of any kind
+        self._reopen_wait = config.reopen_period
         self._thread = threading.Thread(target=self._run, name='can-reader', daemon=True)
 
     @property
@@ -147,6 +149,7 @@ class BusConnection:
             bus = open_bus(self.config)
         except Exception as error:   # python-can raises many kinds (OSError, CanError, ValueError...)
             self.open_failures += 1
+            self.last_problem = time.monotonic()
             self.last_error = f'cannot open {self.config.interface} {self.config.channel}: {error}'
             self._on_event(self.last_error)
             return False
@@ -166,6 +169,7 @@ class BusConnection:
                 pass
 
     def request_reopen(self, why: str) -> None:
+        self.last_problem = time.monotonic()
         self.last_error = why
         self._broken.set()
 
@@ -173,11 +177,13 @@ class BusConnection:
         bus = self._bus
         if bus is None or self._broken.is_set():
             self.send_errors += 1
+            self.last_problem = time.monotonic()
             return False
         try:
             bus.send(to_message(frame), timeout=0.01)
         except (can.CanError, OSError, ValueError) as error:
             self.send_errors += 1
+            self.last_problem = time.monotonic()
             self.consecutive_send_errors += 1
             self.last_error = f'send failed: {error}'
             if self.consecutive_send_errors >= self.config.max_send_errors:
@@ -194,11 +200,16 @@ class BusConnection:
                 if bus is not None:
                     self._on_event(f'closing the bus: {self.last_error}')
                     self._close()
-                if self._stop.wait(self.config.reopen_period):
+                # Soon (below the motors' CAN timeout, like SocketCAN's restart-ms), then backing off.
+                if self._stop.wait(self._reopen_wait):
                     break
                 if self._try_open():
                     self.reopens += 1
+                    self.last_problem = time.monotonic()
+                    self._reopen_wait = self.config.reopen_period
                     self._on_event(f'bus {self.config.interface} {self.config.channel} reopened')
+                else:
+                    self._reopen_wait = min(2.0 * self._reopen_wait, self.config.reopen_max_period)
                 continue
             try:
                 message = bus.recv(timeout=0.05)

@@ -21,6 +21,7 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, StatusReport
+from leg_common.joint_command import EFFORT, VELOCITY, CommandRejected
 from leg_common.leg_config import LegConfig
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
@@ -28,10 +29,9 @@ from leg_common.ros_params import declare_parameters
 from leg_common.stop_signals import install_stop_signals
 
 from .bus import BusConnection, isolation_problem
-from .driver_core import EFFORT, VELOCITY, DriverCore
+from .driver_core import DriverCore
 from .frames import Frame
-from .joint_map import CommandRejected
-from .parameters import ALL_DRIVER_PARAMS, CONFIG_FILES, NODE_NAME, bus_config, motor_specs
+from .parameters import ALL_DRIVER_PARAMS, CONFIG_FILES, NODE_NAME, bus_config, motor_specs, safety_config
 
 LATENCY_WINDOW = 5000
 
@@ -56,7 +56,8 @@ class CanMotorDriver(Node):
         leg = LegConfig.from_params(p)
         specs = motor_specs(p, leg)
         self.bus_config = bus_config(p)
-        self.core = DriverCore(specs, p['command_timeout'], p['keepalive_period'], p['reply_timeout'])
+        self.safety = safety_config(p)
+        self.core = DriverCore(specs, self.safety)
         self._joint_state_period = p['joint_state_period']
         self._last_publish = 0.0
         self._lock = threading.Lock()
@@ -66,8 +67,8 @@ class CanMotorDriver(Node):
         self._processing_ns: collections.deque = collections.deque(maxlen=LATENCY_WINDOW)
         self._bus_events: collections.deque = collections.deque()
         self.bus_offs = 0
-        self._echo_ids = {f.arbitration_id for m in self.core.motors
-                          for f in m.link.velocity(0.0) + m.link.effort(0.0) + m.link.disable()}
+        self._last_bus_off: float | None = None
+        self._faulted: dict[str, str] = {}
         problem = isolation_problem(self.bus_config)
         if problem:
             self.get_logger().warning(problem)
@@ -82,6 +83,7 @@ class CanMotorDriver(Node):
         self.create_service(Trigger, '~/enable', self._enable)
         self.create_service(Trigger, '~/disable', self._disable)
         self.create_service(Trigger, '~/set_zero', self._set_zero)
+        self.create_service(Trigger, '~/clear_faults', self._clear_faults)
         self.create_timer(p['watchdog_period'], self._watchdog)
         self.create_timer(self._joint_state_period, self._publish_if_pending)
         self._diagnostics = DiagnosticsPublisher(self, self._reports, p['diagnostics_period'],
@@ -95,20 +97,25 @@ class CanMotorDriver(Node):
         self.get_logger().info(f'bus {self.bus_config.interface} {self.bus_config.channel} '
                                f'({"open" if self.bus.is_open else "not open yet"}), motors {names}')
         if p['enable_on_start']:
-            self._send(self.core.enable(time.monotonic()))
+            ok, message = self._enable_verified()
+            (self.get_logger().info if ok else self.get_logger().error)(f'enable_on_start: {message}')
         install_stop_signals(self)   # SIGINT/SIGTERM stop the spin between callbacks
 
     # ---- bus ------------------------------------------------------------------------------------
     def _on_bus_frame(self, frame: Frame, stamp: float) -> None:   # reader thread
-        if frame.arbitration_id in self._echo_ids and not frame.is_error_frame:
+        if frame.arbitration_id in self.core.echo_ids and not (frame.is_error_frame or frame.is_extended_id):
             return   # our own commands (udp_multicast loops every frame back), counted by nobody
         with self._lock:
             now = time.monotonic()
-            result = self.core.on_frame(frame, now)
+            # The kernel's receive time (wall clock) on the monotonic clock: reply gaps are measured on
+            # the bus, not stretched by this thread waiting for the GIL or the CPU.
+            arrived = now - min(max(time.time() - stamp, 0.0), 1.0) if stamp else now
+            result = self.core.on_frame(frame, arrived)
             if result == 'state' and self.core.complete_update(now):
                 self._publish(now)
         if result == 'bus_off':
             self.bus_offs += 1
+            self._last_bus_off = time.monotonic()
             self.bus.request_reopen('bus-off error frame')
 
     def _on_bus_event(self, text: str) -> None:   # reader thread
@@ -141,6 +148,11 @@ class CanMotorDriver(Node):
             was_timed_out = self.core.timed_out
             frames = self.core.tick(time.monotonic())
         self._send(frames)
+        faulted = {m.spec.joint: m.latched_fault or m.mode_lost for m in self.core.faulted}
+        for joint in faulted.keys() - self._faulted.keys():
+            self.get_logger().error(f'{joint}: {faulted[joint]}: commands ignored, policy '
+                                    f'{self.safety.fault_policy}')
+        self._faulted = faulted
         if self.core.timed_out and not was_timed_out:
             self.get_logger().warning(
                 f'no command for {self.core.command_timeout * 1e3:.0f} ms: zero velocity, damping hold')
@@ -173,14 +185,36 @@ class CanMotorDriver(Node):
                 raise
 
     # ---- services -------------------------------------------------------------------------------
-    def _enable(self, request, response):
+    def _enable_verified(self) -> tuple[bool, str]:
+        """Enter motor mode, then wait for every motor to answer inside its limits without a fault (the
+        holds keep going meanwhile); otherwise leave motor mode again and say why."""
+        if not self.bus.is_open:
+            return False, f'bus not open ({self.bus.last_error}): motor mode not entered'
         with self._lock:
-            frames = self.core.enable(time.monotonic())
+            started = time.monotonic()
+            frames = self.core.enable(started)
         self._send(frames)
-        response.success = self.bus.is_open
-        response.message = ('motor mode entered on ' + ', '.join(self.core.joint_names) if self.bus.is_open
-                            else f'bus not open ({self.bus.last_error}); enter frames not delivered')
-        self.get_logger().info(response.message)
+        deadline = started + self.safety.enable_timeout
+        while True:
+            time.sleep(min(self.safety.tick_period, max(deadline - time.monotonic(), 0.0)))
+            with self._lock:
+                now = time.monotonic()
+                frames = self.core.tick(now)
+                problem = self.core.enable_problem(now)
+            self._send(frames)
+            if not problem:
+                return True, (f'motor mode entered on {", ".join(self.core.joint_names)} '
+                              f'(verified in {(now - started) * 1e3:.0f} ms)')
+            if now >= deadline:
+                with self._lock:
+                    frames = self.core.disable(time.monotonic())
+                self._send(frames)
+                return False, (f'enable refused after {self.safety.enable_timeout * 1e3:.0f} ms, motors left '
+                               f'out of motor mode: {problem}')
+
+    def _enable(self, request, response):
+        response.success, response.message = self._enable_verified()
+        (self.get_logger().info if response.success else self.get_logger().error)(response.message)
         return response
 
     def _disable(self, request, response):
@@ -189,6 +223,15 @@ class CanMotorDriver(Node):
         self._send(frames)
         response.success = self.bus.is_open
         response.message = 'motor mode left on ' + ', '.join(self.core.joint_names)
+        self.get_logger().info(response.message)
+        return response
+
+    def _clear_faults(self, request, response):
+        with self._lock:
+            cleared = self.core.clear_faults(time.monotonic())
+        response.success = True
+        response.message = (f'latched faults cleared: {cleared}' if cleared else 'no latched fault') + \
+            ('; call ~/enable to re-enter motor mode' if not self.core.enabled or self.core.faulted else '')
         self.get_logger().info(response.message)
         return response
 
@@ -218,26 +261,38 @@ class CanMotorDriver(Node):
                                           f'{key}_samples': int(latency.size)})
         stats = self.bus.stats()
         stats['bus_off'] = self.bus_offs
+        now = time.monotonic()
+        window = self.bus_config.error_window
+        recent = [t for t in (self.bus.last_problem, self._last_bus_off) if t is not None and now - t < window]
         if not self.bus.is_open:
             level, message = ERROR, f'bus not open: {self.bus.last_error}'
-        elif self.bus_offs or self.bus.send_errors or self.core.error_frames:
-            level, message = WARN, (f'bus errors: {self.core.error_frames} error frames, {self.bus_offs} bus-off, '
-                                    f'{self.bus.send_errors} send errors, {self.bus.reopens} reopens')
+        elif recent or self.core.recent_errors.rate(now):
+            level, message = WARN, (f'bus errors within the last {window:g} s (totals: {self.core.error_frames} '
+                                    f'error frames, {self.bus_offs} bus-off, {self.bus.send_errors} send errors, '
+                                    f'{self.bus.reopens} reopens)')
         else:
             level, message = OK, 'bus open'
         reports.insert(0, StatusReport('bus', level, message, stats))
         return reports
 
     def on_shutdown(self) -> None:
-        """SIGINT/SIGTERM: every motor leaves motor mode before the bus closes."""
+        """SIGINT/SIGTERM: a damping phase (zero velocity, so the leg does not drop), then every motor leaves
+        motor mode before the bus closes."""
         try:
             if self.bus.is_open:
+                damping = self.safety.shutdown_damping if self.core.enabled else 0.0
+                end = time.monotonic() + damping
+                while time.monotonic() < end:
+                    with self._lock:
+                        frames = self.core.hold_all(time.monotonic())
+                    self._send(frames)
+                    time.sleep(min(self.safety.keepalive_period, max(end - time.monotonic(), 0.0)))
                 with self._lock:
                     frames = self.core.disable(time.monotonic())
                 self._send(frames)
                 # The rosout logger is gone once SIGINT shut the context down: plain stderr.
-                print(f'[{NODE_NAME}] shutdown: exit motor mode sent to every motor', file=sys.stderr,
-                      flush=True)
+                print(f'[{NODE_NAME}] shutdown: {damping:g} s damping, then exit motor mode sent to every '
+                      'motor', file=sys.stderr, flush=True)
         finally:
             self.bus.stop()
 

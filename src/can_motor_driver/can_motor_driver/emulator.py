@@ -7,14 +7,20 @@ and the ``can_motor_emulator`` section: the motor model)::
                        [--silent knee_joint] [--unknown-id hip_joint] [--error-frames 0.5] [--bus-off-frames 2]
 
 Fault commands can also be typed on stdin, one per line: ``silent JOINT|all``, ``resume JOINT|all``,
-``unknown-id JOINT|all``, ``known-id JOINT|all``, ``error-frame``, ``bus-off``, ``status``.
+``unknown-id JOINT|all``, ``known-id JOINT|all``, ``fault JOINT [CODE]``, ``fault-once JOINT [CODE]``,
+``clear JOINT``, ``nan JOINT``, ``error-frame``, ``bus-off [SECONDS]`` (the bus stays down that long:
+nothing is received or sent), ``extended-frame JOINT [POSITION]``, ``status``, ``events``.
 Prints ``can_motor_emulator ready`` once the bus is open; SIGINT/SIGTERM end it with exit code 0.
+ROS arguments (``--ros-args -p name:=value --params-file F ...``, as launch_ros appends them) are
+accepted: parameters and params files are used, everything else (remaps, log levels) is ignored.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import queue
 import signal
+import stat
 import sys
 import threading
 import time
@@ -31,7 +37,41 @@ from .emulator_core import EmulatorCore
 from .parameters import BUS_PARAMS, EMULATOR_PARAMS, MOTOR_PARAMS, load_driver, load_emulator
 
 
+ROS_FLAGS_WITH_VALUE = ('-r', '--remap', '--log-level', '-e', '--enclave', '--log-config-file')
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str], list[str]]:
+    """(own arguments, ``name=value`` parameters, params files) from a command line that may carry
+    ``--ros-args ... [--]`` sections."""
+    own, params, files = [], [], []
+    i = 0
+    while i < len(argv):
+        if argv[i] != '--ros-args':
+            own.append(argv[i])
+            i += 1
+            continue
+        i += 1
+        while i < len(argv) and argv[i] not in ('--', '--ros-args'):
+            flag = argv[i]
+            value = argv[i + 1] if i + 1 < len(argv) else None
+            if flag in ('-p', '--param') and value is not None:
+                name, _, text = value.partition(':=')
+                params.append(f'{name}={text}')
+                i += 2
+            elif flag == '--params-file' and value is not None:
+                files.append(value)
+                i += 2
+            elif flag in ROS_FLAGS_WITH_VALUE:
+                i += 2
+            else:
+                i += 1
+        if i < len(argv) and argv[i] == '--':
+            i += 1
+    return own, params, files
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
+    own, ros_params, ros_files = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog='can_motor_emulator', description=__doc__.split('\n')[0])
     parser.add_argument('--params-file', action='append', default=[], help='params file (like the driver)')
     parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME=VALUE',
@@ -39,21 +79,32 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--silent', action='append', default=[], metavar='JOINT', help='never reply')
     parser.add_argument('--unknown-id', action='append', default=[], metavar='JOINT',
                         help='reply with a motor id nobody configured')
+    parser.add_argument('--fault', action='append', default=[], metavar='JOINT',
+                        help='report a fault (over current) in every reply until cleared')
     parser.add_argument('--error-frames', type=float, default=0.0, metavar='PERIOD',
                         help='send a controller error frame every PERIOD seconds')
     parser.add_argument('--bus-off-frames', type=float, default=0.0, metavar='PERIOD',
                         help='send a bus-off error frame every PERIOD seconds')
+    parser.add_argument('--control', metavar='PATH', help='read fault commands from this file or FIFO too '
+                        '(one per line, like stdin; a FIFO is reopened when its writer closes)')
     parser.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0: never)')
-    return parser.parse_args(argv)
+    args = parser.parse_args(own)     # bad arguments: usage and exit code 2, no traceback
+    args.params_file += ros_files
+    args.param += ros_params
+    return args
 
 
 def load(args: argparse.Namespace) -> tuple:
     overrides = {}
     for item in args.param:
-        name, sep, value = item.partition('=')
+        name, sep, value = item.replace(':=', '=', 1).partition('=')
         if not sep:
             raise ParameterValidationError(f"-p {item!r}: expected NAME=VALUE")
-        overrides[name] = yaml.safe_load(value)
+        try:
+            overrides[name] = yaml.safe_load(value)
+        except yaml.YAMLError as error:
+            raise ParameterValidationError(f"-p {item!r}: the value is not YAML ({error})".replace('\n', ' ')) \
+                from None
     driver_specs = LEG_PARAMS + BUS_PARAMS + MOTOR_PARAMS
     driver_names = {s.name for s in driver_specs}
     unknown = set(overrides) - driver_names - {s.name for s in EMULATOR_PARAMS}
@@ -70,7 +121,27 @@ def _stdin_reader(commands: queue.Queue) -> None:
         commands.put(line.strip())
 
 
+def _control_reader(path: str, commands: queue.Queue) -> None:
+    while True:
+        try:
+            with open(path, encoding='utf-8') as stream:
+                for line in stream:
+                    commands.put(line.strip())
+        except OSError as error:
+            print(f'[can_motor_emulator] control {path}: {error}', file=sys.stderr, flush=True)
+            return
+        if not stat.S_ISFIFO(os.stat(path).st_mode):
+            return
+
+
 TICK = 0.005   # [s] firmware-timeout checks and the loop's longest sleep
+
+
+def arrival(message) -> float:
+    """The frame's receive time (python-can: kernel wall-clock stamp) on the monotonic clock."""
+    if not message.timestamp:
+        return time.monotonic()
+    return time.monotonic() - max(0.0, time.time() - message.timestamp)
 
 
 class _Stop(Exception):
@@ -99,11 +170,15 @@ def run(argv: list[str]) -> int:
             core.control(f'silent {joint}')
         for joint in args.unknown_id:
             core.control(f'unknown-id {joint}')
+        for joint in args.fault:
+            core.control(f'fault {joint}')
     except (KeyError, ValueError) as error:
         print(f'[can_motor_emulator] refusing to start: {error}', file=sys.stderr, flush=True)
         return EXIT_BAD_PARAMETER
     commands: queue.Queue = queue.Queue()
     threading.Thread(target=_stdin_reader, args=(commands,), daemon=True).start()
+    if args.control:
+        threading.Thread(target=_control_reader, args=(args.control, commands), daemon=True).start()
     bus = None
     try:
         try:
@@ -118,15 +193,32 @@ def run(argv: list[str]) -> int:
         next_error = start + args.error_frames if args.error_frames > 0 else float('inf')
         next_bus_off = start + args.bus_off_frames if args.bus_off_frames > 0 else float('inf')
         next_tick = start
+        down_until = 0.0     # after a bus-off: the bus carries nothing until then
         while True:
             now = time.monotonic()
             if args.duration and now - start > args.duration:
                 break
             while not commands.empty():
                 line = commands.get()
-                if line in ('error-frame', 'bus-off'):
-                    bus.send(to_message(core.error_frame('bus-off' if line == 'bus-off' else 'controller')))
+                words = line.split()
+                if words and words[0] in ('error-frame', 'bus-off'):
+                    try:
+                        down = float(words[1]) if words[0] == 'bus-off' and len(words) > 1 else 0.0
+                    except ValueError:
+                        print(f'error: bus-off SECONDS, got {words[1]!r}', flush=True)
+                        continue
+                    bus.send(to_message(core.error_frame('bus-off' if words[0] == 'bus-off' else 'controller')))
+                    down_until = max(down_until, time.monotonic() + down)
                     print(f'ok {line}', flush=True)
+                elif words and words[0] == 'extended-frame':
+                    try:
+                        frame = core.extended_reply(words[1] if len(words) > 1 else core.motors[0].spec.joint,
+                                                    float(words[2]) if len(words) > 2 else 10.0)
+                    except (KeyError, ValueError) as error:
+                        print(f'error: {error}', flush=True)
+                        continue
+                    bus.send(to_message(frame))
+                    print(f'ok {line}: {frame.hex()} (29-bit)', flush=True)
                 elif line:
                     try:
                         print(core.control(line), flush=True)
@@ -138,16 +230,22 @@ def run(argv: list[str]) -> int:
             if now >= next_bus_off:
                 bus.send(to_message(core.error_frame('bus-off')))
                 next_bus_off += args.bus_off_frames
+            # Every frame that has arrived, each at its kernel receive time: a real motor acts on a frame
+            # when it arrives, so a descheduled emulator must not let the model run on the old command
+            # (nor its CAN timeout trip) for the time the frame waited in the socket.
+            message = bus.recv(timeout=min(max(next_tick - time.monotonic(), 0.0), TICK))
+            while message is not None:
+                arrived = arrival(message)
+                if not message.is_error_frame and arrived >= down_until:
+                    for reply in core.handle(to_frame(message), arrived):
+                        bus.send(to_message(reply))
+                message = bus.recv(timeout=0.0)
+            now = time.monotonic()
             if now >= next_tick:
                 for frame in core.tick(now):
-                    bus.send(to_message(frame))
+                    if now >= down_until:
+                        bus.send(to_message(frame))
                 next_tick = min(core.next_event(), now + TICK)
-            timeout = min(max(next_tick - time.monotonic(), 0.0), TICK)
-            message = bus.recv(timeout=timeout)
-            if message is None or message.is_error_frame:
-                continue
-            for reply in core.handle(to_frame(message), time.monotonic()):
-                bus.send(to_message(reply))
     except _Stop:
         pass
     finally:
@@ -156,6 +254,7 @@ def run(argv: list[str]) -> int:
         if bus is not None:
             bus.shutdown()
         print('can_motor_emulator stopped: ' + core.control('status'), flush=True)
+        print(core.control('events'), flush=True)
     return 0
 
 

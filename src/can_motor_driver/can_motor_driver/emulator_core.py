@@ -5,10 +5,14 @@ motor's id is answered with a reply on the master id (also outside motor mode, a
 ODrive: Set_Axis_State / Set_Controller_Mode / Set_Input_Vel / Set_Input_Torque / Set_Absolute_Position;
 the state goes out cyclically (encoder estimates, torques, temperature, heartbeat).
 Both: the firmware's CAN timeout releases the motor when no frame arrives for ``firmware_timeout``.
-Faults: ``silent`` (no replies at all), ``unknown_id`` (replies carry another motor id), error frames.
+Faults: ``silent`` (no replies at all), ``unknown_id`` (replies carry another motor id), ``fault`` (the
+protocol's fault flag in every reply, or in the next one only), ``nan`` (ODrive: non-finite encoder
+estimates), error frames, and (in ``emulator.py``) a bus-off that keeps the bus down for a while and
+29-bit frames on a reply id.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -20,6 +24,8 @@ from .protocols import mit, odrive
 TURN = odrive.TURN
 CAN_ERR_CRTL = 0x04     # SocketCAN error class: controller problem
 CAN_ERR_BUSOFF = 0x40   # bus off
+DAMIAO_FAULT_STATE = 0xA      # over current
+ODRIVE_AXIS_ERROR = 0x40      # an axis error bit (the value is only shown)
 
 
 @dataclass
@@ -30,6 +36,9 @@ class EmulatedMotor:
     firmware_timeout: float
     silent: bool = False
     unknown_id: bool = False
+    fault_code: int = 0            # reported in every reply until cleared (tmotor error / damiao state / ODrive)
+    fault_once: int = 0            # reported in the next reply only
+    nan_estimates: bool = False    # ODrive: encoder estimates are NaN
     enabled: bool = False          # MIT motor mode / ODrive closed loop
     control_mode: int = odrive.CONTROL_MODE_VELOCITY
     last_frame: float | None = None
@@ -60,15 +69,21 @@ class EmulatedMotor:
         self.mode_changes.append((now, what))
 
     # ---- MIT ---------------------------------------------------------------------------------------
+    def _take_fault(self) -> int:
+        code, self.fault_once = self.fault_once or self.fault_code, 0
+        return code
+
     def _mit_reply(self) -> Frame:
         motor_id = self.spec.motor_id
         if self.unknown_id:
             motor_id = (motor_id + 7) & (0xF if self.spec.reply_format == 'damiao' else 0xFF)
-        state = 1 if self.enabled else 0
+        fault = self._take_fault()
+        if self.spec.reply_format == 'damiao':
+            error = DAMIAO_FAULT_STATE if fault else (1 if self.enabled else 0)
+        else:
+            error = fault
         reply = mit.MitReply(motor_id, self.model.position, self.model.velocity, self.model.torque,
-                             temperature=self.temperature,
-                             error=state if self.spec.reply_format == 'damiao' else 0,
-                             mos_temperature=self.temperature)
+                             temperature=self.temperature, error=error, mos_temperature=self.temperature)
         return Frame(self.spec.master_id, mit.encode_reply(reply, self.spec.ranges, self.spec.reply_format))
 
     def _handle_mit(self, frame: Frame, now: float) -> list[Frame]:
@@ -117,6 +132,8 @@ class EmulatedMotor:
                 if self.control_mode == odrive.CONTROL_MODE_TORQUE:
                     self.model.set_target(t_ff=odrive.decode_float(frame.data))
                     self.commands += 1
+            elif cmd == odrive.CLEAR_ERRORS:
+                self.fault_code = self.fault_once = 0
             elif cmd == odrive.SET_ABSOLUTE_POSITION:
                 self.model.position = odrive.decode_float(frame.data) * TURN
                 self.zeroed += 1
@@ -131,14 +148,15 @@ class EmulatedMotor:
             node = (node + 7) & odrive.MAX_NODE_ID
         m = self.model
         if cmd == odrive.GET_ENCODER_ESTIMATES:
-            data = odrive.encode_pair(m.position / TURN, m.velocity / TURN)
+            data = odrive.encode_pair(*((math.nan, math.nan) if self.nan_estimates else
+                                        (m.position / TURN, m.velocity / TURN)))
         elif cmd == odrive.GET_TORQUES:
             data = odrive.encode_pair(m.t_ff, m.torque)
         elif cmd == odrive.GET_TEMPERATURE:
             data = odrive.encode_pair(self.temperature, self.temperature)
         elif cmd == odrive.HEARTBEAT:
             state = odrive.AXIS_STATE_CLOSED_LOOP_CONTROL if self.enabled else odrive.AXIS_STATE_IDLE
-            data = odrive.encode_heartbeat(odrive.Heartbeat(0, state))
+            data = odrive.encode_heartbeat(odrive.Heartbeat(ODRIVE_AXIS_ERROR if self._take_fault() else 0, state))
         else:
             return []
         return [Frame(odrive.arbitration_id(node, cmd), data)]
@@ -180,7 +198,7 @@ class EmulatorCore:
         self.config = config
         self.motors = [
             EmulatedMotor(s, MotorModel(config.inertia[i], config.damping[i], config.torque_limit[i],
-                                        config.step, position=s.transform.zero_offset),
+                                        config.step, position=s.transform.motor_position(config.start_position[i])),
                           config.temperature, config.firmware_timeout)
             for i, s in enumerate(specs)]
         for m in self.motors:
@@ -233,6 +251,15 @@ class EmulatorCore:
                 self._next_heartbeat = max(self._next_heartbeat + self.config.heartbeat_period, now)
         return frames
 
+    def extended_reply(self, joint: str, position: float) -> Frame:
+        """A 29-bit frame on an MIT motor's master id carrying what would be its reply at ``position``
+        (another device's extended id that happens to be numerically equal): it must not be decoded."""
+        m = self.motor(joint)
+        reply = mit.MitReply(m.spec.motor_id, position, 0.0, 0.0, temperature=self.config.temperature,
+                             error=1 if m.spec.reply_format == 'damiao' else 0)
+        return Frame(m.spec.master_id, mit.encode_reply(reply, m.spec.ranges, m.spec.reply_format),
+                     is_extended_id=True)
+
     def error_frame(self, kind: str = 'controller') -> Frame:
         """A SocketCAN-style error frame: 'controller' (error passive/warning) or 'bus-off'."""
         self.error_frames_sent += 1
@@ -242,22 +269,37 @@ class EmulatorCore:
 
     def control(self, line: str) -> str:
         """Fault injection from a text command: 'silent JOINT|all', 'resume JOINT|all',
-        'unknown-id JOINT|all', 'known-id JOINT|all', 'status'. Returns a one-line answer."""
+        'unknown-id JOINT|all', 'known-id JOINT|all', 'fault JOINT|all [CODE]' (in every reply until
+        'clear'), 'fault-once JOINT|all [CODE]' (the next reply), 'clear JOINT|all', 'nan JOINT|all'
+        (ODrive estimates; 'resume' ends it too), 'status', 'events'. Returns a one-line answer."""
         words = line.split()
         if not words:
             return ''
         verb, target = words[0], (words[1] if len(words) > 1 else 'all')
+        code = int(words[2]) if len(words) > 2 else 2      # tmotor 2: over current
+        if verb == 'events':
+            return 'events ' + ' '.join(f'{m.spec.joint}:' + ','.join(f'{what}@{t:.6f}' for t, what in m.mode_changes)
+                                        for m in self.motors)
         if verb == 'status':
             return ' '.join(f'{m.spec.joint}:enabled={int(m.enabled)},silent={int(m.silent)},'
                             f'unknown_id={int(m.unknown_id)},commands={m.commands},replies={m.replies},'
-                            f'timeouts={m.timeouts},zeroed={m.zeroed},position={m.model.position:.4f},'
+                            f'timeouts={m.timeouts},zeroed={m.zeroed},fault={m.fault_code},'
+                            f'position={m.model.position:.4f},'
                             f'velocity={m.model.velocity:.4f}' for m in self.motors)
         motors = self.motors if target == 'all' else [self.motor(target)]
         for m in motors:
             if verb == 'silent':
                 m.silent = True
             elif verb == 'resume':
-                m.silent = False
+                m.silent = m.nan_estimates = False
+            elif verb == 'fault':
+                m.fault_code = code
+            elif verb == 'fault-once':
+                m.fault_once = code
+            elif verb == 'clear':
+                m.fault_code = m.fault_once = 0
+            elif verb == 'nan':
+                m.nan_estimates = True
             elif verb == 'unknown-id':
                 m.unknown_id = True
             elif verb == 'known-id':

@@ -1,4 +1,4 @@
-"""Joint space <-> motor space (direction, gear ratio, zero offset) and command limits. Pure.
+"""Joint space <-> motor space (direction, gear ratio, zero offset), joint limits and the soft stop. Pure.
 
 Motor values are on the motor's output shaft as the protocol reports them (rad, rad/s, N m):
     q_joint   = direction * (q_motor - zero_offset) / gear_ratio
@@ -9,11 +9,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
 
-
-class CommandRejected(ValueError):
-    """A command message that must not reach the motors (wrong length, non-finite value)."""
+DIRECTIONS = (1, -1)
 
 
 @dataclass(frozen=True)
@@ -23,7 +20,7 @@ class JointTransform:
     zero_offset: float = 0.0    # motor position [rad] when the joint is at 0
 
     def __post_init__(self):
-        if self.direction not in (1, -1):
+        if self.direction not in DIRECTIONS:
             raise ValueError(f'direction must be +1 or -1, got {self.direction}')
         if not self.gear_ratio > 0.0:
             raise ValueError(f'gear ratio must be positive, got {self.gear_ratio}')
@@ -55,33 +52,26 @@ class JointLimits:
     position_max: float = math.inf
 
 
-def check_command(values: Sequence[float], joint_count: int, what: str) -> list[float]:
-    """The command as floats, or CommandRejected naming what is wrong."""
-    if len(values) != joint_count:
-        raise CommandRejected(f'{what} command has {len(values)} values, expected {joint_count} '
-                              '(one per joint, joints.names order)')
-    out = [float(v) for v in values]
-    bad = [i for i, v in enumerate(out) if not math.isfinite(v)]
-    if bad:
-        raise CommandRejected(f'{what} command has non-finite values at index {bad}: {out}')
-    return out
+def soft_stop(kind: str, value: float, position: float, limits: JointLimits,
+              braking_zone: float) -> float | None:
+    """The joint's soft stop, applied from the latest measured ``position`` on every command and tick.
 
-
-def clamp(value: float, limit: float) -> tuple[float, bool]:
-    """value limited to [-limit, limit]; True when it had to be clamped."""
-    if value > limit:
-        return limit, True
-    if value < -limit:
-        return -limit, True
-    return value, False
-
-
-def limit_velocity(velocity: float, position: float | None, limits: JointLimits) -> tuple[float, bool]:
-    """Clamp to the speed limit and stop motion further past a position limit (the joint's soft stop)."""
-    velocity, clamped = clamp(velocity, limits.velocity)
-    if position is not None:
-        if position >= limits.position_max and velocity > 0.0:
-            return 0.0, True
-        if position <= limits.position_min and velocity < 0.0:
-            return 0.0, True
-    return velocity, clamped
+    Motion towards the nearer limit is allowed at full value up to ``braking_zone`` before it, then
+    ramps down linearly to zero at the limit: a velocity to at most ``velocity_limit * distance /
+    braking_zone``, an effort scaled by ``distance / braking_zone``. Past the limit a velocity further
+    out becomes 0 and an effort further out None (the caller holds the joint: zero velocity, damping).
+    Motion back inside is never limited."""
+    if value > 0.0:
+        room = limits.position_max - position
+    elif value < 0.0:
+        room = position - limits.position_min
+    else:
+        return value
+    if room <= 0.0:
+        return 0.0 if kind == 'velocity' else None
+    if room >= braking_zone:
+        return value
+    scale = room / braking_zone
+    if kind == 'velocity':
+        return math.copysign(min(abs(value), limits.velocity * scale), value)
+    return value * scale

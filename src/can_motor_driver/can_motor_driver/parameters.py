@@ -4,14 +4,15 @@ Per-motor values are arrays in ``joints.names`` order (config/leg.yaml: hip_join
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from leg_common.leg_config import JOINT_COUNT, LEG_PARAMS, LegConfig
 from leg_common.param_spec import ParameterValidationError, ParamSpec
 
 from .joint_map import JointLimits, JointTransform
-from .protocols import PROTOCOLS, mit
-from .protocols.odrive import MAX_NODE_ID
+from .motors import LINKS, PROTOCOLS, make_link
+from .protocols import mit
 
 NODE_NAME = 'can_motor_driver'
 EMULATOR_NAME = 'can_motor_emulator'
@@ -26,10 +27,14 @@ BUS_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('bus.bitrate', 'integer', 'CAN bitrate (ignored by virtual/udp_multicast)', 10000, 1000000,
               unit='bit/s'),
     ParamSpec('bus.port', 'integer', 'udp_multicast only: UDP port of the group', 1024, 65535),
-    ParamSpec('bus.reopen_period', 'double', 'wait between attempts to reopen a failed bus', 0.05, 60.0,
-              unit='s'),
+    ParamSpec('bus.reopen_period', 'double', 'first wait before reopening a failed bus (keep it below '
+              'safety.firmware_timeout: SocketCAN restart-ms is typically 0.1 s)', 0.005, 60.0, unit='s'),
+    ParamSpec('bus.reopen_max_period', 'double', 'the wait doubles after each failed reopen, up to this',
+              0.005, 600.0, unit='s'),
     ParamSpec('bus.max_send_errors', 'integer', 'consecutive send failures before the bus is reopened', 1,
               1000),
+    ParamSpec('bus.error_window', 'double', 'bus errors (error frames, bus-off, send errors, reopens, '
+              'unknown replies) warn while any happened within this window', 0.1, 3600.0, unit='s'),
 )
 
 MOTOR_PARAMS: tuple[ParamSpec, ...] = (
@@ -66,7 +71,21 @@ MOTOR_PARAMS: tuple[ParamSpec, ...] = (
               0.01, 10000.0, length=N, unit='N m'),
 )
 
-DRIVER_PARAMS: tuple[ParamSpec, ...] = BUS_PARAMS + MOTOR_PARAMS + (
+SAFETY_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('safety.firmware_timeout', 'double', 'the CAN timeout set on the motors (Damiao CAN timeout, '
+              'ODrive watchdog): no reply for longer = the motor has left motor mode', 0.005, 10.0, unit='s'),
+    ParamSpec('safety.braking_zone', 'double', 'soft stop: motion towards a position limit ramps down to 0 '
+              'over this distance before it (every tick, from the latest reply)', 0.0, 1.0, unit='rad'),
+    ParamSpec('safety.fault_policy', 'string', 'a motor faulted or out of motor mode unasked: hold_others '
+              '(every joint damped, commands ignored) or disable_all (every motor leaves motor mode)',
+              choices=('hold_others', 'disable_all')),
+    ParamSpec('safety.enable_timeout', 'double', '~/enable waits this long for every motor to reply inside '
+              'its limits without a fault, else it refuses and leaves motor mode', 0.01, 5.0, unit='s'),
+    ParamSpec('safety.shutdown_damping', 'double', 'on SIGINT/SIGTERM: zero-velocity damping this long, then '
+              'exit motor mode (0: exit at once, the leg drops)', 0.0, 10.0, unit='s'),
+)
+
+DRIVER_PARAMS: tuple[ParamSpec, ...] = BUS_PARAMS + MOTOR_PARAMS + SAFETY_PARAMS + (
     ParamSpec('velocity_topic', 'string', 'velocity commands in (rad/s, joints.names order)'),
     ParamSpec('effort_topic', 'string', 'effort commands in (N m, joints.names order)'),
     ParamSpec('joint_state_topic', 'string', 'joint states out'),
@@ -91,6 +110,8 @@ EMULATOR_PARAMS: tuple[ParamSpec, ...] = (
               length=N, unit='kg m^2'),
     ParamSpec('emulator.damping', 'double_array', 'viscous friction (motor side)', 0.0, 100.0, length=N,
               unit='N m s/rad'),
+    ParamSpec('emulator.start_position', 'double_array', 'joint position the emulated motors start at',
+              -100.0, 100.0, length=N, unit='rad'),
     ParamSpec('emulator.torque_limit', 'double_array', 'peak torque the motor can make', 0.01, 10000.0,
               length=N, unit='N m'),
     ParamSpec('emulator.firmware_timeout', 'double', "the firmware's own CAN timeout (0 = off): no frame "
@@ -108,9 +129,43 @@ class BusConfig:
     interface: str
     channel: str
     bitrate: int
-    reopen_period: float = 1.0
+    reopen_period: float = 0.02
     max_send_errors: int = 3
     port: int = 43113
+    reopen_max_period: float = 1.0
+    error_window: float = 5.0
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """What the driver core needs to keep the motors safe (defaults = config/can_motor.yaml)."""
+    command_timeout: float = 0.05
+    keepalive_period: float = 0.01
+    reply_timeout: float = 0.1
+    tick_period: float = 0.005          # watchdog_period: how often the core's tick runs
+    firmware_timeout: float = 0.1
+    braking_zone: float = 0.1
+    fault_policy: str = 'hold_others'
+    enable_timeout: float = 0.2
+    shutdown_damping: float = 0.3
+    error_window: float = 5.0
+
+    def replace(self, **changes) -> 'SafetyConfig':
+        return dataclasses.replace(self, **changes) if changes else self
+
+
+def safety_config(p: dict) -> SafetyConfig:
+    """With the cross-parameter checks: every period the motors' CAN timeout depends on is below it."""
+    config = SafetyConfig(p['command_timeout'], p['keepalive_period'], p['reply_timeout'], p['watchdog_period'],
+                          p['safety.firmware_timeout'], p['safety.braking_zone'], p['safety.fault_policy'],
+                          p['safety.enable_timeout'], p['safety.shutdown_damping'], p['bus.error_window'])
+    for name, value in (('keepalive_period', config.keepalive_period), ('watchdog_period', config.tick_period),
+                        ('bus.reopen_period', p['bus.reopen_period'])):
+        if value >= config.firmware_timeout:
+            raise ParameterValidationError(
+                f"parameter '{name}' = {value} is invalid: not below safety.firmware_timeout "
+                f'{config.firmware_timeout} (allowed: below it, or the motors time out in normal operation)')
+    return config
 
 
 @dataclass(frozen=True)
@@ -133,47 +188,58 @@ def _bad(name: str, index: int, joint: str, why: str) -> ParameterValidationErro
 
 def bus_config(p: dict) -> BusConfig:
     return BusConfig(p['bus.interface'], p['bus.channel'], p['bus.bitrate'], p['bus.reopen_period'],
-                     p['bus.max_send_errors'], p['bus.port'])
+                     p['bus.max_send_errors'], p['bus.port'], p['bus.reopen_max_period'], p['bus.error_window'])
 
 
 def motor_specs(p: dict, leg: LegConfig) -> tuple[MotorSpec, ...]:
-    """Per-joint motor specs from validated parameters, with the cross-parameter checks."""
+    """Per-joint motor specs from validated parameters, with the cross-parameter checks (each protocol's
+    own through its link's ``problems``; between motors: unique ids, no reply mistaken for another's)."""
     specs = []
     for i, joint in enumerate(leg.joint_names):
-        protocol = p['motors.protocol'][i]
-        motor_id = p['motors.motor_id'][i]
-        master_id = p['motors.master_id'][i]
-        direction = p['motors.direction'][i]
-        if direction not in (1, -1):
-            raise _bad('motors.direction', i, joint, f'{direction} (allowed: +1 or -1)')
-        if protocol == 'odrive' and motor_id > MAX_NODE_ID:
-            raise _bad('motors.motor_id', i, joint, f'ODrive node id {motor_id} (allowed: 0..{MAX_NODE_ID})')
-        if protocol == 'mit':
-            if motor_id == master_id:
-                raise _bad('motors.master_id', i, joint, f'equals the motor id {motor_id}')
-            if p['motors.reply_format'][i] == 'damiao' and motor_id > 0xF:
-                raise _bad('motors.motor_id', i, joint, 'damiao replies carry only 4 id bits (allowed: 0..15)')
-        kd_max = p['motors.kd_max'][i]
-        for name in ('motors.velocity_kd', 'motors.hold_kd'):
-            if p[name][i] > kd_max:
-                raise _bad(name, i, joint, f'{p[name][i]} above motors.kd_max {kd_max}')
+        try:
+            transform = JointTransform(p['motors.direction'][i], p['motors.gear_ratio'][i],
+                                       p['motors.zero_offset'][i])
+        except ValueError as error:
+            raise _bad('motors.direction', i, joint, f'{error} (allowed: +1 or -1)') from None
         ranges = mit.MitRanges.symmetric(p['motors.p_max'][i], p['motors.v_max'][i], p['motors.t_max'][i],
-                                         p['motors.kp_max'][i], kd_max)
+                                         p['motors.kp_max'][i], p['motors.kd_max'][i])
         limits = JointLimits(
             velocity=min(p['motors.velocity_limit'][i], float(leg.velocity_limit[i])),
             effort=min(p['motors.effort_limit'][i], float(leg.effort_limit[i])),
             position_min=float(leg.position_min[i]), position_max=float(leg.position_max[i]))
-        specs.append(MotorSpec(
-            joint=joint, protocol=protocol, motor_id=motor_id, master_id=master_id,
-            reply_format=p['motors.reply_format'][i], ranges=ranges, velocity_kd=p['motors.velocity_kd'][i],
-            hold_kd=p['motors.hold_kd'][i],
-            transform=JointTransform(direction, p['motors.gear_ratio'][i], p['motors.zero_offset'][i]),
-            limits=limits))
+        spec = MotorSpec(
+            joint=joint, protocol=p['motors.protocol'][i], motor_id=p['motors.motor_id'][i],
+            master_id=p['motors.master_id'][i], reply_format=p['motors.reply_format'][i], ranges=ranges,
+            velocity_kd=p['motors.velocity_kd'][i], hold_kd=p['motors.hold_kd'][i], transform=transform,
+            limits=limits)
+        for name, why in LINKS[spec.protocol].problems(spec):
+            raise _bad(name, i, joint, why)
+        specs.append(spec)
     keys = [(s.protocol, s.motor_id) for s in specs]
     for i, key in enumerate(keys):
         if key in keys[:i]:
             raise _bad('motors.motor_id', i, specs[i].joint, f'{key[1]} is used by two {key[0]} motors')
+    links = [make_link(s) for s in specs]
+    for i, link in enumerate(links):
+        for j, other in enumerate(links):
+            if i != j and link.echo_ids() & other.reply_ids():
+                raise _bad('motors.motor_id', i, specs[i].joint, f'its commands use an id that '
+                           f'{specs[j].joint} replies on ({sorted(link.echo_ids() & other.reply_ids())})')
+            if i < j and _replies_collide(specs[i], specs[j]):
+                raise _bad('motors.reply_format', j, specs[j].joint, f'its replies on master id '
+                           f'{specs[j].master_id} cannot be told from those of {specs[i].joint} '
+                           f'({specs[i].reply_format} #{specs[i].motor_id}): change an id or a master id')
     return tuple(specs)
+
+
+def _replies_collide(a: MotorSpec, b: MotorSpec) -> bool:
+    """Two MIT motors on one master id whose replies (same length, same byte 0) cannot be told apart."""
+    if a.protocol != 'mit' or b.protocol != 'mit' or a.master_id != b.master_id:
+        return False
+    if a.reply_format == b.reply_format or mit.REPLY_LENGTH[a.reply_format] != mit.REPLY_LENGTH[b.reply_format]:
+        return False     # same format: the ids differ (checked above); other lengths: told apart by length
+    # tmotor byte 0 = id, damiao byte 0 = state << 4 | id[3:0]: equal whenever the low nibbles are.
+    return (a.motor_id & 0xF) == (b.motor_id & 0xF)
 
 
 @dataclass(frozen=True)
@@ -186,13 +252,14 @@ class EmulatorConfig:
     odrive_feedback_period: float
     heartbeat_period: float
     temperature: float
+    start_position: tuple[float, ...] = (0.0,) * N
 
     @classmethod
     def from_params(cls, p: dict) -> 'EmulatorConfig':
         return cls(tuple(p['emulator.inertia']), tuple(p['emulator.damping']),
                    tuple(p['emulator.torque_limit']), p['emulator.firmware_timeout'], p['emulator.step'],
                    p['emulator.odrive_feedback_period'], p['emulator.heartbeat_period'],
-                   p['emulator.temperature'])
+                   p['emulator.temperature'], tuple(p['emulator.start_position']))
 
 
 ALL_DRIVER_PARAMS = LEG_PARAMS + DRIVER_PARAMS

@@ -8,9 +8,17 @@ from leg_common.health import ERROR, OK, WARN
 from can_motor_driver.driver_core import DriverCore
 from can_motor_driver.emulator_core import EmulatorCore
 from can_motor_driver.frames import Frame
-from can_motor_driver.joint_map import CommandRejected
+from leg_common.joint_command import CommandRejected
 from can_motor_driver.parameters import load_driver, load_emulator
 from can_motor_driver.protocols import mit, odrive
+
+
+def enabled_core(specs, **overrides):
+    """A core in motor mode whose motors have just replied (at joint position 0) through the emulator."""
+    loop = Loop(specs)
+    loop.core.safety = loop.core.safety.replace(**overrides)
+    loop.deliver(loop.core.enable(0.0))
+    return loop.core
 
 
 class Loop:
@@ -40,8 +48,7 @@ class Loop:
 
 
 def test_velocity_command_frames_are_mit_kd_tracking(mit_specs):
-    core = DriverCore(mit_specs)
-    core.enable(0.0)
+    core = enabled_core(mit_specs)
     frames = core.command('velocity', [1.0, 0.5], 0.001)
     assert [f.arbitration_id for f in frames] == [1, 2]
     assert frames[0].data.hex(' ') == '7f ff 82 80 00 66 67 ff'     # kp 0, kd 2 (velocity_kd), v 1 rad/s
@@ -51,19 +58,18 @@ def test_velocity_command_frames_are_mit_kd_tracking(mit_specs):
 
 
 def test_effort_command_is_torque_feed_forward(mit_specs):
-    core = DriverCore(mit_specs)
-    core.enable(0.0)
-    frames = core.command('effort', [3.0, -30.0], 0.001)
+    core = enabled_core(mit_specs)
+    frames = core.command('effort', [3.0, 30.0], 0.001)
     hip = mit.decode_command(frames[0].data, mit_specs[0].ranges)
     knee = mit.decode_command(frames[1].data, mit_specs[1].ranges)
     assert (hip.kp, hip.kd, hip.velocity) == (0.0, 0.0, pytest.approx(0.0, abs=0.025))
     assert hip.torque == pytest.approx(3.0, abs=0.01)
-    assert knee.torque == pytest.approx(-18.0, abs=0.01)              # clamped to the effort limit
+    assert knee.torque == pytest.approx(18.0, abs=0.01)               # clamped to the effort limit
     assert core.clamped == 1
 
 
 @pytest.mark.parametrize('values, match', [([1.0], '1 values, expected 2'), ([1.0, 2.0, 3.0], '3 values'),
-                                           ([math.nan, 0.0], 'non-finite'), ([0.0, math.inf], 'non-finite')])
+                                           ([math.nan, 0.0], 'not finite'), ([0.0, math.inf], 'not finite')])
 def test_bad_commands_rejected_and_counted(mit_specs, values, match):
     core = DriverCore(mit_specs)
     core.enable(0.0)
@@ -81,8 +87,7 @@ def test_commands_while_disabled_send_nothing(mit_specs):
 def test_velocity_limit_and_direction_gear_offset():
     specs = load_driver(overrides={'motors.direction': [-1, 1], 'motors.gear_ratio': [2.0, 1.0],
                                    'motors.zero_offset': [0.3, 0.0]})[2]
-    core = DriverCore(specs)
-    core.enable(0.0)
+    core = enabled_core(specs)
     frames = core.command('velocity', [100.0, 0.0], 0.001)               # 100 rad/s -> 20 rad/s limit
     hip = mit.decode_command(frames[0].data, specs[0].ranges)
     assert hip.velocity == pytest.approx(-40.0, abs=0.025)               # -1 * 20 * gear 2
@@ -90,10 +95,13 @@ def test_velocity_limit_and_direction_gear_offset():
 
 
 def test_watchdog_holds_after_command_timeout(mit_specs):
-    core = DriverCore(mit_specs, command_timeout=0.05, keepalive_period=0.01)
-    core.enable(0.0)
-    core.command('velocity', [1.0, 1.0], 0.100)
-    assert core.tick(0.149) == [] and core.mode == 'velocity'
+    loop = Loop(mit_specs)
+    core = loop.core
+    loop.deliver(core.enable(0.0))
+    loop.run(0.1, command=('velocity', [0.2, 0.2]))                     # the last command at 0.100
+    repeated = core.tick(0.149)                       # keepalive: the last command again, every 10 ms
+    assert core.mode == 'velocity' and [f.arbitration_id for f in repeated] == [1, 2]
+    assert mit.decode_command(repeated[0].data, mit_specs[0].ranges).velocity == pytest.approx(0.2, abs=0.025)
     frames = core.tick(0.151)
     assert core.timed_out and core.mode == 'hold' and core.watchdog_trips == 1
     for frame, spec in zip(frames, mit_specs):
@@ -101,9 +109,12 @@ def test_watchdog_holds_after_command_timeout(mit_specs):
         assert held.kp == 0.0 and held.velocity == pytest.approx(0.0, abs=0.025)
         assert held.kd == pytest.approx(spec.hold_kd, abs=2e-3) and held.torque == pytest.approx(0.0, abs=0.01)
     assert core.reports(0.151)[0].level == WARN
-    assert len(core.tick(0.161)) == 2                                    # keepalive holds continue
-    core.command('velocity', [1.0, 1.0], 0.170)
-    assert not core.timed_out and core.reports(0.170)[0].level == OK
+    assert core.tick(0.1555) == []
+    assert len(core.tick(0.1605)) == 2          # keepalive holds continue, every 10 ms on a 5 ms tick even
+    assert core.tick(0.1655) == []              # when the tick comes a little early (not every 15 ms)
+    assert len(core.tick(0.1705)) == 2
+    core.command('velocity', [1.0, 1.0], 0.172)
+    assert not core.timed_out and core.reports(0.172)[0].level == OK
 
 
 def test_enable_disable_and_zero_frames(mit_specs):
@@ -140,7 +151,7 @@ def test_firmware_timeout_releases_the_motor(mit_specs):
     loop = Loop(mit_specs, **{'emulator.firmware_timeout': 0.02})
     loop.deliver(loop.core.enable(0.0))
     loop.core.disable(0.0)        # the driver forgets, frames never sent: the motor sees nothing more
-    loop.core.keepalive_period = 10.0
+    loop.core.safety = loop.core.safety.replace(keepalive_period=10.0)
     loop.run(0.05)
     assert loop.emulator.motors[0].timeouts == 1 and not loop.emulator.motors[0].enabled
 
@@ -156,6 +167,14 @@ def test_silent_motor_is_reported_and_left_out(mit_specs):
     knee = [r for r in loop.core.reports(loop.now) if r.name == 'knee_joint motor'][0]
     assert knee.level == ERROR and 'no reply' in knee.message
     loop.emulator.control('resume knee_joint')
+    loop.run(0.05, command=('velocity', [0.5, 0.5]))
+    # Silent for longer than the firmware timeout: the knee has left motor mode; replying again is not
+    # enough, it stays out (and the hip is held) until ~/enable.
+    knee = [r for r in loop.core.reports(loop.now) if r.name == 'knee_joint motor'][0]
+    assert knee.level == ERROR and 'out of motor mode' in knee.message
+    assert loop.core.joint_state(loop.now).names == ['hip_joint']
+    assert loop.core.mode == 'hold' and loop.core.ignored_fault > 0
+    loop.deliver(loop.core.enable(loop.now))
     loop.run(0.05, command=('velocity', [0.5, 0.5]))
     assert loop.core.joint_state(loop.now).names == ['hip_joint', 'knee_joint']
 
@@ -177,21 +196,23 @@ def test_unknown_ids_error_frames_and_garbage_never_crash(mit_specs):
     loop.emulator.control('unknown-id hip_joint')
     loop.run(0.2, command=('effort', [0.1, 0.1]))
     assert loop.core.joint_state(loop.now).names == ['knee_joint']
-    assert loop.core.unknown_replies > 100
+    assert loop.core.unknown_replies > 50
 
 
 def test_odrive_frames_and_cyclic_feedback(odrive_specs):
     loop = Loop(odrive_specs)
     enable = loop.core.enable(0.0)
-    assert enable[0] == Frame(odrive.arbitration_id(1, odrive.SET_CONTROLLER_MODE),
+    assert enable[0] == Frame(odrive.arbitration_id(1, odrive.CLEAR_ERRORS), bytes(1))
+    assert enable[1] == Frame(odrive.arbitration_id(1, odrive.SET_CONTROLLER_MODE),
                               odrive.encode_set_controller_mode(odrive.CONTROL_MODE_VELOCITY))
-    assert enable[2] == Frame(odrive.arbitration_id(1, odrive.SET_AXIS_STATE),
+    assert enable[3] == Frame(odrive.arbitration_id(1, odrive.SET_AXIS_STATE),
                               odrive.encode_set_axis_state(odrive.AXIS_STATE_CLOSED_LOOP_CONTROL))
     loop.deliver(enable)
-    frames = loop.core.command('velocity', [-2.5 * 2 * math.pi, 0.0], 0.001)
+    loop.run(0.01)                                   # the cyclic encoder estimates: the state is fresh
+    frames = loop.core.command('velocity', [-2.5 * 2 * math.pi, 0.0], loop.now)
     assert frames[0] == Frame(0x02D, bytes.fromhex('00 00 20 c0 00 00 00 00'))   # -2.5 turn/s
     loop.deliver(frames)
-    switch = loop.core.command('effort', [0.25, 0.0], 0.002)
+    switch = loop.core.command('effort', [0.25, 0.0], loop.now)
     assert switch[0].arbitration_id == odrive.arbitration_id(1, odrive.SET_CONTROLLER_MODE)
     assert switch[1] == Frame(odrive.arbitration_id(1, odrive.SET_INPUT_TORQUE), bytes.fromhex('00 00 80 3e'))
     loop.deliver(switch)

@@ -1,9 +1,6 @@
-import math
-
 import pytest
 
-from can_motor_driver.joint_map import (CommandRejected, JointLimits, JointTransform, check_command, clamp,
-                                        limit_velocity)
+from can_motor_driver.joint_map import JointLimits, JointTransform, soft_stop
 
 
 def test_transform_round_trip_with_direction_gear_and_offset():
@@ -23,21 +20,21 @@ def test_transform_rejects_bad_values():
         JointTransform(gear_ratio=0.0)
 
 
-def test_check_command():
-    assert check_command([1, 2.5], 2, 'velocity') == [1.0, 2.5]
-    with pytest.raises(CommandRejected, match='3 values, expected 2'):
-        check_command([1.0, 2.0, 3.0], 2, 'velocity')
-    with pytest.raises(CommandRejected, match='non-finite values at index \\[1\\]'):
-        check_command([1.0, math.nan], 2, 'effort')
-    with pytest.raises(CommandRejected, match='non-finite'):
-        check_command([math.inf, 0.0], 2, 'effort')
+LIMITS = JointLimits(velocity=20.0, effort=100.0, position_min=0.05, position_max=2.6)
 
 
-def test_clamp_and_position_soft_stop():
-    assert clamp(30.0, 20.0) == (20.0, True) and clamp(-30.0, 20.0) == (-20.0, True)
-    assert clamp(5.0, 20.0) == (5.0, False)
-    limits = JointLimits(velocity=20.0, effort=100.0, position_min=0.05, position_max=2.6)
-    assert limit_velocity(-1.0, 0.0, limits) == (0.0, True)      # below the knee's minimum: no further
-    assert limit_velocity(1.0, 0.0, limits) == (1.0, False)      # back towards the range is fine
-    assert limit_velocity(2.0, 2.7, limits) == (0.0, True)
-    assert limit_velocity(-25.0, None, limits) == (-20.0, True)  # unknown position: speed limit only
+def test_soft_stop_past_a_limit():
+    assert soft_stop('velocity', -1.0, 0.0, LIMITS, 0.1) == 0.0       # below the knee's minimum: no further
+    assert soft_stop('velocity', 1.0, 0.0, LIMITS, 0.1) == 1.0        # back towards the range is fine
+    assert soft_stop('velocity', 2.0, 2.7, LIMITS, 0.1) == 0.0
+    assert soft_stop('effort', 5.0, 2.7, LIMITS, 0.1) is None         # effort outwards: hold instead
+    assert soft_stop('effort', -5.0, 2.7, LIMITS, 0.1) == -5.0
+
+
+def test_soft_stop_braking_zone_ramps_to_zero():
+    assert soft_stop('velocity', 20.0, 2.0, LIMITS, 0.1) == 20.0      # outside the zone: untouched
+    assert soft_stop('velocity', 20.0, 2.55, LIMITS, 0.1) == pytest.approx(10.0)   # half way: half the limit
+    assert soft_stop('velocity', 3.0, 2.55, LIMITS, 0.1) == 3.0       # already below the ramp
+    assert soft_stop('velocity', -20.0, 0.06, LIMITS, 0.1) == pytest.approx(-2.0)
+    assert soft_stop('effort', 50.0, 2.58, LIMITS, 0.1) == pytest.approx(10.0)
+    assert soft_stop('velocity', 20.0, 2.55, LIMITS, 0.0) == 20.0     # no zone: only the hard stop

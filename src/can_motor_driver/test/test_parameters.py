@@ -2,7 +2,7 @@ import pytest
 
 from leg_common.param_spec import ParameterValidationError
 
-from can_motor_driver.parameters import load_driver
+from can_motor_driver.parameters import load_driver, safety_config
 
 
 def specs_for(**overrides):
@@ -26,10 +26,30 @@ def test_default_config_is_valid(mit_specs):
     ({'motors.protocol': ['can', 'mit']}, r"'motors.protocol'.*'mit', 'odrive'"),
     ({'motors.gear_ratio': [1.0]}, r"'motors.gear_ratio'.*1 elements.*2 elements"),
     ({'command_timeout': 0.0}, r"'command_timeout'.*\[0.005, 5\]"),
+    # damiao byte 0 = state << 4 | id: a tmotor #17 on the same master id answers like damiao #1 enabled
+    ({'motors.reply_format': ['damiao', 'tmotor'], 'motors.motor_id': [1, 17]},
+     r"'motors.reply_format'\[1\].*cannot be told from those of hip_joint"),
+    ({'motors.motor_id': [0, 2], 'motors.master_id': [3, 0]}, r"'motors.motor_id'\[0\].*knee_joint replies on"),
+    ({'motors.protocol': ['odrive', 'mit'], 'motors.motor_id': [0, 3], 'motors.master_id': [0, 0x7]},
+     r"'motors.motor_id'.*replies on"),
 ])
 def test_bad_parameters_name_the_parameter(overrides, match):
     with pytest.raises(ParameterValidationError, match=match):
         specs_for(**overrides)
+
+
+def test_mixed_reply_formats_on_one_master_id_are_fine_when_distinguishable():
+    specs = specs_for(**{'motors.reply_format': ['tmotor', 'cheetah']})
+    assert [s.reply_format for s in specs] == ['tmotor', 'cheetah']
+    assert specs_for(**{'motors.reply_format': ['damiao', 'tmotor'], 'motors.motor_id': [1, 2]})
+
+
+def test_periods_below_the_firmware_timeout():
+    p = load_driver()[0]
+    assert safety_config(p).firmware_timeout == 0.1
+    for name in ('bus.reopen_period', 'keepalive_period'):
+        with pytest.raises(ParameterValidationError, match=f"'{name}'.*below safety.firmware_timeout"):
+            safety_config({**p, name: 0.1})
 
 
 def test_bus_interface_choices():

@@ -15,6 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from leg_common.config import load_config
+from leg_common.joint_command import CommandRejected, JointCommandLimiter
 
 from .analysis import Series, TrialData
 
@@ -77,6 +78,7 @@ def run_trial(strategy: str, drop_height: float, params_files: Sequence[str | os
 
 def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
     leg = rig.leg
+    limiter = JointCommandLimiter(leg.joint_names, leg.velocity_limit, leg.effort_limit)
     sample = rig.drop(drop_height)
     end = sample.time + duration
     rows = {k: [] for k in ('t', 'contact', 'axial_t', 'axial', 'q', 'qd', 'tau', 'imu', 'z', 'vz',
@@ -117,7 +119,11 @@ def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
         if command.planned_hip_velocity is not None:
             rows['plan_t'].append(t)
             rows['plan'].append(command.planned_hip_velocity)
-        sample = rig.step(command.mode, command.values)
+        try:   # the bridge's joint-command contract: clamp to the limits, a malformed one keeps the last
+            applied = limiter.apply(command.mode, command.values)
+        except CommandRejected:
+            applied = sample.command
+        sample = rig.step(command.mode, applied)
 
     t = np.array(rows['t'])
     return TrialData(

@@ -29,12 +29,12 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, RateMeter, StatusReport
+from leg_common.joint_command import CommandRejected, JointCommandLimiter
 from leg_common.leg_config import LEG_PARAMS, LegConfig
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
 
-from .commands import CommandRejected, CommandValidator
 from .lockstep import FREE_RUN, LOCKSTEP, Handshake, Pacer
 from .parameters import BRIDGE_PARAMS, CONFIG_FILES, NODE_NAME, SIM_PARAMS
 from .rig import DropRig, RigSample
@@ -102,7 +102,7 @@ class LegSimBridge(Node):
         self.sim = SimConfig.from_params(p)
         self.mode = p['mode']
         self.command_timeout = p['command_timeout']
-        self.validator = CommandValidator(self.leg.velocity_limit, self.leg.effort_limit)
+        self.commands = JointCommandLimiter(self.leg.joint_names, self.leg.velocity_limit, self.leg.effort_limit)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step_rate = RateMeter(window=1.0)
         self._latencies: deque[float] = deque(maxlen=JITTER_WINDOW)
@@ -243,13 +243,13 @@ class LegSimBridge(Node):
 
     def _take_command(self, mode: str, message: Float64MultiArray) -> None:
         try:
-            command = self.validator.check(mode, message.data)
+            command = self.commands.apply(mode, message.data)
         except CommandRejected as error:
             self.get_logger().warning(f'rejected: {error} (total rejected '
-                                      f'{self.validator.rejected_total})',
+                                      f'{self.commands.rejected_total})',
                                       throttle_duration_sec=1.0)
         else:
-            self._command_mode, self._command = mode, command
+            self._command_mode, self._command = mode, np.array(command)
             self._last_command_sim = self.rig.time
         if self.mode == LOCKSTEP:
             # Accepted or rejected, the controller has answered the last sample: take the next step.
@@ -357,10 +357,7 @@ class LegSimBridge(Node):
                                    physics_values)
         else:
             physics = StatusReport('physics', OK, state, physics_values)
-        rejected = dict(self.validator.rejected)
-        command_values = {'accepted': self.validator.accepted,
-                          'rejected': self.validator.rejected_total, 'mode': self._command_mode,
-                          **{f'rejected_{k}': v for k, v in rejected.items()}}
+        command_values = {**self.commands.counts(), 'mode': self._command_mode}
         if self._holding:
             commands = StatusReport('commands', WARN,
                                     f'no command for more than {self.command_timeout:g} s: '

@@ -237,13 +237,9 @@ class DropRig:
         self._command = command
 
     def step(self, mode: str, command) -> RigSample:
-        """Apply ``command`` ([hip, knee], rad/s or N m) and advance one physics step."""
-        hip, knee = self._check_command(command)
-        if mode == 'effort':
-            limit = self.leg.effort_limit
-            hip = min(max(hip, -limit[0]), limit[0])
-            knee = min(max(knee, -limit[1]), limit[1])
-        self._apply(mode, np.array((hip, knee)))
+        """Apply ``command`` ([hip, knee], rad/s or N m) and advance one physics step. The command has
+        been through the joint-command contract (``leg_common.joint_command``): finite, within limits."""
+        self._apply(mode, np.asarray(command, float))
         if self._own_contact:
             for substep in range(self.sim.substeps):
                 if substep:
@@ -283,17 +279,6 @@ class DropRig:
         x, z = self._foot_point
         self._external_force(self.body, SHANK_LINK, (contact.tangential, 0.0, contact.normal),
                              (x, 0.0, z), pybullet.WORLD_FRAME)
-
-    @staticmethod
-    def _check_command(command) -> tuple[float, float]:
-        try:
-            hip, knee = command
-            hip, knee = float(hip), float(knee)
-        except (TypeError, ValueError):
-            raise ValueError(f'command must be 2 numbers [hip, knee], got {command!r}') from None
-        if hip - hip != 0.0 or knee - knee != 0.0:          # NaN or inf (cheaper than isfinite x2)
-            raise ValueError(f'command must be finite, got {command!r}')
-        return hip, knee
 
     # -- sensors ------------------------------------------------------------------------------
     def _sample(self, placed_acceleration: float | None = None) -> RigSample:
