@@ -9,7 +9,7 @@ import pytest
 
 from force_sensor_driver.calibration import LinearCalibration
 from leg_common.param_spec import ParameterValidationError
-from leg_sim_bridge.rig import HIP, KNEE, SHANK_LINK, DropRig, foot_point
+from leg_sim_bridge.rig import HIP, KNEE, SHANK_LINK, DropRig
 from leg_sim_bridge.sim_config import load_rig_config
 from leg_sim_bridge.urdf import box_inertia
 
@@ -62,7 +62,7 @@ def test_standing_contact_force_equals_total_weight(rig):
 
 def test_touchdown_pose_puts_the_foot_under_the_hip_per_eq1(rig):
     leg = rig.leg
-    x1, x2 = foot_point(leg, leg.touchdown_position)
+    x1, x2 = rig.model.foot_point(*leg.touchdown_position)
     assert x1 == pytest.approx(0.0, abs=1e-12)
     assert x2 == pytest.approx(0.5196, abs=1e-4)
     c = rig.client
@@ -76,10 +76,16 @@ def test_touchdown_pose_puts_the_foot_under_the_hip_per_eq1(rig):
         knee, orientation = np.array(state[4]), state[5]     # shank link frame = knee joint
         shank_axis = np.array(c.getMatrixFromQuaternion(orientation))
         tip = knee + shank_axis.reshape(3, 3) @ np.array([0, 0, -leg.shank_length])
-        x1, x2 = foot_point(leg, q)
+        x1, x2 = rig.model.foot_point(*q)
         # the paper's x1 points backwards (-x), x2 down (-z), origin at the hip
         assert tip[0] == pytest.approx(-x1, abs=1e-6)
         assert tip[2] == pytest.approx(sample.rail_height - x2, abs=1e-6)
+        # the model's link frames (for TF) put the shank frame and the foot where PyBullet has them
+        transforms = [frame.as_matrix() for frame in rig.model.link_frames(q, sample.rail_height)]
+        shank_frame, foot_frame = np.linalg.multi_dot(transforms[:3]), np.linalg.multi_dot(transforms)
+        np.testing.assert_allclose(shank_frame[:3, 3], knee, atol=1e-6)
+        np.testing.assert_allclose(shank_frame[:3, :3], shank_axis.reshape(3, 3), atol=1e-6)
+        np.testing.assert_allclose(foot_frame[:3, 3], tip, atol=1e-6)
 
 
 def test_voltage_through_the_calibration_gives_back_the_axial_load(rig):

@@ -21,6 +21,7 @@
   <exec_depend>force_sensor_driver</exec_depend>
   <exec_depend>leg_buffer_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags (writer/reader) and mcap + mcap-ros2-support (recovery, independent reader) are pip pins. -->

@@ -12,59 +12,52 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import LegKinematics
-from .profiles import HipProfile
+from leg_common.leg_model import LegModel
 
 
 class FootPinnedMapping:
     """Joint trajectory that moves the hip by a plan while the foot stays where it touched down."""
 
-    def __init__(self, kinematics: LegKinematics, touchdown_position):
-        self.kinematics = kinematics
+    def __init__(self, model: LegModel, touchdown_position):
+        self.model = model
         self.touchdown_position = np.array(touchdown_position, float)
-        self.foot = kinematics.forward(self.touchdown_position)   # foot in the hip frame at touchdown
+        self.foot = model.forward(self.touchdown_position)   # foot in the hip frame at touchdown
         self.knee_positive = bool(self.touchdown_position[1] >= 0.0)
 
     def pose(self, hip_displacement: float) -> np.ndarray:
         """Joint angles once the hip has moved ``hip_displacement`` (z up) from touchdown (Eq. 2)."""
-        return self.kinematics.inverse((self.foot[0], self.foot[1] + hip_displacement),
-                                       knee_positive=self.knee_positive)
+        return self.model.inverse((self.foot[0], self.foot[1] + hip_displacement),
+                                  knee_positive=self.knee_positive)
 
     def hip_displacement(self, q) -> float:
         """Hip displacement from touchdown (z up) implied by joint angles ``q`` (Eq. 1)."""
-        return float(self.kinematics.forward(q)[1] - self.foot[1])
+        return float(self.model.forward(q)[1] - self.foot[1])
 
     def joint_rates(self, q, hip_velocity: float) -> np.ndarray:
         """q̇ = J(q)⁻¹ [0, S]: the corrected Eq. 13."""
-        return self.kinematics.joint_rates(q, (0.0, hip_velocity))
+        return self.model.joint_rates(q, (0.0, hip_velocity))
 
     def hip_velocity(self, q, joint_velocity) -> float:
         """Hip vertical velocity (z up) implied by joint rates with the foot pinned: (J q̇)_2."""
-        return float(self.kinematics.jacobian(q)[1] @ np.asarray(joint_velocity, float))
-
-    def planned_state(self, profile: HipProfile, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Planned joint angles and rates ``t`` seconds after touchdown."""
-        q = self.pose(profile.displacement(t))
-        return q, self.joint_rates(q, profile.velocity(t))
+        return float(self.model.jacobian(q)[1] @ np.asarray(joint_velocity, float))
 
 
 class CenterOfMassModel:
     """Height of the leg's centre of mass above the pinned foot as a function of the hip's
-    displacement, tabulated once per touchdown (uniform links: thigh and shank masses at their
-    midpoints, the hip block at the hip).
+    displacement, tabulated once per touchdown (``LegModel.com_height_above_foot`` of the poses
+    that Eq. 2 gives for each hip displacement).
 
     With the foot pinned the CoM moves slower than the hip (for l1 = l2 with the foot under the
     hip, r = (m_h + 3/4 m_t + 1/4 m_s) / M times the hip height): the ground force sets the CoM's
     motion, the joint rates set the hip's, so the impact planner works on the CoM and maps back.
     """
 
-    def __init__(self, mapping: FootPinnedMapping, hip_mass: float, thigh_mass: float,
-                 shank_mass: float, max_descent: float, points: int = 33):
+    def __init__(self, mapping: FootPinnedMapping, max_descent: float, points: int = 33):
         self.mapping = mapping
-        self.total_mass = hip_mass + thigh_mass + shank_mass
-        self._masses = (hip_mass, thigh_mass, shank_mass)
+        model = mapping.model
+        self.total_mass = model.total_mass
         self.displacements = np.linspace(0.0, -max_descent, points)
-        heights = np.array([self.height_of_pose(mapping.pose(d)) for d in self.displacements])
+        heights = np.array([model.com_height_above_foot(*mapping.pose(d)) for d in self.displacements])
         self.rise = heights - heights[0]           # CoM displacement (<= 0) at each hip displacement
         if np.any(np.diff(self.rise) >= 0.0):
             raise ValueError('the centre of mass does not descend monotonically with the hip '
@@ -76,18 +69,6 @@ class CenterOfMassModel:
         self._rise_list = [float(r) for r in self.rise]
         self._disp_list = [float(d) for d in self.displacements]
         self._slope_list = [float(k) for k in self._slopes]
-
-    def height_of_pose(self, q) -> float:
-        """CoM height above the foot for joint angles ``q`` (Eq. 1 geometry)."""
-        k = self.mapping.kinematics
-        hip = float(k.forward(q)[1])                       # hip above the foot
-        knee = k.l2 * float(np.cos(q[0] + q[1]))           # knee above the foot
-        m_h, m_t, m_s = self._masses
-        return (m_h * hip + m_t * 0.5 * (hip + knee) + m_s * 0.5 * knee) / self.total_mass
-
-    @property
-    def max_com_descent(self) -> float:
-        return float(-self.rise[-1])
 
     def com_descent(self, hip_descent: float) -> float:
         """CoM descent (m, >= 0) for a hip descent (m, >= 0) relative to the foot."""

@@ -199,7 +199,9 @@ class MinPeakForceProfile(HipProfile):
             t3 *= 0.5            # stroke too short for the end ramp: shorten it
         else:
             raise ValueError(f'no plan stops {speed:.3f} m/s within a CoM stroke of {self.com_stroke:.4f} m')
-        self.plateau_force, self.plateau_end = solution
+        self.plateau_force, self.plateau_end, start = solution
+        # The pad's start transient (see the class): plateau compression δ_p, rate λ and β.
+        self._delta_p, self._rate, self._beta = start
         self.c = self._damping(self.plateau_force)
         self.end_ramp_time = t3
         self.duration = self.plateau_end + t3
@@ -239,7 +241,9 @@ class MinPeakForceProfile(HipProfile):
                   - W * T * T / 2.0)
         return moment / M
 
-    def _solve(self, speed: float, t3: float):
+    def _solve(self, speed: float, t3: float) -> tuple[float, float, tuple[float, float, float]] | None:
+        """(plateau force F_p, plateau end T_c, start terms (δ_p, λ, β)) of the plan that stops
+        ``speed`` within the stroke with an end ramp of ``t3``, or None if there is none."""
         # The CoM travels its stroke relative to the foot plus the pad's static sinking δ_g.
         W, M, d = self.weight, self.mass, self.com_stroke + self.delta_static
         bound = M * speed ** 2 / (2.0 * d)
@@ -258,8 +262,7 @@ class MinPeakForceProfile(HipProfile):
         t_c, terms = self._plateau_end(force, speed, t3)
         if t_c < 0.0:
             return None
-        self._delta_p, self._rate, self._beta = terms[0], terms[1], terms[2]
-        return force, t_c
+        return force, t_c, terms[:3]
 
     # -- the planned motion --------------------------------------------------------------------------
     def _pad(self, t: float) -> tuple[float, float, float, float]:

@@ -12,8 +12,9 @@ from typing import Callable
 
 import numpy as np
 
+from leg_common.leg_model import LegModel, UnreachableError
+
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
-from .kinematics import LegKinematics, UnreachableError
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
 
 VELOCITY, EFFORT = 'velocity', 'effort'
@@ -66,14 +67,14 @@ class ProfileStrategy(Strategy):
     sensor noise; the measured pose only sets the start.
     """
 
-    def __init__(self, name: str, kinematics: LegKinematics,
+    def __init__(self, name: str, model: LegModel,
                  make_profile: Callable[[float, np.ndarray, FootPinnedMapping], HipProfile],
                  command_lead_time: float = 0.0):
         self.name = name
         # A rate commanded at sample t acts over the next control period: evaluate the plan that
         # much ahead so the realised motion is on time (zero-order hold + velocity-loop delay).
         self.command_lead_time = command_lead_time
-        self.kinematics = kinematics
+        self.model = model
         self._make_profile = make_profile
         self.profile: HipProfile | None = None
         self.mapping: FootPinnedMapping | None = None
@@ -86,7 +87,7 @@ class ProfileStrategy(Strategy):
 
     def start(self, t, position, touchdown_velocity):
         self._t0 = t
-        self.mapping = FootPinnedMapping(self.kinematics, position)
+        self.mapping = FootPinnedMapping(self.model, position)
         self.profile = self._make_profile(touchdown_velocity, position, self.mapping)
 
     def step(self, t, position, velocity):
@@ -113,9 +114,9 @@ class VirtualModelStrategy(Strategy):
     name = 'vmc'
     mode = EFFORT
 
-    def __init__(self, kinematics: LegKinematics, stiffness: float, damping: float,
+    def __init__(self, model: LegModel, stiffness: float, damping: float,
                  duration: float, supported_weight: float):
-        self.kinematics = kinematics
+        self.model = model
         self.stiffness, self.damping = stiffness, damping
         self.duration, self.supported_weight = duration, supported_weight
         self._t0 = 0.0
@@ -123,11 +124,11 @@ class VirtualModelStrategy(Strategy):
 
     def start(self, t, position, touchdown_velocity):
         self._t0 = t
-        self._rest_height = float(self.kinematics.forward(position)[1])
+        self._rest_height = float(self.model.forward(position)[1])
 
     def step(self, t, position, velocity):
-        jacobian = self.kinematics.jacobian(position)
-        height = float(self.kinematics.forward(position)[1])
+        jacobian = self.model.jacobian(position)
+        height = float(self.model.forward(position)[1])
         height_rate = float(jacobian[1] @ velocity)
         push = (self.supported_weight + self.stiffness * (self._rest_height - height)
                 - self.damping * height_rate)
@@ -137,15 +138,15 @@ class VirtualModelStrategy(Strategy):
                             t - self._t0 >= self.duration)
 
 
-def available_stroke(kinematics: LegKinematics, position, position_min, position_max,
+def available_stroke(model: LegModel, position, position_min, position_max,
                      margin: float, iterations: int = 40) -> float:
     """Largest hip descent (m) from ``position`` with the foot pinned before a joint comes within
     ``margin`` of its limit (bisection on Eq. 2; both joint angles are monotone in the descent
     on the leg's folding branch)."""
-    mapping = FootPinnedMapping(kinematics, position)
+    mapping = FootPinnedMapping(model, position)
     low_limit = np.asarray(position_min, float) + margin
     high_limit = np.asarray(position_max, float) - margin
-    reach_min = abs(kinematics.l1 - kinematics.l2)
+    reach_min = abs(model.l1 - model.l2)
     height = float(mapping.foot[1])
     radius_x1 = abs(float(mapping.foot[0]))
     # The foot must stay farther than |l1 - l2| from the hip.
@@ -180,8 +181,8 @@ def sigmoid_profile(duration: float, steepness: float):
     return lambda v, position, mapping: SigmoidProfile(v, duration, steepness)
 
 
-class min_peak_force_profile:
-    """The planner factory: the configured hip stroke, capped by what the joint limits allow.
+class MinPeakForcePlanner:
+    """The min_peak_force profile factory: the configured hip stroke, capped by what the joint limits allow.
 
     The stroke and the CoM model depend only on the touchdown pose, which the held joints keep
     during the fall: ``prepare`` computes them when the fall starts, so the touchdown sample only
@@ -190,10 +191,10 @@ class min_peak_force_profile:
 
     POSE_TOLERANCE = 1e-3       # rad: a prepared pose this close is reused
 
-    def __init__(self, kinematics: LegKinematics, leg, stroke: float, contact_stiffness: float,
+    def __init__(self, model: LegModel, leg, stroke: float, contact_stiffness: float,
                  contact_damping: float, end_ramp_time: float, start_time_constant: float,
                  margin: float, damping_per_force: float = 0.0):
-        self.kinematics, self.leg, self.stroke = kinematics, leg, stroke
+        self.model, self.leg, self.stroke = model, leg, stroke
         self.contact_stiffness, self.contact_damping = contact_stiffness, contact_damping
         self.damping_per_force = damping_per_force
         self.end_ramp_time, self.start_time_constant = end_ramp_time, start_time_constant
@@ -202,13 +203,12 @@ class min_peak_force_profile:
 
     def prepare(self, position: np.ndarray) -> tuple[float, CenterOfMassModel | None]:
         leg = self.leg
-        allowed = available_stroke(self.kinematics, position, leg.position_min, leg.position_max,
+        allowed = available_stroke(self.model, position, leg.position_min, leg.position_max,
                                    self.margin)
         usable = min(self.stroke, allowed)
         com = None
         if usable >= 1e-3:
-            com = CenterOfMassModel(FootPinnedMapping(self.kinematics, position), leg.hip_mass,
-                                    leg.thigh_mass, leg.shank_mass, usable)
+            com = CenterOfMassModel(FootPinnedMapping(self.model, position), usable)
         self._prepared = (np.array(position, float), usable, com)
         return usable, com
 
@@ -223,3 +223,11 @@ class min_peak_force_profile:
         return MinPeakForceProfile(v, usable, com, self.leg.gravity, self.contact_stiffness,
                                    self.contact_damping, self.end_ramp_time, self.start_time_constant,
                                    self.damping_per_force)
+
+
+def min_peak_force_profile(model: LegModel, leg, stroke: float, contact_stiffness: float,
+                           contact_damping: float, end_ramp_time: float, start_time_constant: float,
+                           margin: float, damping_per_force: float = 0.0) -> MinPeakForcePlanner:
+    """The min_peak_force profile factory, made like ``cubic_profile`` and ``sigmoid_profile``."""
+    return MinPeakForcePlanner(model, leg, stroke, contact_stiffness, contact_damping, end_ramp_time,
+                               start_time_constant, margin, damping_per_force)

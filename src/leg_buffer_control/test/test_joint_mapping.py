@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from leg_buffer_control.joint_mapping import FootPinnedMapping
-from leg_buffer_control.kinematics import LegKinematics
 from leg_buffer_control.profiles import CubicProfile, SigmoidProfile
+from leg_common.leg_model import LegModel
 
-KIN = LegKinematics(0.3, 0.3)
+KIN = LegModel(0.3, 0.3, 8.0, 8.0, 3.0)
 TOUCHDOWN = np.array([-math.pi / 6, math.pi / 3])
 
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from leg_buffer_control.joint_mapping import CenterOfMassModel, FootPinnedMapping
-from leg_buffer_control.kinematics import LegKinematics
 from leg_buffer_control.profiles import (CubicProfile, MinPeakForceProfile, SigmoidProfile,
                                          constant_deceleration_bound)
+from leg_common.leg_model import LegModel
 
 TOUCHDOWN = np.array([-math.pi / 6, math.pi / 3])
 
@@ -60,8 +60,8 @@ def test_sigmoid_is_monotone_s_shaped_and_consistent(k):
     assert p.stroke == pytest.approx(1.4 * 0.3 / 2, rel=1e-9)
 
 
-def com_model(stroke, masses=(8.0, 8.0, 3.0), kin=LegKinematics(0.3, 0.3)):
-    return CenterOfMassModel(FootPinnedMapping(kin, TOUCHDOWN), *masses, stroke)
+def com_model(stroke, masses=(8.0, 8.0, 3.0)):
+    return CenterOfMassModel(FootPinnedMapping(LegModel(0.3, 0.3, *masses), TOUCHDOWN), stroke)
 
 
 def planner(v=-1.4, stroke=0.23, **kw):

@@ -9,7 +9,7 @@ whole leg of mass ``m`` arriving at ``v``): the ground must remove ``m v^2 / 2``
 over ``d``, ``integral (F - W) dz = m v^2 / 2``, so ``max F >= W + m v^2 / (2 d)``; a constant force at
 exactly that value is the ideal a planner can approach.
 
-With ``d`` the HIP travel (the figure the issue and the report tabulate) this is stricter than physics: the
+With ``d`` the HIP travel (the figure the report tabulates) this is stricter than physics: the
 shank stays on the ground and the thigh moves half as far, so the leg's centre of mass (CoM) travels less
 than the hip. The momentum/work balance of the CoM, ``integral (F - W) dz_cm = m v^2 / 2``, gives the true
 lower bound ``W + m v^2 / (2 d_cm)`` with the CoM travel ``d_cm`` (from the link masses and Eq. 1); a peak
@@ -21,6 +21,9 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+import scipy.signal
+
+from leg_common.leg_model import LegGeometry, LegModel
 
 HIP_ACCEL_CUTOFF_HZ = 100.0      # low-pass of the IMU before its peak is taken (stated in the report)
 TRANSIENT_WINDOW = 0.03          # [s] after touchdown: the foot/shank impact, excluded from the
@@ -114,7 +117,9 @@ class TrialMetrics:
 def butter_lowpass_zero_phase(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> tuple[np.ndarray, float]:
     """2nd-order Butterworth low-pass run forward and backward (zero phase); returns (y, cutoff used).
 
-    The cutoff is capped at 0.4 x the sample rate; fewer than 8 samples are returned unfiltered.
+    The cutoff is capped at 0.4 x the sample rate; fewer than 8 samples are returned unfiltered. The
+    ends are padded with the first and last sample: a recording starts and ends with the leg at rest
+    or in free fall, where the accelerometer reads a constant.
     """
     x = np.asarray(x, float)
     if len(x) < 8:
@@ -124,23 +129,9 @@ def butter_lowpass_zero_phase(t: np.ndarray, x: np.ndarray, cutoff_hz: float) ->
         return x.copy(), 0.0
     fs = 1.0 / dt
     fc = min(cutoff_hz, 0.4 * fs)
-    k = math.tan(math.pi * fc / fs)
-    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
-    b0 = k * k * norm
-    b = (b0, 2.0 * b0, b0)
-    a1 = 2.0 * (k * k - 1.0) * norm
-    a2 = (1.0 - math.sqrt(2.0) * k + k * k) * norm
-
-    def run(signal):
-        y = np.empty_like(signal)
-        x1 = x2 = signal[0]
-        y1 = y2 = signal[0]
-        for i, xi in enumerate(signal):
-            yi = b[0] * xi + b[1] * x1 + b[2] * x2 - a1 * y1 - a2 * y2
-            x2, x1, y2, y1 = x1, xi, y1, yi
-            y[i] = yi
-        return y
-    return run(run(x)[::-1])[::-1], fc
+    sections = scipy.signal.butter(2, fc, btype='lowpass', output='sos', fs=fs)
+    padding = min(3 * (2 * len(sections) + 1), len(x) - 1)      # scipy's default, for short series
+    return scipy.signal.sosfiltfilt(sections, x, padtype='constant', padlen=padding), fc
 
 
 MIN_FLIGHT = 0.02   # [s] unloaded at least this long before a touchdown (a free fall, not a glitch)
@@ -177,137 +168,192 @@ def touchdown(data: TrialData, contact_threshold: float = 1.0,
     return None, 'none'
 
 
+def _after(series: Series | None, td: float) -> np.ndarray | None:
+    """Mask of the samples at or after touchdown, or None when there are none (or no series)."""
+    if series is None or not len(series):
+        return None
+    selected = series.t >= td
+    return selected if np.any(selected) else None
+
+
+def force_series(data: TrialData) -> tuple[Series | None, str]:
+    """The contact force the figures use (ground truth, else the load cell) and where it comes from."""
+    if data.contact_force is not None and len(data.contact_force):
+        return data.contact_force, 'ground truth /sim/foot_contact_wrench (normal, world z)'
+    if data.axial_force is not None:
+        return data.axial_force, 'load cell /foot_force (F_r)'
+    return None, 'none'
+
+
+def peak_force(force: Series, td: float, transient_window: float = TRANSIENT_WINDOW
+               ) -> tuple[float, float, float | None]:
+    """(peak force, its time after touchdown, the peak after the touchdown transient or None)."""
+    after = force.t >= td
+    i_peak = int(np.argmax(np.where(after, force.v, -np.inf)))
+    late = force.t >= td + transient_window
+    after_transient = float(np.max(force.v[late])) if np.any(late) else None
+    return float(force.v[i_peak]), float(force.t[i_peak] - td), after_transient
+
+
+def touchdown_speed(data: TrialData, td: float) -> tuple[float | None, str]:
+    """Downward speed at touchdown: ground truth, else free fall from the drop height."""
+    if data.hip_velocity is not None and len(data.hip_velocity):
+        return float(-_value_at(data.hip_velocity, td - 1e-9)), 'ground truth hip velocity'  # last in flight
+    if data.drop_height:
+        return math.sqrt(2.0 * data.gravity * data.drop_height), 'sqrt(2 g h) from the drop height'
+    return None, ''
+
+
+def hip_travel(data: TrialData, td: float) -> tuple[float | None, str]:
+    """Touchdown -> lowest hip: ground-truth hip height, else Eq. 1 (x2 = hip above the standing foot)."""
+    if data.hip_height is not None and len(data.hip_height):
+        z = data.hip_height
+        selected = _after(z, td)
+        if selected is None:
+            return None, ''
+        return float(_value_at(z, td) - np.min(z.v[selected])), 'ground truth hip height'
+    q = data.joint_position
+    selected = _after(q, td)
+    if selected is None:
+        return None, ''
+    x2 = LegGeometry(data.thigh_length, data.shank_length).foot_point(q.v[:, 0], q.v[:, 1])[1]
+    at_touchdown = x2[max(int(np.searchsorted(q.t, td)) - 1, 0)]
+    return float(at_touchdown - np.min(x2[selected])), 'joint angles (Eq. 1)'
+
+
+def knee_stroke(data: TrialData, td: float) -> float | None:
+    """Largest knee flexion after touchdown [rad]."""
+    q = data.joint_position
+    selected = _after(q, td)
+    return None if selected is None else float(np.max(q.v[selected, 1]) - _value_at(q, td)[1])
+
+
+def peak_knee_torque(data: TrialData, td: float) -> float | None:
+    """Largest |tau2| after touchdown [N m]."""
+    tau = data.joint_effort
+    selected = _after(tau, td)
+    return None if selected is None else float(np.max(np.abs(tau.v[selected, 1])))
+
+
+def peak_hip_acceleration_g(data: TrialData, td: float,
+                            cutoff_hz: float = HIP_ACCEL_CUTOFF_HZ) -> float | None:
+    """Peak of the low-passed accelerometer (specific force) after touchdown, in g."""
+    imu = data.imu_acceleration_z
+    if imu is None or len(imu) < 2:
+        return None
+    selected = _after(imu, td)
+    if selected is None:
+        return None
+    filtered, _ = butter_lowpass_zero_phase(imu.t, imu.v, cutoff_hz)
+    return float(np.max(filtered[selected]) / data.gravity)
+
+
+def settle_time(force: Series, td: float, weight: float) -> tuple[float | None, str | None]:
+    """(Last time the force is outside its final value +/- SETTLE_BAND W, a note when there is none);
+    the final value is the mean of the last 50 ms."""
+    tail = force.t >= force.t[-1] - 0.05
+    final = float(np.mean(force.v[tail]))
+    outside = (force.t >= td) & (np.abs(force.v - final) > SETTLE_BAND * weight)
+    if force.t[-1] - td < 0.1:
+        return None, 'trial too short after touchdown for a settle time'
+    if not np.any(outside):
+        return 0.0, None
+    last_out = int(np.flatnonzero(outside)[-1])
+    if last_out + 1 < len(force.t) and force.t[-1] - force.t[last_out] >= 0.05:
+        return float(force.t[last_out + 1] - td), None
+    return None, 'contact force had not settled by the end of the recording'
+
+
+def detection_latency_phase(data: TrialData, td: float) -> float | None:
+    """Touchdown -> the controller's BUFFERING phase."""
+    for t, name in data.phases:
+        if t >= td - 1e-9 and str(name) == 'BUFFERING':
+            return float(t - td)
+    return None
+
+
+def detection_latency_command(data: TrialData, td: float) -> float | None:
+    """Touchdown -> the first command that is not the hold before touchdown."""
+    c = data.commands
+    if c is None or not len(c):
+        return None
+    before = c.t < td
+    hold = c.v[before][-1] if np.any(before) else np.zeros(c.v.shape[1])
+    changed = np.flatnonzero((c.t >= td) & np.any(np.abs(c.v - hold) > 1e-9, axis=1))
+    return float(c.t[changed[0]] - td) if len(changed) else None
+
+
+def actuation_latency(data: TrialData, td: float) -> float | None:
+    """Touchdown -> the knee moves faster than KNEE_MOVING."""
+    qd = data.joint_velocity
+    if qd is None or not len(qd):
+        return None
+    moving = np.flatnonzero((qd.t >= td) & (np.abs(qd.v[:, 1]) > KNEE_MOVING))
+    return float(qd.t[moving[0]] - td) if len(moving) else None
+
+
+def com_travel(data: TrialData, td: float) -> float | None:
+    """Descent of the leg's centre of mass after touchdown: the hip height (ground truth, else x2 of
+    Eq. 1 above the pinned foot) less the CoM's depth below the hip (``LegModel.com_point``)."""
+    q = data.joint_position
+    if data.link_masses is None or q is None or not len(q):
+        return None
+    model = LegModel(data.thigh_length, data.shank_length, *data.link_masses)
+    q1, q2 = q.v[:, 0], q.v[:, 1]
+    if data.hip_height is not None and len(data.hip_height):
+        hip = np.interp(q.t, data.hip_height.t, data.hip_height.v)
+        com = hip - model.com_point(q1, q2)[1]
+    else:                        # above the foot, which stays on the ground after touchdown
+        com = model.com_height_above_foot(q1, q2)
+    selected = _after(q, td)
+    if selected is None:
+        return None
+    return float(np.interp(td, q.t, com) - np.min(com[selected]))
+
+
+def stopping_bound(data: TrialData, speed: float | None, travel: float | None) -> float | None:
+    """W + m v^2 / (2 d): the smallest peak force that stops the leg from ``speed`` within ``travel``."""
+    if speed is None or not travel or travel <= 1e-4:
+        return None
+    return data.weight + data.mass * speed ** 2 / (2.0 * travel)
+
+
+def _ratio(value: float | None, bound: float | None) -> float | None:
+    return None if value is None or bound is None else value / bound
+
+
 def analyse(data: TrialData, transient_window: float = TRANSIENT_WINDOW,
             accel_cutoff_hz: float = HIP_ACCEL_CUTOFF_HZ) -> TrialMetrics:
+    """Every figure of merit of one trial (see the module docstring)."""
     W = data.weight
-    td, td_source = touchdown(data)
-    force = data.contact_force if data.contact_force is not None and len(data.contact_force) else \
-        data.axial_force
-    force_source = ('ground truth /sim/foot_contact_wrench (normal, world z)'
-                    if force is data.contact_force else 'load cell /foot_force (F_r)') if force is not None \
-        else 'none'
+    td, _ = touchdown(data)
+    force, force_source = force_series(data)
     m = TrialMetrics(strategy=data.strategy, drop_height=data.drop_height, force_source=force_source,
                      touchdown_time=td, touchdown_speed=None, touchdown_speed_source='',
                      peak_force=None, peak_force_W=None, weight=W)
     if td is None or force is None:
         m.notes.append('no touchdown found (no contact force above the threshold)')
         return m
-    after = force.t >= td
-    i_peak = int(np.argmax(np.where(after, force.v, -np.inf)))
-    m.peak_force = float(force.v[i_peak])
+    m.peak_force, m.peak_force_time, m.peak_force_after_transient = peak_force(force, td, transient_window)
     m.peak_force_W = m.peak_force / W
-    m.peak_force_time = float(force.t[i_peak] - td)
-    late = force.t >= td + transient_window
-    if np.any(late):
-        m.peak_force_after_transient = float(np.max(force.v[late]))
-
-    # Touchdown speed: ground truth, else free fall from the drop height.
-    if data.hip_velocity is not None and len(data.hip_velocity):
-        m.touchdown_speed = float(-_value_at(data.hip_velocity, td - 1e-9))   # the last sample in flight
-        m.touchdown_speed_source = 'ground truth hip velocity'
-    elif data.drop_height:
-        m.touchdown_speed = math.sqrt(2.0 * data.gravity * data.drop_height)
-        m.touchdown_speed_source = 'sqrt(2 g h) from the drop height'
-
-    # Hip travel: ground-truth hip height, else Eq. 1 (x2 = hip above the foot while it stands).
-    if data.hip_height is not None and len(data.hip_height):
-        z = data.hip_height
-        sel = z.t >= td
-        if np.any(sel):
-            m.hip_travel = float(_value_at(z, td) - np.min(z.v[sel]))
-            m.hip_travel_source = 'ground truth hip height'
-    elif data.joint_position is not None and len(data.joint_position):
-        q = data.joint_position
-        x2 = data.thigh_length * np.cos(q.v[:, 0]) + data.shank_length * np.cos(q.v[:, 0] + q.v[:, 1])
-        sel = q.t >= td
-        if np.any(sel):
-            m.hip_travel = float(x2[max(int(np.searchsorted(q.t, td)) - 1, 0)] - np.min(x2[sel]))
-            m.hip_travel_source = 'joint angles (Eq. 1)'
-    if data.joint_position is not None and len(data.joint_position):
-        q = data.joint_position
-        sel = q.t >= td
-        if np.any(sel):
-            m.knee_stroke = float(np.max(q.v[sel, 1]) - _value_at(q, td)[1])
-    if data.joint_effort is not None and len(data.joint_effort):
-        tau = data.joint_effort
-        sel = tau.t >= td
-        if np.any(sel):
-            m.peak_knee_torque = float(np.max(np.abs(tau.v[sel, 1])))
-
-    if data.imu_acceleration_z is not None and len(data.imu_acceleration_z) >= 2:
-        imu = data.imu_acceleration_z
-        filtered, _ = butter_lowpass_zero_phase(imu.t, imu.v, accel_cutoff_hz)
-        sel = imu.t >= td
-        if np.any(sel):
-            m.peak_hip_acceleration_g = float(np.max(filtered[sel]) / data.gravity)
-
-    # Settle time: last time the force is outside final +/- 10 % W (final = mean of the last 50 ms).
-    tail = force.t >= force.t[-1] - 0.05
-    final = float(np.mean(force.v[tail]))
-    outside = after & (np.abs(force.v - final) > SETTLE_BAND * W)
-    if force.t[-1] - td < 0.1:
-        m.notes.append('trial too short after touchdown for a settle time')
-    elif np.any(outside):
-        last_out = int(np.flatnonzero(outside)[-1])
-        if last_out + 1 < len(force.t) and force.t[-1] - force.t[last_out] >= 0.05:
-            m.settle_time = float(force.t[last_out + 1] - td)
-        else:
-            m.notes.append('contact force had not settled by the end of the recording')
-    else:
-        m.settle_time = 0.0
-
-    # Detection latency: touchdown -> BUFFERING; touchdown -> first command that is not the hold.
-    for t, name in data.phases:
-        if t >= td - 1e-9 and str(name) == 'BUFFERING':
-            m.detection_latency_phase = float(t - td)
-            break
-    if data.commands is not None and len(data.commands):
-        c = data.commands
-        before = c.t < td
-        hold = c.v[before][-1] if np.any(before) else np.zeros(c.v.shape[1])
-        changed = (c.t >= td) & np.any(np.abs(c.v - hold) > 1e-9, axis=1)
-        index = np.flatnonzero(changed)
-        if len(index):
-            m.detection_latency_command = float(c.t[index[0]] - td)
-
-    if data.joint_velocity is not None and len(data.joint_velocity):
-        qd = data.joint_velocity
-        moving = np.flatnonzero((qd.t >= td) & (np.abs(qd.v[:, 1]) > KNEE_MOVING))
-        if len(moving):
-            m.actuation_latency = float(qd.t[moving[0]] - td)
-
-    if m.touchdown_speed is not None and m.hip_travel and m.hip_travel > 1e-4:
-        m.lower_bound = W + data.mass * m.touchdown_speed ** 2 / (2.0 * m.hip_travel)
-        m.ratio_to_bound = m.peak_force / m.lower_bound
-        if m.peak_force_after_transient is not None:
-            m.ratio_to_bound_after_transient = m.peak_force_after_transient / m.lower_bound
-    m.com_travel = _com_travel(data, td)
-    if m.touchdown_speed is not None and m.com_travel and m.com_travel > 1e-4:
-        m.lower_bound_com = W + data.mass * m.touchdown_speed ** 2 / (2.0 * m.com_travel)
-        if m.peak_force_after_transient is not None:
-            m.ratio_to_com_bound_after_transient = m.peak_force_after_transient / m.lower_bound_com
+    m.touchdown_speed, m.touchdown_speed_source = touchdown_speed(data, td)
+    m.hip_travel, m.hip_travel_source = hip_travel(data, td)
+    m.knee_stroke = knee_stroke(data, td)
+    m.peak_knee_torque = peak_knee_torque(data, td)
+    m.peak_hip_acceleration_g = peak_hip_acceleration_g(data, td, accel_cutoff_hz)
+    m.settle_time, note = settle_time(force, td, W)
+    if note:
+        m.notes.append(note)
+    m.detection_latency_phase = detection_latency_phase(data, td)
+    m.detection_latency_command = detection_latency_command(data, td)
+    m.actuation_latency = actuation_latency(data, td)
+    m.lower_bound = stopping_bound(data, m.touchdown_speed, m.hip_travel)
+    m.ratio_to_bound = _ratio(m.peak_force, m.lower_bound)
+    m.ratio_to_bound_after_transient = _ratio(m.peak_force_after_transient, m.lower_bound)
+    m.com_travel = com_travel(data, td)
+    m.lower_bound_com = stopping_bound(data, m.touchdown_speed, m.com_travel)
+    m.ratio_to_com_bound_after_transient = _ratio(m.peak_force_after_transient, m.lower_bound_com)
     return m
-
-
-def _com_travel(data: TrialData, td: float) -> float | None:
-    """Descent of the leg's centre of mass after touchdown: hip height (ground truth, else x2 of Eq. 1
-    above the pinned foot) less the thigh's and shank's CoM offsets below the hip (Eq. 1, mid-links)."""
-    q = data.joint_position
-    if data.link_masses is None or q is None or not len(q):
-        return None
-    hip_mass, thigh_mass, shank_mass = data.link_masses
-    l1, l2 = data.thigh_length, data.shank_length
-    c1, c12 = np.cos(q.v[:, 0]), np.cos(q.v[:, 0] + q.v[:, 1])
-    below_hip = (thigh_mass * l1 / 2.0 * c1 + shank_mass * (l1 * c1 + l2 / 2.0 * c12)) / data.mass
-    if data.hip_height is not None and len(data.hip_height):
-        hip = np.interp(q.t, data.hip_height.t, data.hip_height.v)
-    else:
-        hip = l1 * c1 + l2 * c12         # above the foot, which stays on the ground after touchdown
-    com = hip - below_hip
-    sel = q.t >= td
-    if not np.any(sel):
-        return None
-    return float(np.interp(td, q.t, com) - np.min(com[sel]))
 
 
 def compare_to_none(metrics: list[TrialMetrics], rig_keys: list[str] | None = None) -> None:

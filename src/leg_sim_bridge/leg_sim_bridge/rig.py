@@ -23,6 +23,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from force_sensor_driver.calibration import LinearCalibration
 from leg_common.leg_config import LegConfig
+from leg_common.leg_model import LegModel
 
 from .foot_contact import NO_CONTACT, ContactForce, HuntCrossleyFoot
 from .load_cell import LoadCellModel
@@ -34,7 +35,7 @@ HUNT_CROSSLEY = 'hunt_crossley'
 RAIL, HIP, KNEE = 0, 1, 2          # PyBullet joint (= child link) indices, in URDF order
 SHANK_LINK = KNEE                  # the foot sphere is the shank's collision shape
 
-__all__ = ['DropRig', 'RigSample', 'SimConfig', 'MODES', 'foot_point', 'load_rig_config']
+__all__ = ['DropRig', 'RigSample', 'SimConfig', 'MODES', 'load_rig_config']
 
 
 @dataclass(slots=True)
@@ -58,13 +59,6 @@ class RigSample:
     command: np.ndarray = field(default_factory=lambda: np.zeros(2))  # what the motors got
 
 
-def foot_point(leg: LegConfig, q: np.ndarray) -> tuple[float, float]:
-    """Eq. 1: foot (x1, x2) in the paper's body frame (x1 backwards, x2 down) from [q1, q2]."""
-    q1, q2 = float(q[0]), float(q[1])
-    return (leg.thigh_length * math.sin(q1) + leg.shank_length * math.sin(q1 + q2),
-            leg.thigh_length * math.cos(q1) + leg.shank_length * math.cos(q1 + q2))
-
-
 def _check_pad_stability(leg: LegConfig, sim: SimConfig) -> None:
     """The rig's pad force is explicit in time: keep ω·dt <= 1 for the lightest mass at the foot
     (the shank swinging about the knee, m/3), or the contact blows up instead of bouncing."""
@@ -85,6 +79,7 @@ class DropRig:
 
     def __init__(self, leg: LegConfig, sim: SimConfig, gui: bool = False):
         self.leg = leg
+        self.model = LegModel.from_leg(leg)     # Eq. 1 geometry and the link frames
         self.sim = sim
         self.time_step = sim.time_step
         self.time = 0.0
@@ -180,7 +175,7 @@ class DropRig:
     def hip_height_for(self, foot_height: float, q: np.ndarray | None = None) -> float:
         """Rail position that puts the foot's lowest point ``foot_height`` above the ground."""
         q = self.leg.touchdown_position if q is None else q
-        return foot_height + self.sim.foot_radius + foot_point(self.leg, q)[1]
+        return foot_height + self.sim.foot_radius + self.model.foot_point(q[0], q[1])[1]
 
     def _place(self, hip_height: float, q: np.ndarray, supported: bool) -> RigSample:
         c = self._client
@@ -259,17 +254,10 @@ class DropRig:
     # -- the rig's own foot pad (contact.model: hunt_crossley) ------------------------------------
     def _foot_kinematics(self, states) -> tuple[float, float, float, float]:
         """World (x, z) of the pad's lowest point and its velocity, from the joint states (Eq. 1)."""
-        l1, l2 = self.leg.thigh_length, self.leg.shank_length
         rail, hip, knee = states
-        q1, q12 = hip[0], hip[0] + knee[0]
-        w1, w12 = hip[1], hip[1] + knee[1]
-        s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q12), math.cos(q12)
-        # Link direction (-sin q, 0, -cos q) (see urdf): foot = hip + l1 d(q1) + l2 d(q1 + q2).
-        x = -(l1 * s1 + l2 * s12)
-        z = rail[0] - (l1 * c1 + l2 * c12) - self.sim.foot_radius
-        vx = -(l1 * c1 * w1 + l2 * c12 * w12)
-        vz = rail[1] + l1 * s1 * w1 + l2 * s12 * w12
-        return x, z, vx, vz
+        x1, x2, v1, v2 = self.model.foot_state(hip[0], knee[0], hip[1], knee[1])
+        # The hip frame's x1 is the world's -x, x2 its -z (see leg_model).
+        return -x1, rail[0] - x2 - self.sim.foot_radius, -v1, rail[1] - v2
 
     def _foot_contact(self, states) -> tuple[ContactForce, tuple[float, float]]:
         """The pad's force for these joint states, and the contact point (x, z)."""
@@ -340,7 +328,7 @@ class DropRig:
         else:
             imu_rate = np.zeros(3)
         volts, saturated = self._load_cell.read(axial, rng)
-        x2 = leg.thigh_length * math.cos(q1) + leg.shank_length * math.cos(angle)
+        x2 = self.model.foot_point(q1, q2)[1]
         effort = (self._command.copy() if self._mode == 'effort'
                   else np.array((hip[3] * scale, knee[3] * scale)))
         return RigSample(
