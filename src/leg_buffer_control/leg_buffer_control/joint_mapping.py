@@ -29,17 +29,9 @@ class FootPinnedMapping:
         return self.model.inverse((self.foot[0], self.foot[1] + hip_displacement),
                                   knee_positive=self.knee_positive)
 
-    def hip_displacement(self, q) -> float:
-        """Hip displacement from touchdown (z up) implied by joint angles ``q`` (Eq. 1)."""
-        return float(self.model.forward(q)[1] - self.foot[1])
-
     def joint_rates(self, q, hip_velocity: float) -> np.ndarray:
         """q̇ = J(q)⁻¹ [0, S]: the corrected Eq. 13."""
         return self.model.joint_rates(q, (0.0, hip_velocity))
-
-    def hip_velocity(self, q, joint_velocity) -> float:
-        """Hip vertical velocity (z up) implied by joint rates with the foot pinned: (J q̇)_2."""
-        return float(self.model.jacobian(q)[1] @ np.asarray(joint_velocity, float))
 
 
 class CenterOfMassModel:

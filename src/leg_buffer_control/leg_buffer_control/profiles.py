@@ -33,10 +33,6 @@ class HipProfile:
     def stroke(self) -> float:
         return -self.displacement(self.duration)
 
-    def peak_deceleration(self, samples: int = 2001) -> float:
-        """Largest upward acceleration on [0, duration] (numerically)."""
-        return max(self.acceleration(self.duration * i / (samples - 1)) for i in range(samples))
-
 
 def _check_touchdown(velocity: float) -> float:
     velocity = float(velocity)
@@ -51,7 +47,8 @@ class CubicProfile(HipProfile):
 
     Solving the four conditions: d = v_r, c = 0, a = a_end/T² + 2 v_r/T³, b = -3 v_r/T² - a_end/T.
     With T = 0.3 s and a_end = 3 m/s² this is Eq. 12: a = 100/3 + 2000/27 v_r, b = -(10 + 100/3 v_r).
-    It is monotone (S' >= 0 on [0, T]) exactly when b >= 0, i.e. v_r <= -a_end T / 3 (tested).
+    S' = t (3 a t + 2 b), the bracket linear in t from 2 b at 0 to a_end / T at T: with a_end >= 0
+    the plan is monotone (S' >= 0 on [0, T]) exactly when b >= 0, i.e. v_r <= -a_end T / 3 (tested).
     """
 
     def __init__(self, touchdown_velocity: float, duration: float = 0.3, end_acceleration: float = 3.0):
@@ -65,16 +62,6 @@ class CubicProfile(HipProfile):
         self.b = -3.0 * v / T ** 2 - self.end_acceleration / T
         self.c = 0.0
         self.d = v
-
-    @property
-    def coefficients(self) -> tuple[float, float, float, float]:
-        """(a, b, c, d) of Eq. 11."""
-        return self.a, self.b, self.c, self.d
-
-    @property
-    def is_monotone(self) -> bool:
-        # S' = t (3 a t + 2 b) is linear in t after the factor t: check the end point.
-        return self.b >= 0.0 and 3.0 * self.a * self.duration + 2.0 * self.b >= 0.0
 
     def velocity(self, t: float) -> float:
         if t <= 0.0:
@@ -185,7 +172,6 @@ class MinPeakForceProfile(HipProfile):
         self.gravity = g = float(gravity)
         self.k, self.c = float(contact_stiffness), float(contact_damping)
         self._linear_damping, self.damping_per_force = self.c, float(damping_per_force)
-        self.hip_stroke = float(stroke)
         self.com_stroke = float(com_model.com_descent(stroke))
         self.start_time_constant = float(start_time_constant)
         self.weight = M * g
@@ -205,7 +191,6 @@ class MinPeakForceProfile(HipProfile):
         self.c = self._damping(self.plateau_force)
         self.end_ramp_time = t3
         self.duration = self.plateau_end + t3
-        self._end_com = self._com_state(self.duration)
         self._end_hip = self._hip(self.duration)
 
     # -- planning ----------------------------------------------------------------------------------

@@ -45,6 +45,5 @@ def test_eq13_as_printed_is_not_a_velocity_mapping():
     assert abs(realised[1] - S) > 1.0 or abs(realised[0]) > 0.1
     corrected = mapping.joint_rates(TOUCHDOWN, S)
     np.testing.assert_allclose(KIN.jacobian(TOUCHDOWN) @ corrected, [0.0, S], atol=1e-12)
-    assert mapping.hip_velocity(TOUCHDOWN, corrected) == pytest.approx(S)
     # Falling: the knee folds (q2 grows) and the hip swings back (q1 falls) at half the rate.
     assert corrected[1] > 0 and corrected[0] == pytest.approx(-corrected[1] / 2)

@@ -18,7 +18,8 @@ def integrate(f, t0, t1, n=20001):
 
 @pytest.mark.parametrize('v_r', [-0.5, -1.0, -1.4, -2.0, -3.3])
 def test_cubic_coefficients_equal_eq12_for_any_touchdown_velocity(v_r):
-    a, b, c, d = CubicProfile(v_r, 0.3, 3.0).coefficients
+    p = CubicProfile(v_r, 0.3, 3.0)
+    a, b, c, d = p.a, p.b, p.c, p.d
     assert a == pytest.approx(100 / 3 + 2000 / 27 * v_r, abs=1e-9)
     assert b == pytest.approx(-(10 + 100 / 3 * v_r), abs=1e-9)
     assert c == 0.0 and d == v_r
@@ -30,7 +31,7 @@ def test_cubic_boundary_conditions_and_monotone_for_negative_v(v_r, T, a_end):
     assert p.velocity(0.0) == v_r and p.acceleration(0.0) == 0.0
     assert p.velocity(T - 1e-12) == pytest.approx(0.0, abs=1e-9)
     assert p.acceleration(T) == pytest.approx(a_end)
-    assert p.is_monotone
+    assert p.b >= 0.0                       # the monotonicity condition of the docstring
     assert all(p.acceleration(t) >= -1e-12 for t in np.linspace(0, T, 301))
     assert -p.displacement(T) == pytest.approx(p.stroke)
     assert p.displacement(T) == pytest.approx(integrate(p.velocity, 0, T), abs=1e-8)
@@ -39,9 +40,10 @@ def test_cubic_boundary_conditions_and_monotone_for_negative_v(v_r, T, a_end):
 def test_cubic_with_positive_v_or_slow_touchdown_is_flagged():
     with pytest.raises(ValueError, match='negative'):
         CubicProfile(1.4)
-    # v_r > -a_end T / 3: the cubic overshoots zero (not monotone); the paper's sign matters.
-    assert not CubicProfile(-0.25, 0.3, 3.0).is_monotone
-    assert CubicProfile(-0.3, 0.3, 3.0).is_monotone
+    # v_r > -a_end T / 3: the cubic overshoots zero (not monotone, b < 0); the paper's sign matters.
+    slow, limit = CubicProfile(-0.25, 0.3, 3.0), CubicProfile(-0.3, 0.3, 3.0)
+    assert slow.b < 0.0 and min(slow.acceleration(t) for t in np.linspace(0, 0.3, 301)) < 0.0
+    assert limit.b >= -1e-12 and min(limit.acceleration(t) for t in np.linspace(0, 0.3, 301)) >= -1e-9
 
 
 @pytest.mark.parametrize('k', [2.0, 10.0, 25.0])
@@ -119,7 +121,7 @@ def test_min_peak_force_beats_the_cubic_on_the_same_stroke():
     p = planner(-1.4, cubic.stroke)
     # The cubic's peak force if the whole leg followed its hip deceleration (it does not: the
     # rig measurement in bench/drop_trial_targets.py also counts the touchdown transient).
-    cubic_peak = 19.0 * (9.81 + cubic.peak_deceleration())
+    cubic_peak = 19.0 * (9.81 + max(cubic.acceleration(t) for t in np.linspace(0.0, cubic.duration, 2001)))
     assert p.plateau_force < cubic_peak
 
 

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import scipy.signal
 
+from leg_buffer_control.profiles import constant_deceleration_bound
 from leg_common.leg_model import LegGeometry, LegModel
 
 HIP_ACCEL_CUTOFF_HZ = 100.0      # low-pass of the IMU before its peak is taken (stated in the report)
@@ -315,7 +316,7 @@ def stopping_bound(data: TrialData, speed: float | None, travel: float | None) -
     """W + m v^2 / (2 d): the smallest peak force that stops the leg from ``speed`` within ``travel``."""
     if speed is None or not travel or travel <= 1e-4:
         return None
-    return data.weight + data.mass * speed ** 2 / (2.0 * travel)
+    return constant_deceleration_bound(data.mass, data.gravity, speed, travel)
 
 
 def _ratio(value: float | None, bound: float | None) -> float | None:

@@ -83,7 +83,6 @@ class DropRig:
         self.sim = sim
         self.time_step = sim.time_step
         self.time = 0.0
-        self.drop_time: float | None = None   # sim time of the last drop()
         self.urdf = build_urdf(leg, sim)
         self._client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         # The per-step calls bound once: BulletClient's __getattr__ costs ~5 µs per call.
@@ -205,7 +204,6 @@ class DropRig:
         height = self.sim.drop_height if height is None else float(height)
         if not (math.isfinite(height) and height >= 0.0):
             raise ValueError(f'drop height must be a finite number >= 0, got {height!r}')
-        self.drop_time = self.time
         return self._place(self.hip_height_for(height), self.leg.touchdown_position,
                            supported=height <= 0.0)
 
@@ -357,5 +355,5 @@ class DropRig:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *_exc_info):
         self.close()
