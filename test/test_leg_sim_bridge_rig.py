@@ -9,7 +9,7 @@ import pytest
 
 from force_sensor_driver.calibration import LinearCalibration
 from leg_common.param_spec import ParameterValidationError
-from leg_sim_bridge.rig import HIP, KNEE, SHANK_LINK, DropRig
+from leg_sim_bridge.rig import HIP, KNEE, RAIL, SHANK_LINK, DropRig
 from leg_sim_bridge.sim_config import load_rig_config
 from leg_sim_bridge.urdf import box_inertia
 
@@ -86,6 +86,20 @@ def test_touchdown_pose_puts_the_foot_under_the_hip_per_eq1(rig):
         np.testing.assert_allclose(shank_frame[:3, 3], knee, atol=1e-6)
         np.testing.assert_allclose(shank_frame[:3, :3], shank_axis.reshape(3, 3), atol=1e-6)
         np.testing.assert_allclose(foot_frame[:3, 3], tip, atol=1e-6)
+
+
+def test_the_pad_sees_the_rate_of_change_of_its_contact_point(rig):
+    # The foot pad's input (Eq. 1 and J q̇ plus the rail) while the joints swing in the air: its velocity
+    # is the rate of its position (backward difference: PyBullet integrates semi-implicitly).
+    rig.drop(0.3)
+    points = []
+    for _ in range(20):
+        rig.step('velocity', (2.0, -3.0))
+        points.append(rig._foot_kinematics(rig._joint_states(rig.body, (RAIL, HIP, KNEE))))
+    points = np.array(points[10:])                 # the velocity motors have reached their targets
+    rates = np.diff(points[:, :2], axis=0) / rig.time_step
+    assert np.abs(points[:, 2]).max() > 0.2 and np.abs(points[:, 3]).max() > 0.2
+    np.testing.assert_allclose(points[1:, 2:], rates, atol=2e-3)
 
 
 def test_voltage_through_the_calibration_gives_back_the_axial_load(rig):

@@ -106,6 +106,19 @@ def test_butterworth_keeps_dc_and_removes_high_frequency():
     assert np.allclose(y[50:-50], 9.81, atol=0.15)
 
 
+@pytest.mark.parametrize('frequency', [50.0, 100.0, 200.0])
+def test_butterworth_is_second_order_at_the_cutoff_and_zero_phase(frequency):
+    # Run forward and backward, a 2nd-order Butterworth (bilinear, prewarped at fc) passes a sine with
+    # the SQUARED magnitude 1 / (1 + (tan(pi f / fs) / tan(pi fc / fs))^4) and no phase shift.
+    fs, fc = 1000.0, 100.0
+    t = np.arange(0, 2, 1 / fs)
+    x = np.sin(2 * np.pi * frequency * t)
+    y, _ = butter_lowpass_zero_phase(t, x, fc)
+    ratio = (math.tan(math.pi * frequency / fs) / math.tan(math.pi * fc / fs)) ** 4
+    middle = slice(300, -300)
+    np.testing.assert_allclose(y[middle], x[middle] / (1.0 + ratio), atol=1e-6)
+
+
 def test_com_bound_uses_the_centre_of_mass_travel_and_is_looser_than_the_hip_one():
     # Foot pinned under the hip at the paper's touchdown pose (q1 = -30°, q2 = 60°), the hip lowered
     # 0.1 m by folding the leg (Eq. 2); the CoM moves less than the hip: by the link masses.
