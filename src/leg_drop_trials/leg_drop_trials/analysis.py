@@ -131,7 +131,7 @@ def butter_lowpass_zero_phase(t: np.ndarray, x: np.ndarray, cutoff_hz: float) ->
     fs = 1.0 / dt
     fc = min(cutoff_hz, 0.4 * fs)
     sections = scipy.signal.butter(2, fc, btype='lowpass', output='sos', fs=fs)
-    padding = min(3 * (2 * len(sections) + 1), len(x) - 1)      # scipy's default, for short series
+    padding = min(3 * (2 * len(sections) + 1), len(x) - 1)   # scipy's default, shortened to fit
     return scipy.signal.sosfiltfilt(sections, x, padtype='constant', padlen=padding), fc
 
 
