@@ -17,9 +17,9 @@ import time
 import numpy as np
 
 from leg_common.config import load_config
-from leg_common.leg_config import LegConfig
-from leg_buffer_control.controller import BufferController, ControllerConfig, Phase
-from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
+from leg_common.leg_config import leg_config
+from leg_buffer_control.controller import BufferController, Phase
+from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
 
 STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force')
 DT = 0.001
@@ -30,7 +30,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 def controller(strategy: str) -> BufferController:
     p = load_config(BUFFER_CONTROLLER_PARAMS, NODE_NAME, CONFIG_FILES, (),
                     {'strategy': strategy, 'vmc.duration': 5.0, 'none.duration': 5.0})
-    return BufferController(LegConfig.from_params(p), ControllerConfig.from_params(p))
+    return BufferController(leg_config(p), controller_config(p))
 
 
 def measure(strategy: str, samples: int) -> dict:

@@ -313,11 +313,11 @@ def serialisation_costs() -> dict:
 def node_work_costs() -> dict:
     """The driver's and the controller's own per-sample work, in this process (no DDS)."""
     from leg_common.config import load_config
-    from leg_common.leg_config import LegConfig
+    from leg_common.leg_config import leg_config
     from force_sensor_driver.calibration import LinearCalibration
     from force_sensor_driver.sensor_core import ForceSensorCore
-    from leg_buffer_control.controller import BufferController, ControllerConfig
-    from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
+    from leg_buffer_control.controller import BufferController
+    from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
     core = ForceSensorCore(LinearCalibration(67.3999, 4.0161), -0.5, 45.0)
     n = 20000
     t0 = time.perf_counter()
@@ -325,7 +325,7 @@ def node_work_costs() -> dict:
         core.process(1.0 + k * 1e-6)
     t1 = time.perf_counter()
     p = load_config(BUFFER_CONTROLLER_PARAMS, NODE_NAME, CONFIG_FILES)
-    controller = BufferController(LegConfig.from_params(p), ControllerConfig.from_params(p))
+    controller = BufferController(leg_config(p), controller_config(p))
     for k in range(n):
         controller.on_joint_state(k * 1e-3, (-0.52, 1.05), (0.0, 0.0), (0.0, 0.0))
     t2 = time.perf_counter()

@@ -40,12 +40,12 @@ from bench_support import RESULTS_DIR, latency_stats, write_results  # noqa: E40
 from reliability_harness import FaultTrial  # noqa: E402
 
 from leg_common.config import load_config  # noqa: E402
-from leg_common.leg_config import LEG_PARAMS, LegConfig  # noqa: E402
+from leg_common.leg_config import LEG_PARAMS, leg_config  # noqa: E402
 from leg_common.testing import NodeProcess, clean_shared_memory, next_domain_id, ros_env, wait_until  # noqa: E402
 from leg_drop_trials.faults import (SENSOR_FAULTS, Fault, commands_over_limits, max_command_step,  # noqa: E402
                                     standstill_time)
 
-LIMITS = list(LegConfig.from_params(load_config(LEG_PARAMS, 'buffer_controller', ('leg.yaml',))).velocity_limit)
+LIMITS = list(leg_config(load_config(LEG_PARAMS, 'buffer_controller', ('leg.yaml',))).velocity_limit)
 STILL = 0.05   # rad/s
 INPUT_TIMEOUT = load_config(__import__('leg_buffer_control.parameters', fromlist=['x']).BUFFER_CONTROLLER_PARAMS,
                             'buffer_controller', ('leg.yaml', 'buffer_controller.yaml'))['input_timeout']

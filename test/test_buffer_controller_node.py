@@ -255,3 +255,74 @@ def test_bad_parameter_exits_2_naming_it(start_node):
     process = start_node('buffer_controller', '--ros-args', '-p', 'strategy:=magic')
     assert process.wait(timeout=30) == 2
     assert "'strategy'" in process.output() and 'min_peak_force' in process.output()
+
+
+def set_parameters(rig, **values):
+    """Set parameters on the running node through its parameter services; the results, in order."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    client = AsyncParameterClient(rig.node, 'buffer_controller')
+    assert wait_until(lambda: client.wait_for_services(timeout_sec=0.05), 20.0, spin=rig.spin)
+    future = client.set_parameters([Parameter(name.replace('__', '.'), value=value)
+                                    for name, value in values.items()])
+    assert wait_until(future.done, 10.0, spin=rig.spin)
+    return future.result().results
+
+
+def describe(rig, *names):
+    from rclpy.parameter_client import AsyncParameterClient
+
+    client = AsyncParameterClient(rig.node, 'buffer_controller')
+    assert wait_until(lambda: client.wait_for_services(timeout_sec=0.05), 20.0, spin=rig.spin)
+    future = client.describe_parameters(list(names))
+    assert wait_until(future.done, 10.0, spin=rig.spin)
+    return {d.name: d for d in future.result().descriptors}
+
+
+def test_live_parameters_are_checked_by_the_spec_and_applied_at_the_next_safe_point(start_node, rig):
+    process = start_controller(start_node, 'start_phase:=ARMED', 'arm_on_free_fall:=false')
+    connect(rig, process)
+    descriptors = describe(rig, 'use_sim_time', 'strategy', 'contact.force_threshold')
+    assert descriptors['use_sim_time'].read_only and descriptors['strategy'].read_only
+    assert not descriptors['contact.force_threshold'].read_only
+    # A set breaking a rule between parameters, a structural one and the clock are refused, saying why.
+    (below,) = set_parameters(rig, contact__force_threshold=5.0)
+    assert not below.successful and ("'contact.release_threshold' = 15.0 is invalid (allowed: below "
+                                     "'contact.force_threshold' = 5.0") in below.reason
+    (structural,) = set_parameters(rig, strategy='vmc')
+    assert not structural.successful and 'read-only' in structural.reason
+    (clock,) = set_parameters(rig, use_sim_time=False)
+    assert not clock.successful and 'read-only' in clock.reason
+    for _ in range(20):
+        rig.step(0.0)                      # still on sim time: commands keep coming, no FAULT
+    assert rig.phases[-1] == 'ARMED'
+    # Accepted while ARMED: the new threshold holds from the next sample.
+    (threshold,) = set_parameters(rig, contact__force_threshold=400.0)
+    assert threshold.successful, threshold.reason
+    rig.step(0.0)
+    for _ in range(5):
+        rig.step(300.0)
+    assert rig.phases[-1] == 'ARMED'
+    rig.step(450.0)
+    assert rig.wait_phase('BUFFERING')
+    # Accepted mid-BUFFERING: the running plan (T = 0.3 s) is not touched.
+    (duration,) = set_parameters(rig, velocity_planning__duration=0.1)
+    assert duration.successful, duration.reason
+    steps = 1
+    while rig.phases[-1] == 'BUFFERING' and steps < 600:
+        rig.step(450.0)
+        steps += 1
+    assert rig.phases[-1] == 'HOLD' and steps == pytest.approx(300, abs=5)
+    # Applied at the HOLD: the next trial follows the 0.1 s plan.
+    assert rig.call('/buffer_controller/reset').success
+    assert rig.wait_phase('ARMED')
+    rig.step(0.0)
+    rig.step(450.0)
+    assert rig.wait_phase('BUFFERING')
+    steps = 1
+    while rig.phases[-1] == 'BUFFERING' and steps < 600:
+        rig.step(450.0)
+        steps += 1
+    assert rig.phases[-1] == 'HOLD' and steps == pytest.approx(100, abs=5)
+    assert 'FAULT' not in rig.phases

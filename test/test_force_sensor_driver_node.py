@@ -115,6 +115,32 @@ def test_tare_sets_the_zero_offset(probe, start_node):
     assert forces[-2:] == pytest.approx([0.0, 67.3999], abs=1e-6)
 
 
+def test_calibration_is_live_and_checked_by_the_spec(probe, start_node):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    start_node('force_sensor_driver')
+    probe.connect()
+    client = AsyncParameterClient(probe.node, 'force_sensor_driver')
+    assert wait_until(lambda: client.wait_for_services(timeout_sec=0.05), 20.0, probe.spin)
+
+    def set_parameters(**values):
+        future = client.set_parameters([Parameter(name.replace('__', '.'), value=value)
+                                        for name, value in values.items()])
+        assert wait_until(future.done, 10.0, probe.spin)
+        return future.result().results
+
+    assert probe.send_and_collect([1.0]) == pytest.approx([67.3999 + 4.0161])
+    results = set_parameters(calibration__gain=100.0, calibration__offset=0.0)
+    assert all(r.successful for r in results), results
+    assert probe.send_and_collect([1.0, 2.0]) == pytest.approx([100.0, 200.0])
+    (range_rule,) = set_parameters(adc__min_voltage=50.0)          # above adc.max_voltage = 45 V
+    assert not range_rule.successful and "allowed: below 'adc.max_voltage' = 45.0" in range_rule.reason
+    (structural,) = set_parameters(source='can')
+    assert not structural.successful and 'read-only' in structural.reason
+    assert probe.send_and_collect([0.5]) == pytest.approx([50.0])
+
+
 def test_silence_is_an_error_on_diagnostics(probe, start_node):
     start_node('force_sensor_driver', '--ros-args', '-p', 'input_timeout:=0.2',
                '-p', 'diagnostics_period:=0.2')

@@ -264,3 +264,30 @@ def test_unreadable_config_stops_the_node_naming_the_key(start_node, tmp_path):
     typed = start_node('leg_sim_bridge', '--ros-args', '--params-file', str(wrong_type))
     assert typed.wait(timeout=WAIT) == 2
     assert "'contact.damping'" in typed.output()
+
+
+def test_drop_height_and_noise_are_live_and_taken_at_the_next_drop(start_node, peer):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    bridge = start_bridge(start_node, 'mode:=realtime')
+    client = AsyncParameterClient(peer.node, 'leg_sim_bridge')
+    assert peer.spin_until(lambda: client.wait_for_services(timeout_sec=0.05)), bridge.output()
+
+    def set_parameters(**values):
+        future = client.set_parameters([Parameter(name.replace('__', '.'), value=value)
+                                        for name, value in values.items()])
+        assert peer.spin_until(future.done)
+        return future.result().results
+
+    assert '100.0 mm above the ground' in peer.call(peer.drop_client).message
+    results = set_parameters(drop__height=0.2, sensors__load_cell__noise_stddev=0.01)
+    assert all(r.successful for r in results), results
+    assert '200.0 mm above the ground' in peer.call(peer.drop_client).message
+    (negative,) = set_parameters(sensors__imu__accel_noise_stddev=-1.0)
+    assert not negative.successful and 'sensors.imu.accel_noise_stddev' in negative.reason
+    (physics,) = set_parameters(physics__time_step=0.002)
+    assert not physics.successful and 'read-only' in physics.reason
+    (calibration,) = set_parameters(calibration__gain=100.0)      # built into the rig's load cell
+    assert not calibration.successful and 'read-only' in calibration.reason
+    assert bridge.stop(signal.SIGINT) == 0

@@ -22,7 +22,7 @@ import sys
 import pytest
 
 from leg_common.config import load_config
-from leg_common.leg_config import LEG_PARAMS, LegConfig
+from leg_common.leg_config import LEG_PARAMS, leg_config
 
 from leg_drop_trials.faults import commands_over_limits, standstill_time
 
@@ -30,7 +30,7 @@ sys.path.insert(0, os.path.dirname(__file__))   # --import-mode=importlib: the h
 from reliability_harness import FaultTrial  # noqa: E402
 from test_trial_recorder import read_with_mcap  # noqa: E402
 
-LIMITS = list(LegConfig.from_params(load_config(LEG_PARAMS, 'buffer_controller', ('leg.yaml',))).velocity_limit)
+LIMITS = list(leg_config(load_config(LEG_PARAMS, 'buffer_controller', ('leg.yaml',))).velocity_limit)
 COMMAND_TIMEOUT = 0.05      # [s sim] sim.yaml command_timeout (the bridge's watchdog)
 STILL = 0.05                # [rad/s] joints count as stopped below this
 MARGIN = 0.1                # [s sim] for the loaded machine (the probe's clock lags the bridge's)

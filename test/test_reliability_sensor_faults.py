@@ -13,7 +13,7 @@ import sys
 
 import pytest
 
-from leg_common.leg_config import LegConfig, LEG_PARAMS
+from leg_common.leg_config import LEG_PARAMS, leg_config
 from leg_common.config import load_config
 
 from leg_drop_trials.faults import (Fault, FaultSpec, commands_over_limits, max_command_step,
@@ -22,7 +22,7 @@ from leg_drop_trials.faults import (Fault, FaultSpec, commands_over_limits, max_
 sys.path.insert(0, os.path.dirname(__file__))   # --import-mode=importlib: the harness next door
 from reliability_harness import FaultTrial  # noqa: E402
 
-LIMITS = list(LegConfig.from_params(load_config(LEG_PARAMS, 'buffer_controller', ('leg.yaml',))).velocity_limit)
+LIMITS = list(leg_config(load_config(LEG_PARAMS, 'buffer_controller', ('leg.yaml',))).velocity_limit)
 # Between two samples the planned joint rates change by well under 0.5 rad/s; a command acting on a
 # bad sample (a 10 kV burst, a replayed old sample) would jump.
 MAX_STEP = 1.0

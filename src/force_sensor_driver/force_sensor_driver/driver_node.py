@@ -1,13 +1,13 @@
 """``force_sensor_driver``: load-cell voltage -> /foot_force (geometry_msgs/WrenchStamped, force.z = F_r)."""
 from __future__ import annotations
 
-import struct
 import time
 
 from geometry_msgs.msg import WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -21,37 +21,15 @@ from leg_common.ros_params import declare_parameters
 from leg_common.sim_clock import MonotonicStamper
 
 from .calibration import LinearCalibration
-from .can_adc import DATA_TYPES, MAX_EXTENDED_ID, MAX_STANDARD_ID, AdcFrameFormat
+from .can_adc import AdcFrameFormat
 from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
-from .sensor_core import ForceSensorCore
+from .sensor_core import make_sensor_core
 
 TARE_TIMEOUT_MARGIN = 2.0   # s beyond input_timeout * tare_samples before a tare gives up
 
 
-def make_core(p: dict) -> ForceSensorCore:
-    """The sensor core from validated parameters (shared with the in-process trial path)."""
-    if not p['adc.min_voltage'] < p['adc.max_voltage']:
-        raise ParameterValidationError(
-            f"parameter 'adc.min_voltage' = {p['adc.min_voltage']} is invalid "
-            f"(allowed: below adc.max_voltage = {p['adc.max_voltage']})")
-    return ForceSensorCore(LinearCalibration(p['calibration.gain'], p['calibration.offset']),
-                           p['adc.min_voltage'], p['adc.max_voltage'], p.get('zero_offset', 0.0))
-
-
 def make_frame_format(p: dict) -> AdcFrameFormat:
-    """The ADC frame layout; each inconsistency is reported against the parameter that causes it."""
-    if p['can.scale'] == 0.0:
-        raise ParameterValidationError("parameter 'can.scale' = 0.0 is invalid (allowed: non-zero)")
-    limit = MAX_EXTENDED_ID if p['can.extended_id'] else MAX_STANDARD_ID
-    if p['can.frame_id'] > limit:
-        raise ParameterValidationError(
-            f"parameter 'can.frame_id' = 0x{p['can.frame_id']:X} is invalid (allowed: 0..0x{limit:X} "
-            f"for {'extended' if p['can.extended_id'] else 'standard 11-bit'} ids; see can.extended_id)")
-    size = struct.calcsize(DATA_TYPES[p['can.data_type']])
-    if p['can.byte_offset'] > 8 - size:
-        raise ParameterValidationError(
-            f"parameter 'can.byte_offset' = {p['can.byte_offset']} is invalid (allowed: 0..{8 - size} "
-            f"for a {p['can.data_type']} sample in 8 data bytes)")
+    """The ADC frame layout (its consistency rules are in the parameter spec)."""
     return AdcFrameFormat(p['can.frame_id'], p['can.extended_id'], p['can.byte_offset'],
                           p['can.data_type'], p['can.byte_order'], p['can.scale'], p['can.voltage_offset'])
 
@@ -59,9 +37,10 @@ def make_frame_format(p: dict) -> AdcFrameFormat:
 class ForceSensorDriver(Node):
     def __init__(self, **node_options):
         super().__init__(NODE_NAME, **node_options)
-        self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES)
-        self.core = make_core(p)
-        frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
+        self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES,
+                                             on_change=self._on_parameters_set)
+        self.core = make_sensor_core(p)
+        frame_format = make_frame_format(p)
         self._frame_id = p['frame_id']
         self._stamper = MonotonicStamper(self)   # sim time without racing /clock
         self._publisher = self.create_publisher(WrenchStamped, p['force_topic'],
@@ -84,6 +63,11 @@ class ForceSensorDriver(Node):
         self.get_logger().info(
             f"source={p['source']} F = {self.core.calibration.gain:.4f} V + "
             f"{self.core.calibration.offset:.4f} N, publishing {p['force_topic']}")
+
+    def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
+        # Samples are independent: a new line, range or offset applies from the next one. A tare
+        # in progress keeps averaging raw forces, which the zero offset does not touch.
+        self.core.reconfigure(values)
 
     def _open_can(self, p: dict, frame_format: AdcFrameFormat):
         import can
@@ -148,6 +132,8 @@ class ForceSensorDriver(Node):
         else:
             response.success = True
             response.message = f'zero offset {result.zero_offset:.4f} N (mean of {result.samples} samples)'
+            # The parameter follows, so a later run-time set of the calibration keeps the tare.
+            self.set_parameters([Parameter('zero_offset', Parameter.Type.DOUBLE, result.zero_offset)])
             self.get_logger().info(response.message)
         return response
 

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 from .calibration import LinearCalibration
+from .parameters import sensor_config
 
 
 @dataclass(frozen=True)
@@ -25,11 +26,17 @@ class TareResult:
     samples: int
 
 
+def make_sensor_core(values) -> 'ForceSensorCore':
+    """The core from resolved parameters (the node and the in-process trial path both use this)."""
+    config = sensor_config(values)
+    return ForceSensorCore(LinearCalibration(config.calibration.gain, config.calibration.offset),
+                           config.adc.min_voltage, config.adc.max_voltage, config.zero_offset)
+
+
 class ForceSensorCore:
+    # adc_min_voltage < adc_max_voltage: the parameter spec's rule (parameters.CALIBRATION_PARAMS).
     def __init__(self, calibration: LinearCalibration, adc_min_voltage: float, adc_max_voltage: float,
                  zero_offset: float = 0.0):
-        if not adc_min_voltage < adc_max_voltage:
-            raise ValueError('adc_min_voltage must be below adc_max_voltage')
         self.calibration = calibration
         self.adc_min_voltage = adc_min_voltage
         self.adc_max_voltage = adc_max_voltage
@@ -41,6 +48,14 @@ class ForceSensorCore:
         self._tare_sum = 0.0
         self._tare_count = 0
         self.tare_result: TareResult | None = None   # set when the last requested tare completes
+
+    def reconfigure(self, values) -> None:
+        """New calibration, ADC range and zero offset, from the next sample on (a run-time set)."""
+        config = sensor_config(values)
+        self.calibration = LinearCalibration(config.calibration.gain, config.calibration.offset)
+        self.adc_min_voltage = config.adc.min_voltage
+        self.adc_max_voltage = config.adc.max_voltage
+        self.zero_offset = config.zero_offset
 
     def process(self, voltage: float) -> ForceReading | None:
         """Force for one sample, or None when the sample is rejected (NaN, inf, not a number)."""

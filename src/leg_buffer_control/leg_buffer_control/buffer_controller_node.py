@@ -19,13 +19,13 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
-from leg_common.leg_config import LegConfig
+from leg_common.leg_config import leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import LATCHED_QOS, stream_qos
 from leg_common.ros_params import declare_parameters
 
-from .controller import BufferController, ControlCommand, ControllerConfig, Phase
-from .parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
+from .controller import BufferController, ControlCommand, Phase
+from .parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
 from .strategies import VELOCITY
 
 
@@ -36,9 +36,10 @@ def stamp_seconds(stamp) -> float:
 class BufferControllerNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
-        self.params = p = declare_parameters(self, BUFFER_CONTROLLER_PARAMS, CONFIG_FILES)
-        self.leg = LegConfig.from_params(p)
-        self.core = BufferController(self.leg, ControllerConfig.from_params(p))
+        self.params = p = declare_parameters(self, BUFFER_CONTROLLER_PARAMS, CONFIG_FILES,
+                                             on_change=self._on_parameters_set)
+        self.leg = leg_config(p)
+        self.core = BufferController(self.leg, controller_config(p))
         self._joint_names = list(self.leg.joint_names)
         qos = stream_qos(p['sensor_data_qos'])
         self._velocity_publisher = self.create_publisher(Float64MultiArray, p['velocity_command_topic'],
@@ -67,6 +68,14 @@ class BufferControllerNode(Node):
         self.get_logger().info(
             f"strategy={p['strategy']} phase={self.core.phase.value} joints={self._joint_names}; "
             f"one command per {p['force_topic']} sample")
+
+    def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
+        # Validated by the spec already; the core takes it at its next safe point (never mid-buffer).
+        if self.core.reconfigure(controller_config(values)):
+            self.get_logger().info(f'applied {", ".join(names)} ({self.core.phase.value})')
+        else:
+            self.get_logger().info(f'{", ".join(names)}: applied when the {self.core.phase.value} '
+                                   'trial ends (HOLD, FAULT or ~/reset)')
 
     # -- inputs ----------------------------------------------------------------------------------
     def _stamp(self, header) -> float:

@@ -1,18 +1,12 @@
 """Touchdown detection from the foot's axial force, free-fall detection from the IMU, and the
-touchdown speed estimate. Plain Python on sample stamps (no wall clock), so replays are exact."""
+touchdown speed estimate. Plain Python on sample stamps (no wall clock), so replays are exact.
+
+The detectors take their settings group of the controller's configuration (``config.contact``,
+``config.free_fall``: the spec in parameters.py, which also checks release < force threshold).
+"""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
-
-@dataclass(frozen=True)
-class ContactSettings:
-    force_threshold: float = 40.0        # N: touchdown when the load rises above this
-    release_threshold: float = 15.0      # N: the foot counts as unloaded below this (hysteresis)
-    debounce_samples: int = 1            # consecutive samples above the threshold that trigger
-    force_rate_threshold: float = 0.0    # N/s: also trigger on a steep rise (0 disables)
-    force_rate_min_force: float = 10.0   # N: ... but only once the load exceeds this
 
 
 class ContactDetector:
@@ -24,9 +18,9 @@ class ContactDetector:
     ``in_contact`` follows the load with hysteresis for monitoring.
     """
 
-    def __init__(self, settings: ContactSettings):
-        if settings.release_threshold >= settings.force_threshold:
-            raise ValueError('release_threshold must be below force_threshold')
+    def __init__(self, settings):
+        # settings: force_threshold, release_threshold (< force_threshold), debounce_samples,
+        # force_rate_threshold (0 disables), force_rate_min_force
         self.settings = settings
         self.reset()
 
@@ -67,12 +61,6 @@ class ContactDetector:
         return False
 
 
-@dataclass(frozen=True)
-class FreeFallSettings:
-    acceleration_threshold: float = 3.0   # m/s²: |specific force| below this is free fall
-    min_duration: float = 0.03            # s: for at least this long
-
-
 class FreeFallDetector:
     """Free fall: the accelerometer's specific force |a| stays well below g for ``min_duration``.
 
@@ -80,7 +68,8 @@ class FreeFallDetector:
     confirmation delay. A sample above the threshold before confirmation restarts the run.
     """
 
-    def __init__(self, settings: FreeFallSettings):
+    def __init__(self, settings):
+        # settings: acceleration_threshold, min_duration
         self.settings = settings
         self.reset()
 
@@ -145,10 +134,14 @@ class TouchdownSpeedEstimator:
     def estimate(self, t_touchdown: float) -> tuple[float, str]:
         """(speed > 0, source) at touchdown; source is 'imu' or 'drop_height'."""
         if self._start is None or self._last_t is None:
-            return self._clamp(self.fallback_speed), 'drop_height'
+            return self.fallback_estimate()
         # Samples between the last IMU reading and the touchdown: still falling at g - a_z.
         speed = self._speed + self._last_deficit * max(0.0, t_touchdown - self._last_t)
-        return self._clamp(speed), 'imu'
+        return self.clamp(speed), 'imu'
 
-    def _clamp(self, speed: float) -> float:
+    def fallback_estimate(self) -> tuple[float, str]:
+        """(sqrt(2 g h) clamped, 'drop_height'): the estimate when no fall was observed."""
+        return self.clamp(self.fallback_speed), 'drop_height'
+
+    def clamp(self, speed: float) -> float:
         return min(self.max_speed, max(self.min_speed, speed))

@@ -3,17 +3,22 @@
 API (the buffer_controller node and the in-process drop trials use exactly this)::
 
     from leg_common.config import load_config
-    from leg_common.leg_config import LegConfig
-    from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
-    from leg_buffer_control.controller import BufferController, ControllerConfig, Phase
+    from leg_common.leg_config import leg_config
+    from leg_buffer_control.parameters import (BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME,
+                                               controller_config)
+    from leg_buffer_control.controller import BufferController, Phase
 
     params = load_config(BUFFER_CONTROLLER_PARAMS, NODE_NAME, CONFIG_FILES, override_files)
-    controller = BufferController(LegConfig.from_params(params), ControllerConfig.from_params(params))
+    controller = BufferController(leg_config(params), controller_config(params))
     controller.arm()                      # or let a free fall on the IMU arm it; reset() -> start phase
     controller.on_imu(t, linear_acceleration)             # ndarray(3), accelerometer convention
     controller.on_joint_state(t, position, velocity, effort)   # ndarray(2) each, [hip, knee]
     command = controller.on_force(t, axial_force)         # -> ControlCommand, ONE per force sample
     command = controller.check_inputs(t)                  # from a timer: ControlCommand on a new FAULT, else None
+    controller.reconfigure(controller_config(new_values))  # now if at a safe point, else at the next one
+
+``config`` is the nested frozen configuration generated from the parameter spec
+(``config.contact.force_threshold``, ``config.velocity_planning.duration``).
 
 ``t`` is the sample's stamp in seconds (sim time in simulation), never the wall clock, so a lockstep
 run is deterministic. ``ControlCommand``: ``mode`` ('velocity' | 'effort'), ``values`` ndarray(2)
@@ -31,18 +36,17 @@ delivery) are rejected and counted (``duplicate_force``, ``out_of_order_force``)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
 from leg_common.leg_config import LegConfig
-from leg_common.param_spec import ParameterValidationError
+from leg_common.param_spec import Config, ParameterValidationError
 
-from .contact import (ContactDetector, ContactSettings, FreeFallDetector, FreeFallSettings,
-                      TouchdownSpeedEstimator)
+from .contact import ContactDetector, FreeFallDetector, TouchdownSpeedEstimator
 from .kinematics import LegKinematics, SingularPoseError
-from .strategies import (EFFORT, VELOCITY, HoldStrategy, ProfileStrategy, Strategy,
+from .strategies import (VELOCITY, HoldStrategy, ProfileStrategy, Strategy,
                          VirtualModelStrategy, cubic_profile, min_peak_force_profile,
                          sigmoid_profile)
 
@@ -67,123 +71,52 @@ class ControlCommand:
     planned_hip_velocity: float | None = None
 
 
-@dataclass(frozen=True)
-class ControllerConfig:
-    strategy: str = 'velocity_planning'
-    start_phase: str = 'IDLE'
-    arm_on_free_fall: bool = True
-    input_timeout: float = 0.01
-    recover_on_fresh_input: bool = True
-    joint_limit_margin: float = 0.02
-    command_lead_time: float = 0.001
-    contact: ContactSettings = field(default_factory=ContactSettings)
-    free_fall: FreeFallSettings = field(default_factory=FreeFallSettings)
-    drop_height: float = 0.1
-    min_speed: float = 0.2
-    max_speed: float = 5.0
-    cubic_duration: float = 0.3
-    cubic_end_acceleration: float = 3.0
-    sigmoid_duration: float = 0.3
-    sigmoid_steepness: float = 10.0
-    min_peak_force_stroke: float = 0.228
-    min_peak_force_contact_stiffness: float = 1.0e5
-    min_peak_force_contact_damping: float = 0.0
-    min_peak_force_hunt_crossley_damping: float = 0.7
-    min_peak_force_end_ramp_time: float = 0.02
-    min_peak_force_start_time_constant: float = 0.002
-    vmc_stiffness: float = 800.0
-    vmc_damping: float = 120.0
-    vmc_duration: float = 1.0
-    vmc_gravity_compensation: bool = True
-    none_duration: float = 0.3
-
-    @classmethod
-    def from_params(cls, p: dict) -> 'ControllerConfig':
-        """From validated parameters (``load_config(BUFFER_CONTROLLER_PARAMS, ...)``); extra keys ignored."""
-        if p['contact.release_threshold'] >= p['contact.force_threshold']:
-            raise ParameterValidationError(
-                f"parameter 'contact.release_threshold' = {p['contact.release_threshold']!r} must be "
-                f"below 'contact.force_threshold' = {p['contact.force_threshold']!r} (hysteresis)")
-        if p['touchdown.min_speed'] > p['touchdown.max_speed']:
-            raise ParameterValidationError(
-                "parameter 'touchdown.min_speed' must not exceed 'touchdown.max_speed'")
-        return cls(
-            strategy=p['strategy'], start_phase=p['start_phase'],
-            arm_on_free_fall=p['arm_on_free_fall'], input_timeout=p['input_timeout'],
-            recover_on_fresh_input=p['recover_on_fresh_input'],
-            joint_limit_margin=p['joint_limit_margin'], command_lead_time=p['command_lead_time'],
-            contact=ContactSettings(
-                force_threshold=p['contact.force_threshold'],
-                release_threshold=p['contact.release_threshold'],
-                debounce_samples=p['contact.debounce_samples'],
-                force_rate_threshold=p['contact.force_rate_threshold'],
-                force_rate_min_force=p['contact.force_rate_min_force']),
-            free_fall=FreeFallSettings(
-                acceleration_threshold=p['free_fall.acceleration_threshold'],
-                min_duration=p['free_fall.min_duration']),
-            drop_height=p['touchdown.drop_height'], min_speed=p['touchdown.min_speed'],
-            max_speed=p['touchdown.max_speed'],
-            cubic_duration=p['velocity_planning.duration'],
-            cubic_end_acceleration=p['velocity_planning.end_acceleration'],
-            sigmoid_duration=p['sigmoid.duration'], sigmoid_steepness=p['sigmoid.steepness'],
-            min_peak_force_stroke=p['min_peak_force.stroke'],
-            min_peak_force_contact_stiffness=p['min_peak_force.contact_stiffness'],
-            min_peak_force_contact_damping=p['min_peak_force.contact_damping'],
-            min_peak_force_hunt_crossley_damping=p['min_peak_force.hunt_crossley_damping'],
-            min_peak_force_end_ramp_time=p['min_peak_force.end_ramp_time'],
-            min_peak_force_start_time_constant=p['min_peak_force.start_time_constant'],
-            vmc_stiffness=p['vmc.stiffness'], vmc_damping=p['vmc.damping'],
-            vmc_duration=p['vmc.duration'], vmc_gravity_compensation=p['vmc.gravity_compensation'],
-            none_duration=p['none.duration'])
-
-
-def make_strategy(leg: LegConfig, config: ControllerConfig, kinematics: LegKinematics) -> Strategy:
+def make_strategy(leg: LegConfig, config: Config, kinematics: LegKinematics) -> Strategy:
     name = config.strategy
     if name == 'none':
-        return HoldStrategy(config.none_duration)
+        return HoldStrategy(config.none.duration)
     if name == 'velocity_planning':
-        return ProfileStrategy(name, kinematics, cubic_profile(config.cubic_duration,
-                                                               config.cubic_end_acceleration),
+        cubic = config.velocity_planning
+        return ProfileStrategy(name, kinematics, cubic_profile(cubic.duration, cubic.end_acceleration),
                                config.command_lead_time)
     if name == 'sigmoid':
-        return ProfileStrategy(name, kinematics, sigmoid_profile(config.sigmoid_duration,
-                                                                 config.sigmoid_steepness),
+        return ProfileStrategy(name, kinematics, sigmoid_profile(config.sigmoid.duration,
+                                                                 config.sigmoid.steepness),
                                config.command_lead_time)
     if name == 'min_peak_force':
+        plan = config.min_peak_force
         return ProfileStrategy(name, kinematics, min_peak_force_profile(
-            kinematics, leg, config.min_peak_force_stroke, config.min_peak_force_contact_stiffness,
-            config.min_peak_force_contact_damping, config.min_peak_force_end_ramp_time,
-            config.min_peak_force_start_time_constant, config.joint_limit_margin,
-            config.min_peak_force_hunt_crossley_damping),
+            kinematics, leg, plan.stroke, plan.contact_stiffness, plan.contact_damping,
+            plan.end_ramp_time, plan.start_time_constant, config.joint_limit_margin,
+            plan.hunt_crossley_damping),
             config.command_lead_time)
     if name == 'vmc':
-        supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if config.vmc_gravity_compensation else 0.0
-        return VirtualModelStrategy(kinematics, config.vmc_stiffness, config.vmc_damping,
-                                    config.vmc_duration, supported)
+        vmc = config.vmc
+        supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if vmc.gravity_compensation else 0.0
+        return VirtualModelStrategy(kinematics, vmc.stiffness, vmc.damping, vmc.duration, supported)
     raise ParameterValidationError(f"parameter 'strategy' = {name!r} is not a known strategy")
 
 
 _ZERO = (0.0, 0.0)
 _ACTIVE = (Phase.ARMED, Phase.FALLING)
+# Phases in which a new configuration may replace the running one: no plan is being followed and
+# none is about to be resumed (a stale-input FAULT in BUFFERING or FALLING resumes it).
+_SAFE = (Phase.IDLE, Phase.ARMED, Phase.HOLD, Phase.FAULT)
+_IN_FLIGHT = (Phase.FALLING, Phase.BUFFERING)
 
 
 class BufferController:
     """The phase machine around detection and a strategy. See the module docstring for the API."""
 
-    def __init__(self, leg: LegConfig, config: ControllerConfig):
+    def __init__(self, leg: LegConfig, config: Config):
         self.leg = leg
-        self.config = config
         self.kinematics = LegKinematics.from_leg(leg)
-        self.strategy = make_strategy(leg, config, self.kinematics)
-        self.contact = ContactDetector(config.contact)
-        self.free_fall = FreeFallDetector(config.free_fall)
-        self.speed = TouchdownSpeedEstimator(leg.gravity, config.drop_height, config.min_speed,
-                                             config.max_speed)
+        self.pending_config: Config | None = None
         self._velocity_limit = tuple(float(v) for v in leg.velocity_limit)
         self._effort_limit = tuple(float(v) for v in leg.effort_limit)
-        margin = config.joint_limit_margin
-        self._low = tuple(float(v) + margin for v in leg.position_min)
-        self._high = tuple(float(v) - margin for v in leg.position_max)
+        self._use(config)
+        self.contact = ContactDetector(config.contact)
+        self.free_fall = FreeFallDetector(config.free_fall)
         self.rejected = {'force': 0, 'joint_state': 0, 'imu': 0}
         self.duplicate_force = 0          # force stamp equal to the last accepted one
         self.out_of_order_force = 0       # force stamp older than the last accepted one
@@ -203,9 +136,42 @@ class BufferController:
         self.touchdown_time: float | None = None
         self.touchdown_speed: float | None = None
         self.touchdown_speed_source = ''
-        self.transitions = 0
         self._phase = Phase(config.start_phase)
         self._reset_trial()
+
+    # -- configuration ---------------------------------------------------------------------------
+    def _use(self, config: Config) -> None:
+        """Everything derived from the configuration (the detectors keep their state)."""
+        self.config = config
+        self.strategy = make_strategy(self.leg, config, self.kinematics)
+        touchdown = config.touchdown
+        self.speed = TouchdownSpeedEstimator(self.leg.gravity, touchdown.drop_height,
+                                             touchdown.min_speed, touchdown.max_speed)
+        margin = config.joint_limit_margin
+        self._low = tuple(float(v) + margin for v in self.leg.position_min)
+        self._high = tuple(float(v) - margin for v in self.leg.position_max)
+
+    @property
+    def at_safe_point(self) -> bool:
+        """No plan running or about to resume: a new configuration may replace the running one."""
+        return self._phase in _SAFE and not (self._phase == Phase.FAULT
+                                              and self._phase_before_fault in _IN_FLIGHT)
+
+    def reconfigure(self, config: Config) -> bool:
+        """Take ``config`` now if at a safe point (True), else at the next one (HOLD, FAULT, reset)."""
+        self.pending_config = config
+        return self._apply_pending()
+
+    def _apply_pending(self) -> bool:
+        if self.pending_config is None or not self.at_safe_point:
+            return False
+        config, self.pending_config = self.pending_config, None
+        self._use(config)
+        self.contact.settings = config.contact
+        self.free_fall.settings = config.free_fall
+        if self._phase == Phase.ARMED:
+            self._prepare()                  # the new strategy's pose-only work
+        return True
 
     # -- phase control -------------------------------------------------------------------------
     @property
@@ -215,7 +181,8 @@ class BufferController:
     def _set_phase(self, phase: Phase) -> None:
         if phase != self._phase:
             self._phase = phase
-            self.transitions += 1
+            if self.pending_config is not None:
+                self._apply_pending()
 
     def _reset_trial(self) -> None:
         self.contact.reset()
@@ -250,7 +217,9 @@ class BufferController:
         self._reset_trial()
         self.fault_reason = ''
         self._fault_recoverable = False
+        self._phase_before_fault = Phase(self.config.start_phase)
         self._set_phase(Phase(self.config.start_phase))
+        self._apply_pending()
         return True, f'reset to {self._phase.value}'
 
     def _fault(self, reason: str, recoverable: bool = False) -> None:
@@ -357,7 +326,7 @@ class BufferController:
             self._fault('touchdown before any joint state')
             return
         speed, source = self.speed.estimate(t) if self._phase == Phase.FALLING else (
-            self.speed._clamp(self.speed.fallback_speed), 'drop_height')
+            self.speed.fallback_estimate())
         self.touchdown_time, self.touchdown_speed, self.touchdown_speed_source = t, speed, source
         try:
             self.strategy.start(t, np.array(self.position), -speed)

@@ -1,8 +1,15 @@
-"""Parameters of the buffer_controller node (values in config/buffer_controller.yaml and leg.yaml)."""
+"""Parameters of the buffer_controller node (values in config/buffer_controller.yaml and leg.yaml).
+
+``CONTROLLER_PARAMS`` is what the core takes (``controller_config(values).contact.force_threshold``);
+``live=True`` marks what a user tunes between trials: settable at run time, applied by the core at
+its next safe point (never mid-BUFFERING). Strategy, phases, timeouts, topics and QoS are read-only.
+"""
 from __future__ import annotations
 
+from typing import Any, Mapping
+
 from leg_common.leg_config import LEG_PARAMS
-from leg_common.param_spec import ParamSpec
+from leg_common.param_spec import Config, ParameterSet, ParamSpec, less_than, not_greater
 
 NODE_NAME = 'buffer_controller'
 CONFIG_FILES = ('leg.yaml', 'buffer_controller.yaml')
@@ -10,7 +17,7 @@ CONFIG_FILES = ('leg.yaml', 'buffer_controller.yaml')
 STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force')
 START_PHASES = ('IDLE', 'ARMED')
 
-CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
+CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('strategy', 'string', 'buffer strategy after touchdown', choices=STRATEGIES),
     ParamSpec('start_phase', 'string', 'phase at start-up and after ~/reset', choices=START_PHASES),
     ParamSpec('arm_on_free_fall', 'bool', 'free fall seen on the IMU arms the touchdown trigger'),
@@ -23,54 +30,57 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('command_lead_time', 'double', 'plans are evaluated this far ahead (one control period)',
               0.0, 0.1, unit='s'),
     ParamSpec('contact.force_threshold', 'double', 'touchdown when the axial load exceeds this',
-              0.1, 1e5, unit='N'),
+              0.1, 1e5, unit='N', live=True),
     ParamSpec('contact.release_threshold', 'double', 'foot unloaded below this (hysteresis)',
-              -1e3, 1e5, unit='N'),
-    ParamSpec('contact.debounce_samples', 'integer', 'consecutive samples above the threshold', 1, 100),
+              -1e3, 1e5, unit='N', live=True),
+    ParamSpec('contact.debounce_samples', 'integer', 'consecutive samples above the threshold', 1, 100, live=True),
     ParamSpec('contact.force_rate_threshold', 'double', 'also trigger on a load rise this steep (0: off)',
-              0.0, 1e9, unit='N/s'),
+              0.0, 1e9, unit='N/s', live=True),
     ParamSpec('contact.force_rate_min_force', 'double', 'rate trigger only above this load', 0.0, 1e5,
-              unit='N'),
+              unit='N', live=True),
     ParamSpec('free_fall.acceleration_threshold', 'double', '|IMU specific force| below this is free fall',
-              0.01, 9.0, unit='m/s^2'),
+              0.01, 9.0, unit='m/s^2', live=True),
     ParamSpec('free_fall.min_duration', 'double', 'free fall must last this long to arm', 0.0, 2.0,
-              unit='s'),
+              unit='s', live=True),
     ParamSpec('touchdown.drop_height', 'double', 'fallback touchdown speed sqrt(2 g h) without a seen fall',
-              0.001, 5.0, unit='m'),
+              0.001, 5.0, unit='m', live=True),
     ParamSpec('touchdown.min_speed', 'double', 'touchdown speed estimate lower clamp', 0.01, 20.0,
-              unit='m/s'),
+              unit='m/s', live=True),
     ParamSpec('touchdown.max_speed', 'double', 'touchdown speed estimate upper clamp', 0.01, 20.0,
-              unit='m/s'),
+              unit='m/s', live=True),
     ParamSpec('velocity_planning.duration', 'double', 'T of the cubic (Eq. 12: 0.3 s)', 0.01, 5.0,
-              unit='s'),
+              unit='s', live=True),
     ParamSpec('velocity_planning.end_acceleration', 'double', 'a_end = S\'(T) (Eq. 12: 3 m/s^2)',
-              0.0, 100.0, unit='m/s^2'),
-    ParamSpec('sigmoid.duration', 'double', 'length of the S-shaped deceleration', 0.01, 5.0, unit='s'),
-    ParamSpec('sigmoid.steepness', 'double', 'logistic steepness k', 0.1, 100.0),
+              0.0, 100.0, unit='m/s^2', live=True),
+    ParamSpec('sigmoid.duration', 'double', 'length of the S-shaped deceleration', 0.01, 5.0, unit='s', live=True),
+    ParamSpec('sigmoid.steepness', 'double', 'logistic steepness k', 0.1, 100.0, live=True),
     ParamSpec('min_peak_force.stroke', 'double', 'hip travel relative to the foot (capped by the joint limits)',
-              0.005, 1.0, unit='m'),
+              0.005, 1.0, unit='m', live=True),
     ParamSpec('min_peak_force.contact_stiffness', 'double', 'foot pad stiffness k the plan assumes',
-              1.0, 1e9, unit='N/m'),
+              1.0, 1e9, unit='N/m', live=True),
     ParamSpec('min_peak_force.contact_damping', 'double',
-              'linear (Kelvin-Voigt) foot pad damping c the plan assumes', 0.0, 1e7, unit='N s/m'),
+              'linear (Kelvin-Voigt) foot pad damping c the plan assumes', 0.0, 1e7, unit='N s/m', live=True),
     ParamSpec('min_peak_force.hunt_crossley_damping', 'double',
               'Hunt-Crossley pad damping beta the plan assumes, F = k d (1 + beta d_dot)',
-              0.0, 100.0, unit='s/m'),
+              0.0, 100.0, unit='s/m', live=True),
     ParamSpec('min_peak_force.end_ramp_time', 'double', 'raised-cosine fall of the force to the weight',
-              0.0, 1.0, unit='s'),
+              0.0, 1.0, unit='s', live=True),
     ParamSpec('min_peak_force.start_time_constant', 'double',
               'joint spin-up time constant at touchdown (0: fastest without force overshoot)',
-              0.0, 0.2, unit='s'),
-    ParamSpec('vmc.stiffness', 'double', 'virtual vertical spring at the hip', 0.0, 1e6, unit='N/m'),
-    ParamSpec('vmc.damping', 'double', 'virtual vertical damper at the hip', 0.0, 1e5, unit='N s/m'),
+              0.0, 0.2, unit='s', live=True),
+    ParamSpec('vmc.stiffness', 'double', 'virtual vertical spring at the hip', 0.0, 1e6, unit='N/m', live=True),
+    ParamSpec('vmc.damping', 'double', 'virtual vertical damper at the hip', 0.0, 1e5, unit='N s/m', live=True),
     ParamSpec('vmc.duration', 'double', 'time under VMC before the zero-velocity hold', 0.01, 10.0,
-              unit='s'),
-    ParamSpec('vmc.gravity_compensation', 'bool', 'add the supported weight (hip + thigh) to the force'),
+              unit='s', live=True),
+    ParamSpec('vmc.gravity_compensation', 'bool', 'add the supported weight (hip + thigh) to the force', live=True),
     ParamSpec('none.duration', 'double', 'BUFFERING time of the no-buffer strategy before HOLD', 0.0,
-              10.0, unit='s'),
-)
+              10.0, unit='s', live=True),
+), validators=(
+    less_than('contact.release_threshold', 'contact.force_threshold', 'hysteresis'),
+    not_greater('touchdown.min_speed', 'touchdown.max_speed'),
+))
 
-NODE_PARAMS: tuple[ParamSpec, ...] = (
+NODE_PARAMS = ParameterSet((
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on the input streams'),
     ParamSpec('force_topic', 'string', 'geometry_msgs/WrenchStamped axial load (force.z)'),
     ParamSpec('joint_states_topic', 'string', 'sensor_msgs/JointState'),
@@ -79,6 +89,11 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('effort_command_topic', 'string', 'std_msgs/Float64MultiArray joint torques out'),
     ParamSpec('check_period', 'double', 'staleness check timer period', 0.001, 10.0, unit='s'),
     ParamSpec('diagnostics_period', 'double', '/diagnostics period', 0.05, 60.0, unit='s'),
-)
+))
 
-BUFFER_CONTROLLER_PARAMS: tuple[ParamSpec, ...] = LEG_PARAMS + CONTROLLER_PARAMS + NODE_PARAMS
+BUFFER_CONTROLLER_PARAMS = LEG_PARAMS + CONTROLLER_PARAMS + NODE_PARAMS
+
+
+def controller_config(values: Mapping[str, Any]) -> Config:
+    """The core's nested frozen configuration from resolved values (extra keys ignored)."""
+    return CONTROLLER_PARAMS.config(values)

@@ -3,10 +3,29 @@ import math
 import numpy as np
 import pytest
 
-from leg_buffer_control.contact import (ContactDetector, ContactSettings, FreeFallDetector,
-                                        FreeFallSettings, TouchdownSpeedEstimator)
+from leg_common.config import load_config
+
+from leg_buffer_control.contact import ContactDetector, FreeFallDetector, TouchdownSpeedEstimator
+from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
 
 DT = 0.001
+
+
+def _group(group, names, args, kwargs):
+    overrides = {f'{group}.{name}': value for name, value in zip(names, args)}
+    overrides.update({f'{group}.{name}': value for name, value in kwargs.items()})
+    values = load_config(BUFFER_CONTROLLER_PARAMS, NODE_NAME, CONFIG_FILES, (), overrides)
+    return getattr(controller_config(values), group)
+
+
+def ContactSettings(*args, **kwargs):
+    """The controller's ``config.contact`` group with these values (checked by the spec)."""
+    return _group('contact', ('force_threshold', 'release_threshold', 'debounce_samples'), args, kwargs)
+
+
+def FreeFallSettings(*args, **kwargs):
+    """The controller's ``config.free_fall`` group with these values (checked by the spec)."""
+    return _group('free_fall', ('acceleration_threshold', 'min_duration'), args, kwargs)
 
 
 def noisy_touchdown(seed, touchdown_index=300, n=800, noise=2.0, bounce=False):

@@ -1,16 +1,15 @@
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from leg_common.config import load_config
-from leg_common.leg_config import LegConfig
+from leg_common.leg_config import leg_config
 from leg_common.param_spec import ParameterValidationError
 
-from leg_buffer_control.controller import BufferController, ControllerConfig, Phase
+from leg_buffer_control.controller import BufferController, Phase
 from leg_buffer_control.kinematics import LegKinematics
-from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
+from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
 
 DT = 0.001
 G = 9.81
@@ -22,7 +21,7 @@ def params(**overrides):
 
 def make(**overrides):
     p = params(**overrides)
-    return BufferController(LegConfig.from_params(p), ControllerConfig.from_params(p))
+    return BufferController(leg_config(p), controller_config(p))
 
 
 class KinematicLeg:
@@ -182,10 +181,48 @@ def test_touchdown_without_joint_states_faults():
 
 
 def test_inconsistent_parameters_name_the_parameter():
-    with pytest.raises(ParameterValidationError, match="'contact.release_threshold'"):
-        ControllerConfig.from_params(params(**{'contact.release_threshold': 50.0}))
+    with pytest.raises(ParameterValidationError,
+                       match=r"'contact.release_threshold' = 50.0 is invalid \(allowed: below 'contact.force_threshold'"):
+        params(**{'contact.release_threshold': 50.0})
     with pytest.raises(ParameterValidationError, match="'touchdown.min_speed'"):
-        ControllerConfig.from_params(params(**{'touchdown.min_speed': 6.0}))
+        params(**{'touchdown.min_speed': 6.0})
     with pytest.raises(ParameterValidationError, match="'strategy'"):
         load_config(BUFFER_CONTROLLER_PARAMS, NODE_NAME, CONFIG_FILES, (), {'strategy': 'magic'})
-    assert dataclasses.asdict(ControllerConfig.from_params(params()))['strategy'] == 'velocity_planning'
+    config = controller_config(params())
+    assert config.strategy == 'velocity_planning' and config.contact.force_threshold == 40.0
+    with pytest.raises(AttributeError, match='frozen'):
+        config.contact.force_threshold = 1.0
+
+
+def test_a_new_configuration_waits_for_the_end_of_the_buffer():
+    c = make(strategy='velocity_planning')
+    commands, leg = drop(c, after=20)
+    assert c.phase == Phase.BUFFERING
+    running = c.strategy
+    assert c.reconfigure(controller_config(params(**{'velocity_planning.duration': 0.1}))) is False
+    assert c.strategy is running and c.config.velocity_planning.duration == 0.3   # the plan goes on
+    t = (50 + 143 + 20) * DT
+    while c.phase == Phase.BUFFERING:
+        t += DT
+        c.on_joint_state(t, leg.q, leg.qd)
+        leg.apply(c.on_force(t, 300.0))
+    assert c.phase == Phase.HOLD and t == pytest.approx(0.05 + 0.143 + 0.3, abs=3 * DT)
+    assert c.config.velocity_planning.duration == 0.1 and c.strategy is not running
+    assert c.pending_config is None
+
+
+def test_a_new_configuration_applies_at_once_when_armed_but_not_in_a_fault_that_resumes():
+    c = make(strategy='velocity_planning', arm_on_free_fall=False)
+    c.arm()
+    assert c.reconfigure(controller_config(params(**{'contact.force_threshold': 400.0}))) is True
+    c.on_joint_state(0.0, c.leg.touchdown_position, (0.0, 0.0))
+    c.on_force(0.0, 0.0)
+    c.on_joint_state(0.001, c.leg.touchdown_position, (0.0, 0.0))
+    assert c.on_force(0.001, 300.0).phase == Phase.ARMED         # below the new threshold
+    c.on_joint_state(0.002, c.leg.touchdown_position, (0.0, 0.0))
+    assert c.on_force(0.002, 450.0).phase == Phase.BUFFERING
+    c.check_inputs(0.1)                                           # dropout mid-buffer
+    assert c.phase == Phase.FAULT and not c.at_safe_point
+    assert c.reconfigure(controller_config(params(**{'velocity_planning.duration': 0.2}))) is False
+    c.reset()
+    assert c.phase == Phase.IDLE and c.config.velocity_planning.duration == 0.2

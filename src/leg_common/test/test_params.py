@@ -43,3 +43,79 @@ def test_bad_params_file(tmp_path):
         load_params_file(bad)
     with pytest.raises(ParamsFileError, match='cannot read'):
         load_params_file(tmp_path / 'missing.yaml')
+
+
+# -- ParameterSet: rules between parameters, generated config, views, run-time changes -------------
+from dataclasses import dataclass  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from leg_common.param_spec import ParameterSet, less_than, not_greater, within  # noqa: E402
+
+CONTACT = ParameterSet((
+    ParamSpec('contact.force_threshold', 'double', 'trigger', 0.1, 1e5, unit='N', live=True),
+    ParamSpec('contact.release_threshold', 'double', 'release', -1e3, 1e5, unit='N', live=True),
+    ParamSpec('limits.low', 'double_array', 'low', length=2),
+    ParamSpec('limits.high', 'double_array', 'high', length=2, field='upper'),
+    ParamSpec('mode', 'string', 'structural', choices=('a', 'b')),
+), validators=(
+    less_than('contact.release_threshold', 'contact.force_threshold', 'hysteresis'),
+    less_than('limits.low', 'limits.high'),
+))
+GOOD = {'contact.force_threshold': 40, 'contact.release_threshold': 15.0, 'limits.low': [0.0, 0.0],
+        'limits.high': [1.0, 2.0], 'mode': 'a'}
+
+
+def test_a_rule_is_checked_once_for_every_path_and_names_both_parameters():
+    assert CONTACT.resolve(GOOD)['contact.force_threshold'] == 40.0
+    with pytest.raises(ParameterValidationError, match=(
+            r"parameter 'contact.release_threshold' = 50.0 is invalid \(allowed: below "
+            r"'contact.force_threshold' = 40.0, hysteresis\); "
+            r'rule less_than\(contact.release_threshold, contact.force_threshold\)')):
+        CONTACT.resolve({**GOOD, 'contact.release_threshold': 50.0})
+    with pytest.raises(ParameterValidationError, match="'limits.low'"):       # element-wise
+        CONTACT.resolve({**GOOD, 'limits.low': [0.0, 2.0]})
+    assert not_greater('a', 'b').check({'a': 1, 'b': 1}) is None
+    assert within('x', 'lo', 'hi').check({'x': [0.5, 3.0], 'lo': [0, 0], 'hi': [1, 2]}) is not None
+    with pytest.raises(ValueError, match='unknown parameters'):
+        ParameterSet(CONTACT.params, (less_than('contact.force_threshold', 'nope'),))
+    with pytest.raises(ValueError, match='twice'):
+        CONTACT + ParameterSet(CONTACT.params[:1])
+
+
+def test_run_time_changes_go_through_the_same_checks():
+    current = CONTACT.resolve(GOOD)
+    assert CONTACT.changed(current, {'contact.force_threshold': 60})['contact.force_threshold'] == 60.0
+    with pytest.raises(ParameterValidationError, match="allowed: below 'contact.force_threshold' = 10.0"):
+        CONTACT.changed(current, {'contact.force_threshold': 10.0})         # now below the release
+    with pytest.raises(ParameterValidationError, match='above the maximum'):
+        CONTACT.changed(current, {'contact.force_threshold': 1e6})
+    assert current['contact.force_threshold'] == 40.0                      # never modified in place
+    assert CONTACT.live_names == ('contact.force_threshold', 'contact.release_threshold')
+    assert CONTACT.read_only().live_names == ()
+
+
+def test_the_nested_config_is_generated_from_the_dotted_names_and_frozen():
+    config = CONTACT.config(GOOD)
+    assert config.contact.force_threshold == 40.0 and config.mode == 'a'
+    assert config.limits.high == (1.0, 2.0)                 # arrays become tuples
+    with pytest.raises(AttributeError, match='frozen'):
+        config.contact.force_threshold = 1.0
+    assert config.as_dict()['contact.release_threshold'] == 15.0
+    assert config == CONTACT.config(dict(GOOD))
+
+
+@dataclass(frozen=True)
+class Limits:
+    low: np.ndarray
+    upper: tuple
+
+
+def test_a_flat_view_is_filled_by_field_name_and_must_match_the_spec():
+    limits = ParameterSet(CONTACT.params[2:4])
+    view = limits.view(CONTACT.resolve(GOOD), Limits)
+    assert view.upper == (1.0, 2.0) and isinstance(view.low, np.ndarray)
+    with pytest.raises(ValueError):
+        view.low[0] = 5.0                                   # read-only array
+    with pytest.raises(TypeError, match='do not match'):
+        ParameterSet(CONTACT.params[2:3]).view(CONTACT.resolve(GOOD), Limits)

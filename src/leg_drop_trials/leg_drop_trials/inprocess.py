@@ -40,29 +40,25 @@ def sim_overrides(drop_height: float) -> dict:
 
 def load_cores(strategy: str, drop_height: float, params_files: Sequence[str | os.PathLike] = ()):
     """(rig, sensor core, controller) configured exactly like the nodes of a drop_trial run."""
-    from force_sensor_driver.calibration import LinearCalibration
-    from force_sensor_driver.parameters import CALIBRATION_PARAMS, DRIVER_PARAMS
     from force_sensor_driver.parameters import CONFIG_FILES as SENSOR_FILES
+    from force_sensor_driver.parameters import DRIVER_PARAMS
     from force_sensor_driver.parameters import NODE_NAME as SENSOR_NODE
-    from force_sensor_driver.sensor_core import ForceSensorCore
-    from leg_buffer_control.controller import BufferController, ControllerConfig
+    from force_sensor_driver.sensor_core import make_sensor_core
+    from leg_buffer_control.controller import BufferController
     from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS
     from leg_buffer_control.parameters import CONFIG_FILES as CONTROLLER_FILES
     from leg_buffer_control.parameters import NODE_NAME as CONTROLLER_NODE
-    from leg_common.leg_config import LegConfig
+    from leg_buffer_control.parameters import controller_config
+    from leg_common.leg_config import leg_config
     from leg_sim_bridge.rig import DropRig
     from leg_sim_bridge.sim_config import load_rig_config
 
     leg, sim = load_rig_config(params_files, sim_overrides(drop_height))
     rig = DropRig(leg, sim)
-    sensor_specs = tuple({s.name: s for s in CALIBRATION_PARAMS + tuple(
-        s for s in DRIVER_PARAMS if s.name == 'zero_offset')}.values())
-    sp = load_config(sensor_specs, SENSOR_NODE, SENSOR_FILES, params_files)
-    sensor = ForceSensorCore(LinearCalibration(sp['calibration.gain'], sp['calibration.offset']),
-                             sp['adc.min_voltage'], sp['adc.max_voltage'], sp['zero_offset'])
+    sensor = make_sensor_core(load_config(DRIVER_PARAMS, SENSOR_NODE, SENSOR_FILES, params_files))
     cp = load_config(BUFFER_CONTROLLER_PARAMS, CONTROLLER_NODE, CONTROLLER_FILES, params_files,
                      controller_overrides(strategy, drop_height))
-    controller = BufferController(LegConfig.from_params(cp), ControllerConfig.from_params(cp))
+    controller = BufferController(leg_config(cp), controller_config(cp))
     return rig, sensor, controller
 
 

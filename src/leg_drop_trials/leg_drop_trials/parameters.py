@@ -1,9 +1,12 @@
-"""Parameters of the trial_recorder node (values in config/trial_recorder.yaml), without rclpy."""
+"""Parameters of the trial_recorder node (values in config/trial_recorder.yaml), without rclpy.
+
+All read-only: the bag's name, topics and metadata are fixed when the recording starts.
+"""
 from __future__ import annotations
 
-from leg_common.param_spec import ParamSpec
+from leg_common.param_spec import ParameterSet, ParamSpec
 
-RECORDER_PARAMS: tuple[ParamSpec, ...] = (
+RECORDER_PARAMS = ParameterSet((
     ParamSpec('topics', 'string_array',
               "topics to record: '/topic' (type from the contract or the graph) or '/topic pkg/msg/Type'"),
     ParamSpec('output_dir', 'string', 'folder that receives one bag folder per trial'),
@@ -22,4 +25,4 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
               10.0, unit='s'),
     ParamSpec('sensor_data_qos', 'bool', 'subscribe best effort (matches best-effort publishers too)'),
     ParamSpec('diagnostics_period', 'double', 'diagnostics publish period', 0.1, 60.0, unit='s'),
-)
+))

@@ -29,7 +29,7 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, RateMeter, StatusReport
-from leg_common.leg_config import LEG_PARAMS, LegConfig
+from leg_common.leg_config import LEG_PARAMS, leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
@@ -38,7 +38,7 @@ from .commands import CommandRejected, CommandValidator
 from .lockstep import FREE_RUN, LOCKSTEP, Handshake, Pacer
 from .parameters import BRIDGE_PARAMS, CONFIG_FILES, NODE_NAME, SIM_PARAMS
 from .rig import DropRig, RigSample
-from .sim_config import SimConfig
+from .sim_config import SimConfig, sim_config
 from .urdf import RAIL_JOINT
 
 VELOCITY_TOPIC = '/leg_velocity_controller/commands'
@@ -96,10 +96,12 @@ def stamp(sim_time: float) -> Time:
 class LegSimBridge(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
-        p = declare_parameters(self, LEG_PARAMS + SIM_PARAMS + BRIDGE_PARAMS, CONFIG_FILES)
+        p = declare_parameters(self, LEG_PARAMS + SIM_PARAMS + BRIDGE_PARAMS, CONFIG_FILES,
+                               on_change=self._on_parameters_set)
         self.params = p
-        self.leg = LegConfig.from_params(p)
-        self.sim = SimConfig.from_params(p)
+        self.leg = leg_config(p)
+        self.sim = sim_config(p)
+        self._pending_sim: SimConfig | None = None
         self.mode = p['mode']
         self.command_timeout = p['command_timeout']
         self.validator = CommandValidator(self.leg.velocity_limit, self.leg.effort_limit)
@@ -169,7 +171,28 @@ class LegSimBridge(Node):
                 f'beta={self.sim.hunt_crossley_damping:g} s/m' if self.sim.contact_model == 'hunt_crossley'
                 else f'c={self.sim.contact_damping:g} N s/m'))
 
+    # -- run-time parameter sets ---------------------------------------------------------------
+    def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
+        # Drop height, noise and seed: taken at the next ~/drop or ~/reset (which re-seed the noise),
+        # so a trial in flight keeps the stream it started with.
+        self._pending_sim = sim_config(values)
+        self.get_logger().info(f'{", ".join(names)}: applied at the next ~/drop or ~/reset')
+
+    def _apply_pending_sim(self) -> None:
+        if self._pending_sim is None:
+            return
+        self.sim, self._pending_sim = self._pending_sim, None
+        self.rig.set_live_config(self.sim)
+        self._set_imu_covariance()
+
     # -- messages -----------------------------------------------------------------------------
+    def _set_imu_covariance(self) -> None:
+        accel_var, gyro_var = self.sim.accel_noise ** 2, self.sim.gyro_noise ** 2
+        self._imu_msg.linear_acceleration_covariance = [accel_var, 0., 0., 0., accel_var, 0., 0., 0.,
+                                                        accel_var]
+        self._imu_msg.angular_velocity_covariance = [gyro_var, 0., 0., 0., gyro_var, 0., 0., 0.,
+                                                     gyro_var]
+
     def _prepare_messages(self) -> None:
         self._clock_msg = ClockMessage()
         self._joint_msg = JointState()
@@ -177,11 +200,7 @@ class LegSimBridge(Node):
         self._imu_msg = Imu()
         self._imu_msg.header.frame_id = self._imu_frame
         self._imu_msg.orientation.w = 1.0         # the hip block only translates on its rail
-        accel_var, gyro_var = self.sim.accel_noise ** 2, self.sim.gyro_noise ** 2
-        self._imu_msg.linear_acceleration_covariance = [accel_var, 0., 0., 0., accel_var, 0., 0., 0.,
-                                                        accel_var]
-        self._imu_msg.angular_velocity_covariance = [gyro_var, 0., 0., 0., gyro_var, 0., 0., 0.,
-                                                     gyro_var]
+        self._set_imu_covariance()
         self._voltage_msg = Float64()
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = self._world_frame
@@ -313,6 +332,7 @@ class LegSimBridge(Node):
 
     def _on_drop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock:
+            self._apply_pending_sim()
             sample = self.rig.drop()
             self._hold_until_commanded()
         response.success = True
@@ -323,6 +343,7 @@ class LegSimBridge(Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock:
+            self._apply_pending_sim()
             sample = self.rig.reset()
             self._hold_until_commanded()
         response.success = True

@@ -1,23 +1,28 @@
 """Parameters of the sim bridge (values in config/sim.yaml; ranges and units here).
 
 The rig (pure core) and the node read the same specs: ``SIM_PARAMS`` describe the physics, the model
-and the sensors (``SimConfig``); ``BRIDGE_PARAMS`` the node's hand-shake, topics and diagnostics.
+and the sensors (the flat ``SimConfig`` view, attribute = each spec's ``field``); ``BRIDGE_PARAMS``
+the node's hand-shake and diagnostics. The load-cell line and ADC range are the force sensor's own
+spec (``force_sensor_driver.parameters.CALIBRATION_PARAMS``), so driver and sim check them alike.
+``live=True`` (drop height, sensor noise and seed): settable at run time, taken at the next ~/drop
+or ~/reset; the physics, the pad and the hand-shake are read-only (they are built into the rig).
 """
 from __future__ import annotations
 
-from leg_common.param_spec import ParamSpec
+from force_sensor_driver.parameters import CALIBRATION_PARAMS
+from leg_common.param_spec import ParameterSet, ParamSpec
 
 NODE_NAME = 'leg_sim_bridge'
 CONFIG_FILES = ('leg.yaml', 'sim.yaml', 'force_sensor.yaml')
 
-SIM_PARAMS: tuple[ParamSpec, ...] = (
+SIM_PARAMS = ParameterSet((
     # physics
     ParamSpec('physics.time_step', 'double', 'physics (and sample) period', 1e-4, 0.01, unit='s'),
     ParamSpec('physics.substeps', 'integer', 'solver substeps per time step (contact resolution)',
               1, 50),
     ParamSpec('physics.solver_iterations', 'integer', 'constraint solver iterations per substep',
               5, 500),
-    ParamSpec('drop.height', 'double', 'foot height above the ground at release', 0.0, 2.0, unit='m'),
+    ParamSpec('drop.height', 'double', 'foot height above the ground at release', 0.0, 2.0, unit='m', field='drop_height', live=True),
     # model (leg geometry and masses come from leg.yaml)
     ParamSpec('model.hip_block_size', 'double_array', 'hip block box (x, y, z)', 0.01, 1.0,
               length=3, unit='m'),
@@ -31,9 +36,9 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('contact.model', 'string',
               'hunt_crossley: F = k d (1 + beta d_dot), computed by the rig (default); kelvin_voigt: '
               "PyBullet's soft contact F = k d + c d_dot (force jumps to c v at first contact)",
-              choices=('hunt_crossley', 'kelvin_voigt')),
+              choices=('hunt_crossley', 'kelvin_voigt'), field='contact_model'),
     ParamSpec('contact.stiffness', 'double', 'foot-ground contact stiffness k (both models)',
-              1e3, 1e8, unit='N/m'),
+              1e3, 1e8, unit='N/m', field='contact_stiffness'),
     ParamSpec('contact.hunt_crossley_damping', 'double',
               'Hunt-Crossley damping beta (restitution ~ 1 - 2/3 beta v)', 0.0, 100.0, unit='s/m'),
     ParamSpec('contact.tangential_stiffness', 'double',
@@ -41,7 +46,7 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('contact.tangential_damping', 'double',
               'hunt_crossley: stick damper of the foot along the ground', 0.0, 1e4, unit='N s/m'),
     ParamSpec('contact.damping', 'double', 'kelvin_voigt: contact damping c', 0.0, 1e5,
-              unit='N s/m'),
+              unit='N s/m', field='contact_damping'),
     ParamSpec('contact.lateral_friction', 'double', 'foot-ground Coulomb friction coefficient',
               0.0, 5.0),
     ParamSpec('contact.restitution', 'double', 'kelvin_voigt: foot-ground restitution', 0.0, 1.0),
@@ -51,22 +56,16 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
               length=2, unit='N m'),
     # sensors
     ParamSpec('sensors.seed', 'integer', 'noise generator seed (re-seeded at every drop/reset)',
-              0, 2**31 - 1),
+              0, 2**31 - 1, live=True),
     ParamSpec('sensors.load_cell.noise_stddev', 'double', 'load-cell voltage noise (Gaussian)',
-              0.0, 10.0, unit='V'),
+              0.0, 10.0, unit='V', field='load_cell_noise', live=True),
     ParamSpec('sensors.imu.accel_noise_stddev', 'double', 'accelerometer noise (Gaussian)',
-              0.0, 100.0, unit='m/s^2'),
+              0.0, 100.0, unit='m/s^2', field='accel_noise', live=True),
     ParamSpec('sensors.imu.gyro_noise_stddev', 'double', 'gyroscope noise (Gaussian)',
-              0.0, 100.0, unit='rad/s'),
-    # calibration and ADC (force_sensor.yaml, shared with the driver)
-    ParamSpec('calibration.gain', 'double', 'load-cell gain of Eq. 14', 1e-6, 1e9, unit='N/V'),
-    ParamSpec('calibration.offset', 'double', 'load-cell offset of Eq. 14', -1e6, 1e6, unit='N'),
-    ParamSpec('adc.min_voltage', 'double', 'ADC range, low end', -1e3, 1e3, unit='V'),
-    ParamSpec('adc.max_voltage', 'double', 'ADC range, high end', -1e3, 1e3, unit='V'),
-    ParamSpec('adc.bits', 'integer', 'ADC resolution', 1, 32),
-)
+              0.0, 100.0, unit='rad/s', field='gyro_noise', live=True),
+)) + CALIBRATION_PARAMS.read_only()   # force_sensor.yaml, shared with the driver (built into the rig)
 
-BRIDGE_PARAMS: tuple[ParamSpec, ...] = (
+BRIDGE_PARAMS = ParameterSet((
     ParamSpec('mode', 'string', 'lockstep: wait for one command per step; realtime: wall clock',
               choices=('lockstep', 'realtime')),
     ParamSpec('lockstep.timeout', 'double',
@@ -90,4 +89,4 @@ BRIDGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('imu_frame', 'string', 'frame_id of /imu'),
     ParamSpec('world_frame', 'string', 'frame_id of ground truth'),
     ParamSpec('diagnostics_period', 'double', 'diagnostics publishing period', 0.05, 60.0, unit='s'),
-)
+))

@@ -116,6 +116,12 @@ class DropRig:
         self._build()
         self.reset()
 
+    def set_live_config(self, sim: SimConfig) -> None:
+        """Take a run-time change of the live parameters (drop height, sensor noise, seed): call it
+        before ``drop``/``reset``, which re-seed the noise. Everything else is built into the rig."""
+        self.sim = sim
+        self._load_cell.noise_stddev = sim.load_cell_noise
+
     @classmethod
     def from_config(cls, override_files=(), overrides: dict | None = None, gui: bool = False):
         """A rig configured like the leg_sim_bridge node (installed config/*.yaml + overrides)."""

@@ -1,15 +1,18 @@
-"""The rig's configuration (config/sim.yaml + the shared calibration/ADC of force_sensor.yaml)."""
+"""The rig's configuration (config/sim.yaml + the shared calibration/ADC of force_sensor.yaml).
+
+``SimConfig`` is the flat, frozen view the rig takes; its attribute names are the ``field`` names of
+``parameters.SIM_PARAMS`` (``sim_config`` fills it; the spec checks every value and rule first).
+"""
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from leg_common.config import load_config
-from leg_common.leg_config import LEG_PARAMS, LegConfig
-from leg_common.param_spec import ParameterValidationError
+from leg_common.leg_config import LEG_PARAMS, LegConfig, leg_config
 
 from .parameters import CONFIG_FILES, NODE_NAME, SIM_PARAMS
 
@@ -44,38 +47,14 @@ class SimConfig:
     adc_max_voltage: float
     adc_bits: int
 
-    @classmethod
-    def from_params(cls, p: dict) -> 'SimConfig':
-        """From validated parameters (``resolve(SIM_PARAMS, ...)``)."""
-        if p['adc.min_voltage'] >= p['adc.max_voltage']:
-            raise ParameterValidationError(
-                f"parameter 'adc.min_voltage' = {p['adc.min_voltage']!r} must be below "
-                f"'adc.max_voltage' = {p['adc.max_voltage']!r}")
-        return cls(
-            time_step=p['physics.time_step'], substeps=p['physics.substeps'],
-            solver_iterations=p['physics.solver_iterations'], drop_height=p['drop.height'],
-            hip_block_size=tuple(p['model.hip_block_size']), thigh_width=p['model.thigh_width'],
-            shank_width=p['model.shank_width'], foot_radius=p['model.foot_radius'],
-            joint_damping=p['model.joint_damping'],
-            contact_model=p['contact.model'], contact_stiffness=p['contact.stiffness'],
-            hunt_crossley_damping=p['contact.hunt_crossley_damping'],
-            tangential_stiffness=p['contact.tangential_stiffness'],
-            tangential_damping=p['contact.tangential_damping'], contact_damping=p['contact.damping'],
-            lateral_friction=p['contact.lateral_friction'], restitution=p['contact.restitution'],
-            max_torque=np.array(p['motors.max_torque'], float), seed=p['sensors.seed'],
-            load_cell_noise=p['sensors.load_cell.noise_stddev'],
-            accel_noise=p['sensors.imu.accel_noise_stddev'],
-            gyro_noise=p['sensors.imu.gyro_noise_stddev'],
-            calibration_gain=p['calibration.gain'], calibration_offset=p['calibration.offset'],
-            adc_min_voltage=p['adc.min_voltage'], adc_max_voltage=p['adc.max_voltage'],
-            adc_bits=p['adc.bits'])
+
+def sim_config(values: Mapping[str, Any]) -> SimConfig:
+    """The rig's configuration from resolved values (extra keys ignored)."""
+    return SIM_PARAMS.view(SIM_PARAMS.resolve(values), SimConfig)
 
 
 def load_rig_config(override_files: Sequence[str | os.PathLike] = (),
                     overrides: dict | None = None) -> tuple[LegConfig, SimConfig]:
     """LegConfig and SimConfig as the leg_sim_bridge node sees them (installed config + overrides)."""
-    leg = LegConfig.from_params(load_config(LEG_PARAMS, NODE_NAME, CONFIG_FILES, override_files,
-                                            overrides))
-    sim = SimConfig.from_params(load_config(SIM_PARAMS, NODE_NAME, CONFIG_FILES, override_files,
-                                            overrides))
-    return leg, sim
+    values = load_config(LEG_PARAMS + SIM_PARAMS, NODE_NAME, CONFIG_FILES, override_files, overrides)
+    return leg_config(values), sim_config(values)
