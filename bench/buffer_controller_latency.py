@@ -65,7 +65,8 @@ def stats(values_ms) -> dict:
 
 
 def measure(command, env, log_dir, seconds, name):
-    from leg_common.testing import NodeProcess, clean_shared_memory, wait_until
+    from leg_common.processes import NodeProcess, clean_shared_memory
+    from leg_common.testing import wait_until
     node = NodeProcess(command, env, os.path.join(log_dir, name.replace(' ', '_') + '.log'))
     import rclpy
     from geometry_msgs.msg import WrenchStamped
@@ -155,7 +156,7 @@ def main() -> None:
     args = parser.parse_args()
     reexec_in_netns()
 
-    from leg_common.testing import ros_env
+    from leg_common.processes import ros_env
 
     log_dir = tempfile.mkdtemp(prefix='buffer_controller_latency_')
     env = ros_env(args.domain, log_dir)

@@ -94,7 +94,8 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_p
     from std_srvs.srv import Trigger
 
     from can_motor_driver.protocols import mit
-    from leg_common.testing import NodeProcess, clean_shared_memory, wait_until
+    from leg_common.processes import NodeProcess, clean_shared_memory
+    from leg_common.testing import wait_until
 
     bus = ['-p', 'bus.interface{0}udp_multicast', '-p', f'bus.channel{{0}}{GROUP}', '-p', f'bus.port{{0}}{PORT}']
     tap = Tap()
@@ -233,7 +234,7 @@ def main() -> int:
     args = parser.parse_args()
     if not isolated():
         reexec_in_netns()
-    from leg_common.testing import ros_env
+    from leg_common.processes import ros_env
 
     log_dir = Path(tempfile.mkdtemp(prefix='can_bench_'))
     env = ros_env(int(os.environ.get('ROS_DOMAIN_ID', '130')), log_dir)

@@ -217,7 +217,7 @@ def busy_loops(n: int):
 
 def measure(label: str, work: str, seconds: float, domain: int, *, sensor_data=False, executor='single',
             layout='separate', netns: Namespaces | None = None, load=0, echo=False, params=()) -> dict:
-    from leg_common.testing import NodeProcess, clean_shared_memory, ros_env
+    from leg_common.processes import NodeProcess, clean_shared_memory, ros_env
 
     env = ros_env(domain, os.path.join(work, 'ros'))
     ros_args = ['--ros-args', '-p', f'sensor_data_qos:={str(sensor_data).lower()}']

@@ -41,7 +41,8 @@ from reliability_harness import FaultTrial  # noqa: E402
 
 from leg_common.config import load_config  # noqa: E402
 from leg_common.leg_config import LEG_PARAMS, LegConfig  # noqa: E402
-from leg_common.testing import NodeProcess, clean_shared_memory, next_domain_id, ros_env, wait_until  # noqa: E402
+from leg_common.processes import NodeProcess, clean_shared_memory, ros_env  # noqa: E402
+from leg_common.testing import next_domain_id, wait_until  # noqa: E402
 from leg_drop_trials.faults import (SENSOR_FAULTS, Fault, commands_over_limits, max_command_step,  # noqa: E402
                                     standstill_time)
 

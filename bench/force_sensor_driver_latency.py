@@ -31,7 +31,8 @@ from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
 from leg_common.qos import stream_qos  # noqa: E402
-from leg_common.testing import NodeProcess, next_domain_id, ros_env, wait_until  # noqa: E402
+from leg_common.processes import NodeProcess, ros_env  # noqa: E402
+from leg_common.testing import next_domain_id, wait_until  # noqa: E402
 
 GAIN, OFFSET = 67.3999, 4.0161
 STEP_V = 1e-4

@@ -92,7 +92,7 @@ def run_echo(role: str, stats_path: str, sensor_data: bool) -> None:
 
 # -- the measurement ----------------------------------------------------------------------------
 def env_for(domain: int, log_dir: Path) -> dict:
-    from leg_common.testing import ros_env
+    from leg_common.processes import ros_env
     return ros_env(domain, log_dir)
 
 

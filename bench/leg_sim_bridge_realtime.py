@@ -47,7 +47,7 @@ def measure(label: str, with_loop: bool, domain: int, duration: float, warmup: f
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    from leg_common.testing import ros_env
+    from leg_common.processes import ros_env
 
     log_dir = work / f'phase{domain}'
     log_dir.mkdir()

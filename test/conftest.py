@@ -1,4 +1,4 @@
-"""Fixtures for tests that run real node processes (see leg_common.testing)."""
+"""Fixtures for tests that run real node processes (see leg_common.processes)."""
 from __future__ import annotations
 
 import os
@@ -6,7 +6,8 @@ import signal
 
 import pytest
 
-from leg_common.testing import NodeProcess, clean_shared_memory, next_domain_id, ros_env
+from leg_common.processes import NodeProcess, clean_shared_memory, ros_env
+from leg_common.testing import next_domain_id
 
 
 @pytest.fixture

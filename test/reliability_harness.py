@@ -22,7 +22,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from leg_common.testing import NodeProcess, clean_shared_memory, ros_env
+from leg_common.processes import NodeProcess, clean_shared_memory, ros_env
 
 from leg_drop_trials.faults import FORCE, VOLTAGE, Fault
 

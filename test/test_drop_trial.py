@@ -25,7 +25,8 @@ def is_commit_of_this_repo(revision: str) -> bool:
 
 @pytest.fixture(scope='module')
 def node_run(tmp_path_factory):
-    from leg_common.testing import clean_shared_memory, next_domain_id, ros_env
+    from leg_common.processes import clean_shared_memory, ros_env
+    from leg_common.testing import next_domain_id
 
     folder = tmp_path_factory.mktemp('drop_trial')
     domain = next_domain_id()

@@ -6,18 +6,17 @@ the trial recorder, on the wall clock. With a full ROS 2 install:
     ros2 service call /can_motor_driver/enable std_srvs/srv/Trigger
     ros2 service call /buffer_controller/arm std_srvs/srv/Trigger   # or let the free fall arm it
 
-The bag (trials/<UTC>_<strategy>_<height>mm) has no /sim ground truth; ``trial_report BAG`` analyses it
-from /foot_force and the joint states. ``emulate:=true`` adds can_motor_emulator for a dry run.
+The nodes and their trial parameters come from ``leg_drop_trials.trial_nodes.ROBOT_NODES``. The bag
+(trials/<UTC>_<strategy>_<height>mm) has no /sim ground truth; ``trial_report BAG`` analyses it from
+/foot_force and the joint states. ``emulate:=true`` adds can_motor_emulator for a dry run.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition, UnlessCondition
+from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
-ROBOT_TOPICS = ['/foot_load_cell/voltage', '/foot_force', '/joint_states', '/imu',
-                '/leg_velocity_controller/commands', '/leg_effort_controller/commands',
-                '/buffer_controller/phase', '/buffer_controller/plan', '/diagnostics']
+from leg_drop_trials.trial_nodes import ROBOT_EMULATOR, ROBOT_NODES
 
 
 def generate_launch_description():
@@ -26,13 +25,14 @@ def generate_launch_description():
     params_file = LaunchConfiguration('params_file')
     has_file = PythonExpression(["'", params_file, "' != ''"])
 
-    def node(package, executable, parameters, condition=None):
+    def node(entry, condition=None):
         with_file = IfCondition(PythonExpression([has_file, ' and ', condition or 'True']))
         without = IfCondition(PythonExpression(['not ', has_file, ' and ', condition or 'True']))
+        parameters = entry.parameters(strategy, height)
         return [
-            Node(package=package, executable=executable, name=executable, output='screen',
+            Node(package=entry.package, executable=entry.executable, name=entry.executable, output='screen',
                  parameters=[params_file, parameters], condition=with_file),
-            Node(package=package, executable=executable, name=executable, output='screen',
+            Node(package=entry.package, executable=entry.executable, name=entry.executable, output='screen',
                  parameters=[parameters], condition=without),
         ]
 
@@ -42,12 +42,6 @@ def generate_launch_description():
         DeclareLaunchArgument('drop_height', default_value='0.1', description='[m] (metadata, fallback speed)'),
         DeclareLaunchArgument('params_file', default_value='', description='params file overriding config/'),
         DeclareLaunchArgument('emulate', default_value='false', description='also run can_motor_emulator'),
-        *node('leg_drop_trials', 'trial_recorder', {
-            'topics': ROBOT_TOPICS, 'trial.strategy': strategy, 'trial.drop_height': height}),
-        *node('force_sensor_driver', 'force_sensor_driver', {}),
-        *node('leg_buffer_control', 'buffer_controller', {
-            'strategy': strategy, 'touchdown.drop_height': height}),
-        *node('can_motor_driver', 'can_motor_driver', {}),
-        *node('can_motor_driver', 'can_motor_emulator', {}, condition=PythonExpression(["'", emulate,
-                                                                                          "' == 'true'"])),
+        *(n for entry in ROBOT_NODES for n in node(entry)),
+        *node(ROBOT_EMULATOR, condition=PythonExpression(["'", emulate, "' == 'true'"])),
     ])

@@ -3,14 +3,18 @@
     ros2 launch leg_drop_trials sim_trial.launch.py strategy:=vmc drop_height:=0.15 params_file:=my_rig.yaml
     ros2 service call /leg_sim_bridge/drop std_srvs/srv/Trigger     # release the leg; Ctrl-C closes the bag
 
-Every node reads its defaults from the installed config/*.yaml; ``params_file`` (same format) overrides
-any rig, sensor or controller value. ``drop_trial`` does the same without ros2 launch and analyses the bag.
+The nodes, their order and their trial parameters come from ``leg_drop_trials.trial_nodes`` (the table
+drop_trial's supervisor and the in-process path use). Every node reads its defaults from the installed
+config/*.yaml; ``params_file`` (same format) overrides any rig, sensor or controller value.
+``drop_trial`` does the same without ros2 launch and analyses the bag.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+
+from leg_drop_trials.trial_nodes import SIM_TRIAL_NODES
 
 
 def generate_launch_description():
@@ -20,12 +24,14 @@ def generate_launch_description():
     output_dir = LaunchConfiguration('output_dir')
     has_file = PythonExpression(["'", params_file, "' != ''"])
 
-    def node(package, executable, parameters):
+    def node(entry):
         """The node twice, with and without the user's params file (launch cannot add it optionally)."""
+        parameters = entry.parameters(strategy, height, {'output_dir': output_dir}
+                                      if entry.executable == 'trial_recorder' else None)
         return [
-            Node(package=package, executable=executable, name=executable, output='screen',
+            Node(package=entry.package, executable=entry.executable, name=entry.executable, output='screen',
                  parameters=[params_file, parameters], condition=IfCondition(has_file)),
-            Node(package=package, executable=executable, name=executable, output='screen',
+            Node(package=entry.package, executable=entry.executable, name=entry.executable, output='screen',
                  parameters=[parameters], condition=UnlessCondition(has_file)),
         ]
 
@@ -35,11 +41,5 @@ def generate_launch_description():
         DeclareLaunchArgument('drop_height', default_value='0.1', description='[m]'),
         DeclareLaunchArgument('params_file', default_value='', description='params file overriding config/'),
         DeclareLaunchArgument('output_dir', default_value='trials', description='bag folder parent'),
-        *node('leg_drop_trials', 'trial_recorder', {
-            'use_sim_time': True, 'output_dir': output_dir, 'trial.strategy': strategy,
-            'trial.drop_height': height}),
-        *node('force_sensor_driver', 'force_sensor_driver', {'use_sim_time': True}),
-        *node('leg_buffer_control', 'buffer_controller', {
-            'use_sim_time': True, 'strategy': strategy, 'touchdown.drop_height': height}),
-        *node('leg_sim_bridge', 'leg_sim_bridge', {'drop.height': height}),
+        *(n for entry in SIM_TRIAL_NODES for n in node(entry)),
     ])

@@ -1,72 +1,46 @@
 """drop_trial: the main job. A simulated drop per strategy and height, recorded, analysed, reported.
 
-For every trial it starts leg_sim_bridge, force_sensor_driver, buffer_controller and trial_recorder as
-separate processes (as a launch file would; each trial on a ROS_DOMAIN_ID of its own, so trials can run
-side by side), waits until every node is connected, resets the controller, drops the leg, runs until
-``--duration`` of sim time after the release, stops the nodes (recorder last: it drains and closes the
-bag), then analyses the bags and writes report.md, summary.json and the figures into the run folder.
-``--mode inprocess`` (default for sweeps over several heights) runs the same cores without DDS.
+For every trial a ``TrialSupervisor`` starts the node set of ``trial_nodes`` (leg_sim_bridge,
+force_sensor_driver, buffer_controller, trial_recorder) as separate processes, as a launch file would,
+each trial on a ROS_DOMAIN_ID of its own that no other run on this machine holds (a lock per domain id),
+so trials and runs can go side by side. It drops the leg, runs ``--duration`` of sim time after the
+release, stops the nodes (recorder last: it drains and closes the bag), then analyses the bags and writes
+report.md, summary.json and the figures into the run folder. ``--mode inprocess`` (default for sweeps
+over several heights) runs the same cores without DDS.
+
+SIGINT / SIGTERM stop the run at once: queued trials are cancelled, running ones stopped (their bags
+closed and set aside in ``interrupted/``), the report is written for the finished trials and the exit
+code is 130 / 143; a second signal kills every node process at once.
 """
 from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
 import os
 import queue
-import re
 import signal
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
 from leg_common.param_spec import ParameterValidationError
 from leg_common.params_file import ParamsFileError
+from leg_common.processes import (MAX_DOMAIN_ID, NoFreeDomain, clean_shared_memory, discovery_profile,
+                                  kill_all, lease_domains)
 
 from .analysis import analyse, compare_to_none
-from .inprocess import TRIAL_DURATION, controller_overrides, run_trial, sim_overrides
-from .naming import trial_name
+from .inprocess import TRIAL_DURATION, run_trial
 from .report import format_table, write_report
+from .supervisor import (LockstepLost, RunStop, TrialFailed, TrialInterrupted, TrialSpec, TrialSupervisor,
+                         is_disk_full, resolved_parameters)
 from .trial_metadata import git_revision
 
 DEFAULT_STRATEGIES = ('none', 'velocity_planning', 'vmc', 'sigmoid', 'min_peak_force')
 DEFAULT_HEIGHTS_MM = (100.0,)
-# (topic, node that must subscribe to it) before a drop: the control loop and the recorder are wired.
-LOOP_SUBSCRIPTIONS = (
-    ('/foot_load_cell/voltage', 'force_sensor_driver'), ('/foot_force', 'buffer_controller'),
-    ('/joint_states', 'buffer_controller'), ('/imu', 'buffer_controller'),
-    ('/leg_velocity_controller/commands', 'leg_sim_bridge'),
-    ('/leg_effort_controller/commands', 'leg_sim_bridge'))
-RECORDED = ('/clock', '/foot_load_cell/voltage', '/foot_force', '/joint_states', '/imu',
-            '/leg_velocity_controller/commands', '/leg_effort_controller/commands',
-            '/buffer_controller/phase', '/buffer_controller/plan', '/sim/foot_contact_wrench',
-            '/sim/hip_odometry')
-READY_TIMEOUT = 60.0       # [s wall] start-up of the four processes and discovery
-RESYNC_QUIET = 0.25        # [s wall] bridge: quiet before (re-)entering lockstep (see run_node_trial)
-SETTLE_SIM_TIME = 0.05     # [s sim] standing in lockstep after the controller reset, before the drop
-
-
-@dataclass(frozen=True)
-class TrialSpec:
-    index: int
-    strategy: str
-    drop_height: float             # [m]
-    params_files: tuple[str, ...]
-    duration: float
-
-    @property
-    def label(self) -> str:
-        return f'{self.strategy} {self.drop_height * 1000:.0f} mm'
-
-
-class TrialFailed(RuntimeError):
-    pass
-
-
-class LockstepLost(TrialFailed):
-    """The machine stalled a node: the trial ran partly on the wall clock (retried once)."""
+# Domains a run takes by default: tests take 1..100 (leg_common.testing), runs the rest.
+DEFAULT_DOMAINS = range(101, MAX_DOMAIN_ID + 1)
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 class Progress:
@@ -83,199 +57,74 @@ class Progress:
             print(f'{time.monotonic() - self.start:6.1f} s {prefix} {message}', flush=True)
 
 
-def resolved_parameters(strategy: str, drop_height: float, params_files) -> dict:
-    """Every rig/sensor/controller value of the trial as the nodes will see it (validated here first)."""
-    from force_sensor_driver.parameters import CALIBRATION_PARAMS
-    from force_sensor_driver.parameters import CONFIG_FILES as SENSOR_FILES
-    from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS
-    from leg_buffer_control.parameters import CONFIG_FILES as CONTROLLER_FILES
-    from leg_common.config import load_config
-    from leg_common.leg_config import LEG_PARAMS
-    from leg_sim_bridge.parameters import CONFIG_FILES as SIM_FILES
-    from leg_sim_bridge.parameters import SIM_PARAMS
+def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress: Progress,
+                    stop: RunStop) -> tuple[dict, list[str]]:
+    """Every spec through a TrialSupervisor, ``jobs`` side by side, one leased domain each."""
+    results: dict[int, str] = {}
+    failures: list[str] = []
+    free = queue.Queue()
+    for domain in domains:
+        free.put(domain)
 
-    return {
-        'strategy': strategy, 'drop_height': drop_height, 'params_files': list(params_files),
-        'leg': load_config(LEG_PARAMS, 'leg_sim_bridge', SIM_FILES, params_files),
-        'sim': load_config(SIM_PARAMS, 'leg_sim_bridge', SIM_FILES, params_files, sim_overrides(drop_height)),
-        'force_sensor': load_config(CALIBRATION_PARAMS, 'force_sensor_driver', SENSOR_FILES, params_files),
-        'buffer_controller': load_config(BUFFER_CONTROLLER_PARAMS, 'buffer_controller', CONTROLLER_FILES,
-                                         params_files, controller_overrides(strategy, drop_height)),
-    }
+    def set_aside(bag, folder: str) -> str | None:
+        if bag and os.path.isdir(bag):
+            target = os.path.join(run_dir, folder)
+            os.makedirs(target, exist_ok=True)
+            os.rename(bag, os.path.join(target, os.path.basename(bag)))
+            return target
+        return None
 
+    def one(spec):
+        if stop.is_set():
+            raise TrialInterrupted(stop.reason)
+        domain = free.get()
+        try:
+            progress(spec, f'starting nodes on ROS_DOMAIN_ID {domain}')
+            supervisor = TrialSupervisor(spec, run_dir, domain, progress, stop)
+            try:
+                return supervisor.run()
+            except LockstepLost as error:
+                folder = set_aside(error.bag, 'invalid')
+                progress(spec, f'{error}: running it again (bag moved to {folder})')
+                return TrialSupervisor(spec, run_dir, domain, progress, stop).run()
+            except TrialInterrupted:
+                set_aside(supervisor.bag, 'interrupted')
+                raise
+            except TrialFailed as error:
+                set_aside(error.bag, 'invalid')
+                raise
+            except OSError as error:
+                if is_disk_full(error):
+                    stop.set(f'disk full: {error}')
+                    raise TrialFailed(f'no space left on the device: {error}') from error
+                raise
+        finally:
+            free.put(domain)
 
-# --- one trial through the full node set ---------------------------------------------------------
-def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Progress) -> str:
-    """Run one trial through the four node processes; returns the bag folder."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.signals import SignalHandlerOptions
-    from rosgraph_msgs.msg import Clock
-    from std_srvs.srv import Trigger
-
-    from leg_common.testing import NodeProcess, ros_env
-
-    name = trial_name(spec.strategy, spec.drop_height)
-    bag = os.path.join(run_dir, name)
-    logs = os.path.join(run_dir, 'logs', name)
-    os.makedirs(logs, exist_ok=True)
-    metadata_file = os.path.join(logs, 'trial_parameters.json')
-    with open(metadata_file, 'w', encoding='utf-8') as stream:
-        json.dump(resolved_parameters(spec.strategy, spec.drop_height, spec.params_files), stream, indent=1)
-    env = ros_env(domain_id, os.path.join(logs, 'ros'))
-    files = [arg for path in spec.params_files for arg in ('--params-file', path)]
-    height = repr(float(spec.drop_height))
-    commands = {
-        'leg_sim_bridge': ['leg_sim_bridge', '--ros-args', *files, '-p', f'drop.height:={height}',
-                           '-p', f'lockstep.resync_quiet:={RESYNC_QUIET!r}', '-p', 'diagnostics_period:=0.2'],
-        'force_sensor_driver': ['force_sensor_driver', '--ros-args', *files, '-p', 'use_sim_time:=true'],
-        'buffer_controller': ['buffer_controller', '--ros-args', *files, '-p', 'use_sim_time:=true',
-                              '-p', f'strategy:={spec.strategy}', '-p', f'touchdown.drop_height:={height}'],
-        'trial_recorder': ['trial_recorder', '--ros-args', '-p', 'use_sim_time:=true',
-                           '-p', f'bag_path:={bag}', '-p', f'trial.strategy:={spec.strategy}',
-                           '-p', f'trial.drop_height:={height}', '-p', f'trial.metadata_file:={metadata_file}'],
-    }
-    processes: dict[str, NodeProcess] = {}
-    context = rclpy.Context()
-    rclpy.init(args=[], context=context, domain_id=domain_id,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
-        # The recorder, driver and controller first; the bridge once they listen. The bridge free-runs
-        # until the loop answers, and every free-run sample still queued in the driver/controller after
-        # it re-enters lockstep would leave one more command in flight for the rest of the run (commands
-        # applied steps late): keep that phase short and give it a generous quiet period to drain.
-        for key in ('trial_recorder', 'force_sensor_driver', 'buffer_controller'):
-            processes[key] = NodeProcess(commands[key], env, os.path.join(logs, f'{key}.log'))
-        node = rclpy.create_node(f'drop_trial_{spec.index}', context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        clock = {'t': None}
-
-        def on_clock(message):
-            clock['t'] = message.clock.sec + message.clock.nanosec * 1e-9
-        node.create_subscription(Clock, '/clock', on_clock,
-                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        bridge = {'state': None, 'free_run_entries': None, 'reports': 0}
-
-        def on_diagnostics(message):
-            for status in message.status:
-                if status.name == 'leg_sim_bridge: physics':
-                    values = {kv.key: kv.value for kv in status.values}
-                    bridge.update(state=values.get('state'), free_run_entries=values.get('free_run_entries'),
-                                  reports=bridge['reports'] + 1)
-        node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
-        drop = node.create_client(Trigger, '/leg_sim_bridge/drop')
-        reset = node.create_client(Trigger, '/buffer_controller/reset')
-
-        def check_alive():
-            for key, process in processes.items():
-                if process.poll() is not None:
-                    raise TrialFailed(f'{key} exited with code {process.poll()}:\n'
-                                      + _tail(process.output()))
-
-        def wait(predicate, timeout, what):
-            deadline = time.monotonic() + timeout
-            while time.monotonic() < deadline:
-                check_alive()
-                if predicate():
-                    return
-                executor.spin_once(timeout_sec=0.02)
-            raise TrialFailed(f'timed out after {timeout:g} s waiting for {what}')
-
-        def call(client, what):
-            future = client.call_async(Trigger.Request())
-            wait(future.done, 30.0, what)
-            response = future.result()
-            if not response.success:
-                raise TrialFailed(f'{what} refused: {response.message}')
-            return response.message
-
-        started = time.monotonic()
-        wait(lambda: _listening(node), READY_TIMEOUT, 'the driver, controller and recorder to start')
-        processes['leg_sim_bridge'] = NodeProcess(commands['leg_sim_bridge'], env,
-                                                  os.path.join(logs, 'leg_sim_bridge.log'))
-        wait(lambda: _wired(node) and drop.service_is_ready() and reset.service_is_ready(),
-             READY_TIMEOUT, 'the nodes to connect')
-        progress(spec, f'nodes connected ({time.monotonic() - started:.1f} s)')
-        wait(lambda: clock['t'] is not None, 30.0, '/clock')
-
-        def in_lockstep(after_reports: int):
-            return lambda: bridge['reports'] > after_reports and bridge['state'] == 'lockstep'
-        # The bridge free-runs until the loop answers, then waits for quiet: drop only in lockstep.
-        wait(in_lockstep(0), READY_TIMEOUT, 'the sim bridge to run in lockstep')
-        call(reset, 'buffer_controller reset')
-        settle_from = clock['t']
-        wait(lambda: clock['t'] >= settle_from + SETTLE_SIM_TIME, 30.0, 'lockstep steps after the reset')
-        wait(in_lockstep(bridge['reports']), 30.0, 'a lockstep report from the sim bridge')
-        free_runs = bridge['free_run_entries']
-        message = call(drop, 'leg_sim_bridge drop')
-        match = re.search(r't=([0-9.]+)', message)
-        released = float(match.group(1)) if match else clock['t']
-        end = released + spec.duration
-        progress(spec, f'dropped: {message}')
-        running = time.monotonic()
-        reported = [0.0]
-
-        def done():
-            fraction = (clock['t'] - released) / spec.duration
-            if fraction - reported[0] >= 0.5 and fraction < 1.0:
-                reported[0] = fraction
-                progress(spec, f'{fraction:.0%} (sim {clock["t"]:.3f} s)')
-            return clock['t'] >= end
-        wait(done, 60.0 + 100.0 * spec.duration, f'sim time {end:.3f} s')
-        progress(spec, f'{spec.duration:g} s of sim time in {time.monotonic() - running:.1f} s wall')
-        wait(in_lockstep(bridge['reports']), 30.0, 'a report from the sim bridge after the trial')
-        if bridge['free_run_entries'] != free_runs:
-            lost = LockstepLost('the sim bridge left lockstep during the trial (a node stalled for more '
-                                'than lockstep.timeout); the trial is not valid')
-            lost.bag = bag
-            raise lost
-    finally:
-        if node is not None:
-            node.destroy_node()
-        context.try_shutdown()
-        _stop(processes)
-    if processes['trial_recorder'].process.returncode != 0 or not os.path.isfile(
-            os.path.join(bag, 'metadata.yaml')):
-        raise TrialFailed('the recorder did not close its bag cleanly:\n'
-                          + _tail(processes['trial_recorder'].output()))
-    return bag
-
-
-def _listening(node) -> bool:
-    """Driver, controller and recorder are up with their subscriptions (before the bridge starts)."""
-    for topic, subscriber in LOOP_SUBSCRIPTIONS[:4] + (('/clock', 'trial_recorder'),):
-        if not any(i.node_name == subscriber for i in node.get_subscriptions_info_by_topic(topic)):
-            return False
-    return True
-
-
-def _wired(node) -> bool:
-    for topic, subscriber in LOOP_SUBSCRIPTIONS:
-        if not any(i.node_name == subscriber for i in node.get_subscriptions_info_by_topic(topic)):
-            return False
-    for topic in RECORDED:
-        if not any(i.node_name == 'trial_recorder' for i in node.get_subscriptions_info_by_topic(topic)):
-            return False
-    return True
-
-
-def _stop(processes) -> None:
-    """The loop first (the bridge stops stepping), the recorder last (it drains what it was sent)."""
-    loop = [p for key, p in processes.items() if key != 'trial_recorder']
-    for process in loop:
-        process.send(signal.SIGINT)
-    for process in loop:
-        process.stop(signal.SIGINT, timeout=10.0)
-    if 'trial_recorder' in processes:
-        processes['trial_recorder'].stop(signal.SIGINT, timeout=30.0)
-
-
-def _tail(text: str, lines: int = 15) -> str:
-    return '\n'.join('    ' + line for line in text.strip().splitlines()[-lines:])
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(one, spec): spec for spec in specs}
+        pending = set(futures)
+        cancelled = False
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            if stop.is_set() and not cancelled:
+                cancelled = True
+                queued = sum(f.cancel() for f in pending)
+                progress(None, f'stopping ({stop.reason}): {queued} queued trials cancelled, '
+                               'running nodes stopped')
+            for future in done:
+                spec = futures[future]
+                if future.cancelled():
+                    continue
+                try:
+                    results[spec.index] = future.result()
+                    progress(spec, f'bag: {results[spec.index]}')
+                except TrialInterrupted:
+                    progress(spec, 'interrupted: nodes stopped, bag closed (not reported)')
+                except TrialFailed as error:
+                    failures.append(f'{spec.label}: {error}')
+                    progress(spec, f'FAILED: {error}')
+    return results, failures
 
 
 # --- the run ---------------------------------------------------------------------------------------
@@ -284,7 +133,7 @@ def parse_args(argv):
     parser.add_argument('--strategies', default=','.join(DEFAULT_STRATEGIES),
                         help=f'comma-separated (default {",".join(DEFAULT_STRATEGIES)})')
     parser.add_argument('--heights', default=','.join(f'{h:g}' for h in DEFAULT_HEIGHTS_MM),
-                        help='drop heights in mm, comma-separated (default 100)')
+                        help='drop heights in mm, comma-separated, 0..2000 (default 100)')
     parser.add_argument('--params-file', action='append', default=[],
                         help='params file (config/ format) overriding rig, sensor or controller values; '
                              'repeatable, later files win')
@@ -294,10 +143,12 @@ def parse_args(argv):
                              'for sweeps')
     parser.add_argument('--duration', type=float, default=TRIAL_DURATION,
                         help=f'sim time recorded after the release [s] (default {TRIAL_DURATION:g})')
-    parser.add_argument('--jobs', type=int, default=3, help='trials run side by side (nodes mode)')
+    parser.add_argument('--jobs', type=int, default=3, help='trials run side by side (nodes mode), >= 1')
     parser.add_argument('--output', default='trials', help='parent folder of the run folder (default trials/)')
-    parser.add_argument('--domain-base', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '42')),
-                        help='ROS_DOMAIN_ID of the first parallel trial (default $ROS_DOMAIN_ID)')
+    parser.add_argument('--domain-base', type=int, default=None,
+                        help=f'first ROS_DOMAIN_ID to try (0..{MAX_DOMAIN_ID}); the run takes the first '
+                             f'--jobs ids from there that no other run holds (default: from '
+                             f'{DEFAULT_DOMAINS[0]})')
     args = parser.parse_args(argv)
     try:
         args.strategy_list = [s.strip() for s in args.strategies.split(',') if s.strip()]
@@ -310,7 +161,10 @@ def parse_args(argv):
         parser.error('drop heights must be within 0..2000 mm')
     if not 0.1 <= args.duration <= 30.0:
         parser.error('--duration must be within 0.1..30 s')
-    args.jobs = max(1, args.jobs)
+    if args.jobs < 1:
+        parser.error(f'--jobs must be at least 1 (got {args.jobs})')
+    if args.domain_base is not None and not 0 <= args.domain_base <= MAX_DOMAIN_ID:
+        parser.error(f'--domain-base must be within 0..{MAX_DOMAIN_ID} (Fast DDS ports; got {args.domain_base})')
     for path in args.params_file:
         if not os.path.isfile(path):
             parser.error(f'--params-file {path}: no such file')
@@ -320,9 +174,28 @@ def parse_args(argv):
     return args
 
 
+def install_stop_handlers(stop: RunStop, progress: Progress) -> None:
+    """First SIGINT/SIGTERM: stop the run (trials end, nodes stop in order, bags close). Second: kill
+    every node process at once (never leave one running)."""
+    def on_signal(signum, frame):
+        if not stop.is_set():
+            stop.set(f'{signal.Signals(signum).name} received', signum)
+            return
+        killed = kill_all()
+        progress(None, f'{signal.Signals(signum).name} again: killed {killed} node processes')
+        if stop.signal is None:
+            stop.signal = signum
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, on_signal)
+
+
+def fail(message: str, code: int = 1):
+    print(f'drop_trial: {message}', file=sys.stderr, flush=True)
+    sys.exit(code)
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    from leg_common.testing import discovery_profile
     # This process and the nodes it starts: faster DDS discovery (config/dds/fastdds_discovery.xml).
     profile = discovery_profile()
     if profile:
@@ -339,60 +212,65 @@ def main(argv: list[str] | None = None) -> None:
         for height in args.height_list:
             resolved_parameters(args.strategy_list[0], height, args.params_file)
     except (ParameterValidationError, ParamsFileError) as error:
-        print(f'drop_trial: {error}', file=sys.stderr)
-        sys.exit(2)
+        fail(str(error), 2)
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
     run_dir = os.path.abspath(os.path.join(args.output, f'{stamp}_drop_trial'))
     try:
         os.makedirs(run_dir, exist_ok=False)
     except FileExistsError:
         # Another run started in the same second with the same --output: never mix two runs.
-        print(f'drop_trial: {run_dir} exists already; refusing to overwrite a run (start it again)',
-              file=sys.stderr)
-        sys.exit(1)
-    progress(None, f'{len(specs)} trials ({args.mode}), run folder {run_dir}')
+        fail(f'{run_dir} exists already; refusing to overwrite a run (start it again)')
+    except OSError as error:
+        fail(f'cannot create the run folder under --output {args.output}: {error.strerror} '
+             f'({error.filename})')
+    stop = RunStop()
+    install_stop_handlers(stop, progress)
+    lease = None
+    if args.mode == 'nodes':
+        candidates = range(args.domain_base, MAX_DOMAIN_ID + 1) if args.domain_base is not None \
+            else DEFAULT_DOMAINS
+        try:
+            lease = lease_domains(min(args.jobs, len(specs)), candidates)
+        except NoFreeDomain as error:
+            fail(f'{error}: other runs hold the rest (give --domain-base or fewer --jobs)')
+    domains = lease.domain_ids if lease else []
+    progress(None, f'{len(specs)} trials ({args.mode}), run folder {run_dir}'
+                   + (f', ROS_DOMAIN_IDs {", ".join(map(str, domains))}' if domains else ''))
     started = time.monotonic()
-    results: dict[int, object] = {}
-    failures: list[str] = []
     try:
         if args.mode == 'nodes':
-            domains = queue.Queue()   # one domain per worker: trials side by side never share one
-            for k in range(args.jobs):
-                domains.put((args.domain_base + k) % 233)
-
-            def one(spec):
-                domain = domains.get()
-                try:
-                    progress(spec, f'starting nodes on ROS_DOMAIN_ID {domain}')
-                    try:
-                        return run_node_trial(spec, run_dir, domain, progress)
-                    except LockstepLost as error:
-                        invalid = os.path.join(run_dir, 'invalid')
-                        os.makedirs(invalid, exist_ok=True)
-                        if os.path.isdir(error.bag):
-                            os.rename(error.bag, os.path.join(invalid, os.path.basename(error.bag)))
-                        progress(spec, f'{error}: running it again (bag moved to {invalid})')
-                        return run_node_trial(spec, run_dir, domain, progress)
-                finally:
-                    domains.put(domain)
-            with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-                futures = {spec.index: pool.submit(one, spec) for spec in specs}
-                for spec in specs:
-                    try:
-                        results[spec.index] = futures[spec.index].result()
-                        progress(spec, f'bag: {results[spec.index]}')
-                    except TrialFailed as error:
-                        failures.append(f'{spec.label}: {error}')
-                        progress(spec, f'FAILED: {error}')
+            results, failures = run_node_trials(specs, run_dir, domains, min(args.jobs, len(specs)),
+                                                progress, stop)
         else:
+            results, failures = {}, []
             for spec in specs:
+                if stop.is_set():
+                    break
                 results[spec.index] = run_trial(spec.strategy, spec.drop_height, spec.params_files,
                                                 spec.duration)
                 progress(spec, 'done (in-process)')
-    except KeyboardInterrupt:
-        progress(None, 'interrupted: nodes stopped, bags closed')
-        sys.exit(130)
+    finally:
+        if lease is not None:
+            clean_shared_memory()      # segments a killed node left (only ones no live process holds)
+            lease.release()
     wall = time.monotonic() - started
+    code = 0
+    if stop.is_set():
+        progress(None, f'stopped: {stop.reason}; {len(results)} of {len(specs)} trials finished')
+        code = EXIT_SIGNAL.get(stop.signal, 1)
+    try:
+        report(args, argv, specs, results, failures, wall, run_dir, progress)
+    except OSError as error:
+        fail(f'cannot write the report into {run_dir}: {error.strerror} ({error.filename})')
+    if failures:
+        print('failed trials:\n' + '\n'.join(failures), file=sys.stderr)
+        code = code or 1
+    if stop.is_set() and stop.signal is None:
+        print(f'drop_trial: the run stopped early: {stop.reason}', file=sys.stderr)
+    sys.exit(code)
+
+
+def report(args, argv, specs, results, failures, wall, run_dir, progress) -> None:
     trials = []
     for spec in specs:
         result = results.get(spec.index)
@@ -405,7 +283,7 @@ def main(argv: list[str] | None = None) -> None:
             trials.append(result)
     if not trials:
         print('drop_trial: no trial completed\n' + '\n'.join(failures), file=sys.stderr)
-        sys.exit(1)
+        return
     metrics = [analyse(d) for d in trials]
     compare_to_none(metrics)
     print(format_table(metrics), flush=True)
@@ -415,9 +293,7 @@ def main(argv: list[str] | None = None) -> None:
     paths = write_report(run_dir, trials, metrics, title='Drop trials', intro=intro, extra_summary={
         'run': {'mode': args.mode, 'wall_time_s': wall, 'params_files': args.params_file,
                 'strategies': args.strategy_list, 'heights_m': args.height_list,
-                'duration_s': args.duration, 'failures': failures}})
+                'duration_s': args.duration, 'failures': failures,
+                'finished': len(trials), 'planned': len(specs)}})
     progress(None, f'report {paths["report"]}, summary {paths["summary"]} '
                    f'({time.monotonic() - progress.start:.1f} s in all)')
-    if failures:
-        print('failed trials:\n' + '\n'.join(failures), file=sys.stderr)
-        sys.exit(1)

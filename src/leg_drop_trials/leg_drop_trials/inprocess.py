@@ -9,7 +9,6 @@ the full node set's peak force within 2 %.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -17,25 +16,18 @@ import numpy as np
 from leg_common.config import load_config
 
 from .analysis import Series, TrialData
+from .trial_nodes import BUFFER_CONTROLLER, SIM_BRIDGE
 
 TRIAL_DURATION = 1.0     # [s] recorded after the release (fall ~0.14 s at 100 mm + buffer + settling)
 
 
-@dataclass(frozen=True)
-class TrialSetup:
-    strategy: str
-    drop_height: float
-    params_files: tuple[str, ...] = ()
-    duration: float = TRIAL_DURATION
-
-
 def controller_overrides(strategy: str, drop_height: float) -> dict:
-    """What drop_trial sets on buffer_controller for one trial (strategy; fallback touchdown speed)."""
-    return {'strategy': strategy, 'touchdown.drop_height': float(drop_height)}
+    """What drop_trial sets on buffer_controller for one trial (the node table's trial parameters)."""
+    return BUFFER_CONTROLLER.trial(strategy, float(drop_height))
 
 
 def sim_overrides(drop_height: float) -> dict:
-    return {'drop.height': float(drop_height)}
+    return SIM_BRIDGE.trial(None, float(drop_height))
 
 
 def load_cores(strategy: str, drop_height: float, params_files: Sequence[str | os.PathLike] = ()):

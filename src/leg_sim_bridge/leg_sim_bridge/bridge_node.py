@@ -4,7 +4,8 @@ Per step it publishes, in this order, /clock, /joint_states, /imu, /foot_load_ce
 /sim/foot_contact_wrench, /sim/hip_odometry. Commands come on /leg_velocity_controller/commands and
 /leg_effort_controller/commands ([hip, knee]); the mode follows the topic last written. Lockstep
 (default) takes one step per command message (``lockstep.Handshake``); realtime paces to the wall
-clock. Services ~/drop and ~/reset; health on /diagnostics.
+clock. Services ~/drop and ~/reset; health on /diagnostics; the stepping state and the last release
+time, typed, on the latched ~/state (docs/interfaces.md).
 """
 from __future__ import annotations
 
@@ -23,8 +24,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMessage
-from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from sensor_msgs.msg import Imu, JointState, TimeReference
+from std_msgs.msg import Float64, Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
@@ -47,6 +48,9 @@ EFFORT_TOPIC = '/leg_effort_controller/commands'
 # let a reliable reader that lagged by one step under load (a recorder, a test) lose a clock tick.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# ~/state: latched, deep enough that a reader sees every transition (they are >= resync_quiet apart).
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JITTER_WINDOW = 10000        # step latencies kept for the jitter statistics (10 s at 1 kHz)
 # Realtime: hand the GIL to the pacing thread within 0.1 ms (Python's default is 5 ms).
 REALTIME_SWITCH_INTERVAL = 0.0001
@@ -131,6 +135,8 @@ class LegSimBridge(Node):
         self.create_service(Trigger, '~/drop', self._on_drop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
+        self._state_pub = self.create_publisher(TimeReference, '~/state', STATE_QOS)
+        self._released_at = 0.0
 
         # One lock around the rig and the command state: the executor thread steps in lockstep,
         # the pacing thread in realtime mode and while free-running.
@@ -155,6 +161,7 @@ class LegSimBridge(Node):
         # keeps the step jitter to the scheduler's.
         self._pace_thread = threading.Thread(target=self._pace_loop, name='pacer', daemon=True)
         self._pace_thread.start()
+        self._publish_state()
         self._priority_problem = None
         if p['realtime_priority']:
             self._priority_problem = set_realtime_priority(p['realtime_priority'],
@@ -275,12 +282,14 @@ class LegSimBridge(Node):
                     'clock (lockstep resumes when commands come)')
                 self._pacer.start(time.monotonic())
                 self._pacing.set()
+                self._publish_state()
             elif transition == LOCKSTEP:
                 self._pacing.clear()
                 self.get_logger().info('commands are back: lockstep')
                 self._advance()
                 self._prime()
                 self._handshake.published(time.monotonic())
+                self._publish_state()
             elif self._handshake.state != FREE_RUN:
                 self._pacing.clear()
 
@@ -315,6 +324,8 @@ class LegSimBridge(Node):
         with self._lock:
             sample = self.rig.drop()
             self._hold_until_commanded()
+            self._released_at = sample.time
+            self._publish_state()
         response.success = True
         response.message = (f'released at t={sample.time:.3f} s with the foot '
                             f'{sample.foot_height * 1000:.1f} mm above the ground')
@@ -329,6 +340,12 @@ class LegSimBridge(Node):
         response.message = f'standing at the start pose at t={sample.time:.3f} s'
         self.get_logger().info(response.message)
         return response
+
+    def _publish_state(self) -> None:
+        """header.stamp = now (sim), time_ref = the last release (sim), source = the stepping state."""
+        self._state_pub.publish(TimeReference(
+            header=Header(stamp=stamp(self.rig.time)), time_ref=stamp(self._released_at),
+            source=self._handshake.state if self.mode == LOCKSTEP else 'realtime'))
 
     # -- health -------------------------------------------------------------------------------
     def jitter(self) -> dict:

@@ -1,0 +1,353 @@
+"""TrialSupervisor: one trial through the node processes of ``trial_nodes.SIM_TRIAL_NODES``.
+
+It starts the nodes wave by wave (each wave once the one before listens), waits until every node is
+wired, resets the controller, drops the leg, runs until ``duration`` of sim time after the release and
+stops the nodes (the loop first, the recorder last: it drains and closes the bag). What it knows of the
+bridge comes typed from ``/leg_sim_bridge/state`` (sensor_msgs/TimeReference: the stepping state and the
+release time), never from reply or diagnostics text. Every trial checks that each contract topic has
+exactly the one publisher the table names: a stranger on the domain (another run, a user's node) makes
+the trial invalid. A run-wide ``RunStop`` (a signal, a full disk) ends the trial at once, with the nodes
+stopped and the bag closed.
+"""
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from leg_common.processes import NodeProcess, ros_env
+
+from .naming import trial_name
+from .trial_nodes import (BRIDGE_STATE, CLOCK, CONTROLLER_RESET_SERVICE, DROP_SERVICE, SIM_TRIAL_NODES,
+                          TrialNode, expected_publishers)
+
+READY_TIMEOUT = 60.0       # [s wall] start-up of the four processes and discovery
+SETTLE_SIM_TIME = 0.05     # [s sim] standing in lockstep after the controller reset, before the drop
+STOP_TIMEOUT = {'trial_recorder': 30.0}   # [s wall] to exit after SIGINT (else killed); the rest 10 s
+PUBLISHER_CHECK_PERIOD = 0.5              # [s wall]
+LOCKSTEP = 'lockstep'
+FREE_RUN = 'free_run'
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    index: int
+    strategy: str
+    drop_height: float             # [m]
+    params_files: tuple[str, ...]
+    duration: float
+
+    @property
+    def label(self) -> str:
+        return f'{self.strategy} {self.drop_height * 1000:.0f} mm'
+
+
+class TrialFailed(RuntimeError):
+    bag: str | None = None
+
+
+class LockstepLost(TrialFailed):
+    """The machine stalled a node: the trial ran partly on the wall clock (retried once)."""
+
+
+class StrangerOnDomain(TrialFailed):
+    """A contract topic had a publisher the node table does not name: the data may be mixed."""
+
+
+class TrialInterrupted(Exception):
+    """The run was stopped (signal, full disk) while this trial ran; its nodes are stopped."""
+
+
+class RunStop:
+    """Why the whole run stops, set once from a signal handler or a worker; every trial polls it."""
+
+    def __init__(self):
+        self._event = threading.Event()
+        self.reason: str | None = None
+        self.signal: int | None = None
+
+    def set(self, reason: str, signum: int | None = None) -> None:
+        if not self._event.is_set():
+            self.reason, self.signal = reason, signum
+            self._event.set()
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+
+def resolved_parameters(strategy: str, drop_height: float, params_files) -> dict:
+    """Every rig/sensor/controller value of the trial as the nodes will see it (validated here first)."""
+    from force_sensor_driver.parameters import CALIBRATION_PARAMS
+    from force_sensor_driver.parameters import CONFIG_FILES as SENSOR_FILES
+    from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS
+    from leg_buffer_control.parameters import CONFIG_FILES as CONTROLLER_FILES
+    from leg_common.config import load_config
+    from leg_common.leg_config import LEG_PARAMS
+    from leg_sim_bridge.parameters import CONFIG_FILES as SIM_FILES
+    from leg_sim_bridge.parameters import SIM_PARAMS
+
+    from .inprocess import controller_overrides, sim_overrides
+    return {
+        'strategy': strategy, 'drop_height': drop_height, 'params_files': list(params_files),
+        'leg': load_config(LEG_PARAMS, 'leg_sim_bridge', SIM_FILES, params_files),
+        'sim': load_config(SIM_PARAMS, 'leg_sim_bridge', SIM_FILES, params_files, sim_overrides(drop_height)),
+        'force_sensor': load_config(CALIBRATION_PARAMS, 'force_sensor_driver', SENSOR_FILES, params_files),
+        'buffer_controller': load_config(BUFFER_CONTROLLER_PARAMS, 'buffer_controller', CONTROLLER_FILES,
+                                         params_files, controller_overrides(strategy, drop_height)),
+    }
+
+
+def write_json_atomically(path: str, data) -> None:
+    """All or nothing: a full disk leaves no truncated file behind (the error names the file)."""
+    tmp = f'{path}.tmp'
+    try:
+        with open(tmp, 'w', encoding='utf-8') as stream:
+            json.dump(data, stream, indent=1)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _tail(text: str, lines: int = 15) -> str:
+    return '\n'.join('    ' + line for line in text.strip().splitlines()[-lines:])
+
+
+class TrialSupervisor:
+    """Runs one trial; ``run()`` returns the bag folder or raises TrialFailed / TrialInterrupted."""
+
+    def __init__(self, spec: TrialSpec, run_dir: str, domain_id: int,
+                 progress: Callable[[TrialSpec | None, str], None], stop: RunStop | None = None,
+                 nodes: tuple[TrialNode, ...] = SIM_TRIAL_NODES):
+        self.spec = spec
+        self.domain_id = domain_id
+        self.progress = progress
+        self.stop = stop or RunStop()
+        self.nodes = nodes
+        name = trial_name(spec.strategy, spec.drop_height)
+        self.bag = os.path.join(run_dir, name)
+        self.logs = os.path.join(run_dir, 'logs', name)
+        self.metadata_file = os.path.join(self.logs, 'trial_parameters.json')
+        self.processes: dict[str, NodeProcess] = {}
+        self.expected_publishers = expected_publishers(nodes)
+        # What the ROS side has seen (written by executor callbacks, read by the waits).
+        self.sim_time: float | None = None
+        self.bridge_state: str | None = None
+        self.released_at: float | None = None
+        self.state_messages = 0
+        self.free_run_entries = 0
+        self._node = self._executor = self._context = None
+        self._next_publisher_check = 0.0
+        self._wired_once = False
+
+    # --- the trial ---------------------------------------------------------------------------------
+    def run(self) -> str:
+        spec = self.spec
+        self._check_stop()
+        os.makedirs(self.logs, exist_ok=True)
+        write_json_atomically(self.metadata_file,
+                              resolved_parameters(spec.strategy, spec.drop_height, spec.params_files))
+        try:
+            self._open_ros()
+            started = time.monotonic()
+            for wave in sorted({n.wave for n in self.nodes}):
+                self._wait_ready(wave)
+                for entry in self.nodes:
+                    if entry.wave == wave:
+                        self._start(entry)
+            self._wait(self._wired, READY_TIMEOUT, 'the nodes to connect')
+            self._wired_once = True
+            self._check_publishers()
+            self.progress(spec, f'nodes connected ({time.monotonic() - started:.1f} s)')
+            self._wait(lambda: self.sim_time is not None, 30.0, CLOCK)
+            # The bridge free-runs until the loop answers, then waits for quiet: drop only in lockstep.
+            self._wait(self._in_lockstep, READY_TIMEOUT, 'the sim bridge to run in lockstep')
+            self._call(self._reset, 'buffer_controller reset')
+            settle_from = self.sim_time
+            self._wait(lambda: self.sim_time >= settle_from + SETTLE_SIM_TIME, 30.0,
+                       'lockstep steps after the reset')
+            self._wait(self._in_lockstep, 30.0, 'the sim bridge in lockstep after the reset')
+            free_runs = self.free_run_entries
+            released_before = self.released_at
+            message = self._call(self._drop, 'leg_sim_bridge drop')
+            self._wait(lambda: self.released_at != released_before, 30.0, 'the release on ' + BRIDGE_STATE)
+            released = self.released_at
+            end = released + spec.duration
+            self.progress(spec, f'dropped: {message}')
+            running = time.monotonic()
+            self._run_until(end, released)
+            self.progress(spec, f'{spec.duration:g} s of sim time in {time.monotonic() - running:.1f} s wall')
+            self._wait(self._in_lockstep, 30.0, 'the sim bridge in lockstep after the trial')
+            self._check_publishers()
+            if self.free_run_entries != free_runs:
+                raise self._failed(LockstepLost(
+                    'the sim bridge left lockstep during the trial (a node stalled for more than '
+                    'lockstep.timeout); the trial is not valid'))
+        finally:
+            self._close_ros()
+            self.stop_nodes()
+        recorder = self.processes.get('trial_recorder')
+        if recorder is not None and (recorder.process.returncode != 0 or not os.path.isfile(
+                os.path.join(self.bag, 'metadata.yaml'))):
+            raise self._failed(TrialFailed('the recorder did not close its bag cleanly:\n'
+                                           + _tail(recorder.output())))
+        return self.bag
+
+    def _run_until(self, end: float, released: float) -> None:
+        reported = [0.0]
+
+        def done():
+            fraction = (self.sim_time - released) / self.spec.duration
+            if fraction - reported[0] >= 0.5 and fraction < 1.0:
+                reported[0] = fraction
+                self.progress(self.spec, f'{fraction:.0%} (sim {self.sim_time:.3f} s)')
+            return self.sim_time >= end
+        self._wait(done, 60.0 + 100.0 * self.spec.duration, f'sim time {end:.3f} s')
+
+    def _failed(self, error: TrialFailed) -> TrialFailed:
+        error.bag = self.bag
+        return error
+
+    # --- processes ---------------------------------------------------------------------------------
+    def _start(self, entry: TrialNode) -> None:
+        extra = {}
+        if entry.executable == 'trial_recorder':
+            extra = {'bag_path': self.bag, 'trial.metadata_file': self.metadata_file}
+        command = entry.command(self.spec.strategy, self.spec.drop_height, self.spec.params_files, extra)
+        env = ros_env(self.domain_id, os.path.join(self.logs, 'ros'))
+        self.processes[entry.executable] = NodeProcess(
+            command, env, os.path.join(self.logs, f'{entry.executable}.log'))
+
+    def stop_nodes(self) -> None:
+        """SIGINT once to each; the loop first (the bridge stops stepping), the recorder last (it drains
+        what it was sent and closes the bag). A node that does not exit in time is killed."""
+        loop = [(k, p) for k, p in self.processes.items() if k != 'trial_recorder']
+        for _, process in loop:
+            process.send(signal.SIGINT)
+        for key, process in loop:
+            process.stop(signal.SIGINT, timeout=STOP_TIMEOUT.get(key, 10.0))
+        if 'trial_recorder' in self.processes:
+            self.processes['trial_recorder'].stop(signal.SIGINT, timeout=STOP_TIMEOUT['trial_recorder'])
+
+    def _check_alive(self) -> None:
+        for key, process in self.processes.items():
+            if process.poll() is not None:
+                raise self._failed(TrialFailed(f'{key} exited with code {process.poll()}:\n'
+                                               + _tail(process.output())))
+
+    def _check_stop(self) -> None:
+        if self.stop.is_set():
+            raise TrialInterrupted(self.stop.reason)
+
+    # --- ROS side ----------------------------------------------------------------------------------
+    def _open_ros(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import TimeReference
+        from std_srvs.srv import Trigger
+
+        self._Trigger = Trigger
+        self._context = rclpy.Context()
+        # No rclpy signal handlers: drop_trial's own decide what a signal stops (see drop_trial.main).
+        rclpy.init(args=[], context=self._context, domain_id=self.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self._node = rclpy.create_node(f'drop_trial_{self.spec.index}', context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._node.create_subscription(Clock, CLOCK, self._on_clock,
+                                       QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._node.create_subscription(
+            TimeReference, BRIDGE_STATE, self._on_bridge_state,
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._drop = self._node.create_client(Trigger, DROP_SERVICE)
+        self._reset = self._node.create_client(Trigger, CONTROLLER_RESET_SERVICE)
+
+    def _close_ros(self) -> None:
+        if self._executor is not None:
+            self._executor.shutdown(timeout_sec=1.0)
+        if self._node is not None:
+            self._node.destroy_node()
+        if self._context is not None:
+            self._context.try_shutdown()
+
+    def _on_clock(self, message) -> None:
+        self.sim_time = message.clock.sec + message.clock.nanosec * 1e-9
+
+    def _on_bridge_state(self, message) -> None:
+        """sensor_msgs/TimeReference: source = stepping state, time_ref = the last release (sim)."""
+        if message.source == FREE_RUN and self.bridge_state != FREE_RUN:
+            self.free_run_entries += 1
+        self.bridge_state = message.source
+        released = message.time_ref.sec + message.time_ref.nanosec * 1e-9
+        self.released_at = released if released > 0.0 else None
+        self.state_messages += 1
+
+    def _in_lockstep(self) -> bool:
+        return self.bridge_state == LOCKSTEP
+
+    def _subscribed(self, entry: TrialNode, topics) -> bool:
+        return all(any(i.node_name == entry.executable for i in self._node.get_subscriptions_info_by_topic(t))
+                   for t in topics)
+
+    def _wait_ready(self, wave: int) -> None:
+        """Every node of the waves before ``wave`` listens."""
+        before = [n for n in self.nodes if n.wave < wave]
+        if before:
+            self._wait(lambda: all(self._subscribed(n, n.listens) for n in before), READY_TIMEOUT,
+                       ', '.join(n.executable for n in before) + ' to start')
+
+    def _wired(self) -> bool:
+        clients = {DROP_SERVICE: self._drop, CONTROLLER_RESET_SERVICE: self._reset}
+        return all(self._subscribed(n, n.listens + n.records) for n in self.nodes) and all(
+            clients[s].service_is_ready() for n in self.nodes for s in n.services if s in clients)
+
+    def _check_publishers(self) -> None:
+        """Each contract topic: exactly the one publisher the node table names."""
+        problems = []
+        for topic, owner in self.expected_publishers.items():
+            names = sorted(i.node_name for i in self._node.get_publishers_info_by_topic(topic))
+            if names != [owner]:
+                problems.append(f'{topic}: publishers {names or "none"}, expected [{owner!r}]')
+        if problems:
+            raise self._failed(StrangerOnDomain(
+                f'ROS_DOMAIN_ID {self.domain_id} is not this trial\'s alone; the trial is not valid:\n    '
+                + '\n    '.join(problems)))
+
+    def _wait(self, predicate, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self._check_stop()
+            self._check_alive()
+            if self._wired_once and time.monotonic() >= self._next_publisher_check:
+                self._next_publisher_check = time.monotonic() + PUBLISHER_CHECK_PERIOD
+                self._check_publishers()
+            if predicate():
+                return
+            self._executor.spin_once(timeout_sec=0.02)
+        raise self._failed(TrialFailed(f'timed out after {timeout:g} s waiting for {what}'))
+
+    def _call(self, client, what: str) -> str:
+        future = client.call_async(self._Trigger.Request())
+        self._wait(future.done, 30.0, what)
+        response = future.result()
+        if not response.success:
+            raise self._failed(TrialFailed(f'{what} refused: {response.message}'))
+        return response.message
+
+
+def is_disk_full(error: BaseException) -> bool:
+    return isinstance(error, OSError) and error.errno in (errno.ENOSPC, errno.EDQUOT)

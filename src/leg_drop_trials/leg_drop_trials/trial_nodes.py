@@ -1,0 +1,157 @@
+"""The node set of a trial, once: which executables, in which order, with which parameters, and what
+"ready" means for each. Read by drop_trial's supervisor (processes and command lines), by the launch
+files (``sim_trial.launch.py``, ``robot.launch.py``) and by the in-process path (``inprocess.load_cores``
+takes the same trial parameters), so the three cannot drift apart. No rclpy here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+# Contract names (docs/interfaces.md).
+CLOCK = '/clock'
+VOLTAGE = '/foot_load_cell/voltage'
+FOOT_FORCE = '/foot_force'
+JOINT_STATES = '/joint_states'
+IMU = '/imu'
+VELOCITY_COMMANDS = '/leg_velocity_controller/commands'
+EFFORT_COMMANDS = '/leg_effort_controller/commands'
+PHASE = '/buffer_controller/phase'
+PLAN = '/buffer_controller/plan'
+CONTACT_WRENCH = '/sim/foot_contact_wrench'
+HIP_ODOMETRY = '/sim/hip_odometry'
+DIAGNOSTICS = '/diagnostics'
+BRIDGE_STATE = '/leg_sim_bridge/state'       # sensor_msgs/TimeReference, latched (docs/interfaces.md)
+DROP_SERVICE = '/leg_sim_bridge/drop'
+CONTROLLER_RESET_SERVICE = '/buffer_controller/reset'
+
+# What a simulated trial records (the bag) and what the robot's recorder records (no /sim ground truth).
+SIM_RECORDED = (CLOCK, VOLTAGE, FOOT_FORCE, JOINT_STATES, IMU, VELOCITY_COMMANDS, EFFORT_COMMANDS, PHASE,
+                PLAN, CONTACT_WRENCH, HIP_ODOMETRY)
+ROBOT_RECORDED = (VOLTAGE, FOOT_FORCE, JOINT_STATES, IMU, VELOCITY_COMMANDS, EFFORT_COMMANDS, PHASE, PLAN,
+                  DIAGNOSTICS)
+
+# drop_trial only: how the supervisor runs the bridge (not part of what defines the trial).
+RESYNC_QUIET = 0.25        # [s wall] bridge: quiet before (re-)entering lockstep (see TrialSupervisor)
+
+
+def _no_parameters(strategy, drop_height) -> dict:
+    return {}
+
+
+@dataclass(frozen=True)
+class TrialNode:
+    """One node of the set.
+
+    ``trial(strategy, drop_height)`` gives the parameters that make the trial (the launch files pass
+    substitutions, drop_trial and the in-process path numbers); ``supervised`` what drop_trial adds.
+    Ready: the node subscribes every topic of ``listens`` (as soon as it runs) and of ``records`` (once
+    their publishers exist) and offers ``services``. ``publishes``: the contract topics on which it is
+    the one and only publisher during a trial.
+    """
+    package: str
+    executable: str
+    wave: int                         # started once every node of the waves before it is ready
+    sim_time: bool
+    listens: tuple[str, ...] = ()
+    records: tuple[str, ...] = ()
+    publishes: tuple[str, ...] = ()
+    services: tuple[str, ...] = ()
+    trial: Callable[[Any, Any], dict] = _no_parameters
+    supervised: dict = field(default_factory=dict)
+    takes_params_files: bool = True
+
+    def parameters(self, strategy, drop_height, extra: dict | None = None) -> dict:
+        values = {'use_sim_time': True} if self.sim_time else {}
+        values.update(self.trial(strategy, drop_height))
+        values.update(extra or {})
+        return values
+
+    def command(self, strategy: str, drop_height: float, params_files: Sequence[str] = (),
+                extra: dict | None = None) -> list[str]:
+        """The console-script command line drop_trial runs (``--ros-args --params-file … -p …``)."""
+        files = [a for path in params_files for a in ('--params-file', path)] if self.takes_params_files \
+            else []
+        values = self.parameters(strategy, float(drop_height), {**self.supervised, **(extra or {})})
+        return [self.executable, '--ros-args', *files,
+                *(a for name, value in values.items() for a in ('-p', f'{name}:={_ros_arg(value)}'))]
+
+
+def _ros_arg(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)          # a double must look like one: 9.0, not 9
+    return str(value)
+
+
+# touchdown.drop_height's lower bound: a drop from 0 mm (leg set down) has no fall to derive a speed from;
+# the fallback then is the smallest height, whose speed touchdown.min_speed clamps anyway.
+MIN_TOUCHDOWN_HEIGHT = 0.001      # [m]
+
+
+def controller_trial_parameters(strategy, drop_height) -> dict:
+    """buffer_controller: the strategy; the fallback touchdown speed sqrt(2 g h) when no fall was seen."""
+    if isinstance(drop_height, (int, float)):          # a launch substitution passes through
+        drop_height = max(float(drop_height), MIN_TOUCHDOWN_HEIGHT)
+    return {'strategy': strategy, 'touchdown.drop_height': drop_height}
+
+
+def sim_trial_parameters(strategy, drop_height) -> dict:
+    return {'drop.height': drop_height}
+
+
+def recorder_trial_parameters(strategy, drop_height) -> dict:
+    return {'trial.strategy': strategy, 'trial.drop_height': drop_height}
+
+
+RECORDER = TrialNode('leg_drop_trials', 'trial_recorder', wave=0, sim_time=True, listens=(CLOCK,),
+                     records=SIM_RECORDED, trial=recorder_trial_parameters, takes_params_files=False)
+FORCE_SENSOR_DRIVER = TrialNode('force_sensor_driver', 'force_sensor_driver', wave=0, sim_time=True,
+                                listens=(VOLTAGE,), publishes=(FOOT_FORCE,))
+BUFFER_CONTROLLER = TrialNode('leg_buffer_control', 'buffer_controller', wave=0, sim_time=True,
+                              listens=(FOOT_FORCE, JOINT_STATES, IMU),
+                              publishes=(VELOCITY_COMMANDS, EFFORT_COMMANDS, PHASE, PLAN),
+                              services=(CONTROLLER_RESET_SERVICE,), trial=controller_trial_parameters)
+# The bridge last: it free-runs until the loop answers, and every free-run sample still queued in the
+# driver/controller after it re-enters lockstep would leave one more command in flight for the rest of
+# the run (commands applied steps late). Started once the others listen, that phase stays short.
+SIM_BRIDGE = TrialNode('leg_sim_bridge', 'leg_sim_bridge', wave=1, sim_time=False,
+                       listens=(VELOCITY_COMMANDS, EFFORT_COMMANDS),
+                       publishes=(CLOCK, JOINT_STATES, IMU, VOLTAGE, CONTACT_WRENCH, HIP_ODOMETRY, BRIDGE_STATE),
+                       services=(DROP_SERVICE,), trial=sim_trial_parameters,
+                       supervised={'lockstep.resync_quiet': RESYNC_QUIET, 'diagnostics_period': 0.2})
+
+SIM_TRIAL_NODES = (RECORDER, FORCE_SENSOR_DRIVER, BUFFER_CONTROLLER, SIM_BRIDGE)
+
+
+def _robot(node: TrialNode, **changes) -> TrialNode:
+    from dataclasses import replace
+    return replace(node, sim_time=False, **changes)
+
+
+def _robot_recorder_parameters(strategy, drop_height) -> dict:
+    return {'topics': list(ROBOT_RECORDED), **recorder_trial_parameters(strategy, drop_height)}
+
+
+# On the robot (robot.launch.py): the wall clock, the CAN motor driver instead of the bridge.
+ROBOT_NODES = (
+    _robot(RECORDER, records=ROBOT_RECORDED, listens=(), trial=_robot_recorder_parameters),
+    _robot(FORCE_SENSOR_DRIVER),
+    _robot(BUFFER_CONTROLLER),
+    TrialNode('can_motor_driver', 'can_motor_driver', wave=1, sim_time=False,
+              listens=(VELOCITY_COMMANDS, EFFORT_COMMANDS), publishes=(JOINT_STATES,)),
+)
+ROBOT_EMULATOR = TrialNode('can_motor_driver', 'can_motor_emulator', wave=0, sim_time=False)
+
+
+def node(executable: str, nodes: Sequence[TrialNode] = SIM_TRIAL_NODES) -> TrialNode:
+    for entry in nodes:
+        if entry.executable == executable:
+            return entry
+    raise KeyError(executable)
+
+
+def expected_publishers(nodes: Sequence[TrialNode] = SIM_TRIAL_NODES) -> dict[str, str]:
+    """{contract topic: the one node that publishes it}."""
+    return {topic: entry.executable for entry in nodes for topic in entry.publishes}
