@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 
 import pytest
 
@@ -35,6 +36,17 @@ def ros_context(ros_domain, tmp_path):
     rclpy.init(context=context, domain_id=ros_domain)
     yield context
     context.try_shutdown()
+
+
+@pytest.fixture
+def ros_probe(ros_context):
+    """The test's own node in the test's domain (ros_probe.RosProbe); closed after the test."""
+    sys.path.insert(0, os.path.dirname(__file__))   # --import-mode=importlib: the helper next door
+    from ros_probe import RosProbe
+
+    probe = RosProbe(ros_context)
+    yield probe
+    probe.close()
 
 
 @pytest.fixture

@@ -97,37 +97,19 @@ def start_pair(start_node, port, driver_extra=(), emulator_extra=()):
 
 
 class Probe:
-    """The test's ROS side: publishes commands, records /joint_states and /diagnostics, calls services."""
+    """The test's ROS side (the shared RosProbe): publishes commands, keeps /joint_states and /diagnostics."""
 
-    def __init__(self, context):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
+    def __init__(self, ros_probe):
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
-        from std_srvs.srv import Trigger
 
-        self.node = rclpy.create_node('can_motor_probe', context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.joint_states: list = []
-        self.diagnostics: list = []
-        self.node.create_subscription(JointState, '/joint_states', self.joint_states.append, 100)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 100)
-        self.velocity = self.node.create_publisher(Float64MultiArray, '/leg_velocity_controller/commands', 10)
-        self.effort = self.node.create_publisher(Float64MultiArray, '/leg_effort_controller/commands', 10)
-        self._trigger = Trigger
+        self.ros = ros_probe
+        self.joint_states = ros_probe.collect('/joint_states', JointState)
+        self.diagnostics = ros_probe.collect_diagnostics()
+        self.velocity = ros_probe.publisher('/leg_velocity_controller/commands', Float64MultiArray)
+        self.effort = ros_probe.publisher('/leg_effort_controller/commands', Float64MultiArray)
+        self.spin, self.call, self.statuses = ros_probe.spin, ros_probe.call, ros_probe.statuses
         self._message = Float64MultiArray
-
-    def spin(self, duration: float = 0.01) -> None:
-        self.executor.spin_once(timeout_sec=duration)
-
-    def call(self, service: str, timeout: float = 20.0):
-        client = self.node.create_client(self._trigger, service)
-        assert client.wait_for_service(timeout_sec=timeout), f'{service} not available'
-        future = client.call_async(self._trigger.Request())
-        assert wait_until(future.done, timeout, spin=self.spin), f'{service} did not answer'
-        return future.result()
 
     def stream(self, values, duration: float, topic: str = 'velocity', period: float = 0.002) -> int:
         publisher = self.velocity if topic == 'velocity' else self.effort
@@ -139,19 +121,10 @@ class Probe:
             self.spin(period)
         return count
 
-    def statuses(self, name_part: str) -> list:
-        return [s for array in self.diagnostics for s in array.status if name_part in s.name]
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-
 
 @pytest.fixture
-def probe(ros_context):
-    probe = Probe(ros_context)
-    yield probe
-    probe.close()
+def probe(ros_probe):
+    return Probe(ros_probe)
 
 
 def log_of(process) -> str:

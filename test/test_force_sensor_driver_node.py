@@ -7,8 +7,6 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
@@ -17,20 +15,15 @@ from leg_common.testing import wait_until
 
 
 class Probe:
-    """Test-side node: publishes voltages, collects forces and diagnostics."""
+    """Test side (the shared RosProbe): publishes voltages, collects forces and diagnostics."""
 
-    def __init__(self, context):
-        self.node = Node('probe', context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.voltage = self.node.create_publisher(Float64, '/foot_load_cell/voltage', 10)
-        self.forces: list[WrenchStamped] = []
-        self.diagnostics: list[DiagnosticArray] = []
-        self.node.create_subscription(WrenchStamped, '/foot_force', self.forces.append, 100)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
-
-    def spin(self):
-        self.executor.spin_once(timeout_sec=0.01)
+    def __init__(self, ros_probe):
+        self.ros = ros_probe
+        self.node = ros_probe.node
+        self.voltage = ros_probe.publisher('/foot_load_cell/voltage', Float64)
+        self.forces: list[WrenchStamped] = ros_probe.collect('/foot_force', WrenchStamped)
+        self.diagnostics: list[DiagnosticArray] = ros_probe.collect_diagnostics(10)
+        self.spin = ros_probe.spin
 
     def connect(self, timeout=15.0):
         assert wait_until(lambda: self.voltage.get_subscription_count() > 0
@@ -58,16 +51,10 @@ class Probe:
         assert wait_until(lambda: len(self.forces) - start >= expected, timeout, self.spin)
         return [f.wrench.force.z for f in self.forces[start:]]
 
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-
 
 @pytest.fixture
-def probe(ros_context):
-    probe = Probe(ros_context)
-    yield probe
-    probe.close()
+def probe(ros_probe):
+    return Probe(ros_probe)
 
 
 def test_forces_follow_the_calibration_file_and_nan_never_passes(probe, start_node, tmp_path):
@@ -141,7 +128,7 @@ def test_bad_parameter_stops_the_node_naming_it(start_node, override, name):
     assert f"parameter '{name}'" in process.output() and 'allowed' in process.output()
 
 
-def test_can_source_on_a_virtual_bus(ros_context):
+def test_can_source_on_a_virtual_bus(ros_context, ros_probe):
     """The ADC-board source: frames on a python-can virtual bus -> /foot_force. In one process,
     because the virtual bus does not cross processes (udp_multicast would, see can_motor_driver)."""
     import can
@@ -155,8 +142,8 @@ def test_can_source_on_a_virtual_bus(ros_context):
                  Parameter('can.channel', value=channel), Parameter('can.frame_id', value=0x121),
                  Parameter('can.data_type', value='int32')]
     driver = ForceSensorDriver(context=ros_context, parameter_overrides=overrides)
-    probe = Probe(ros_context)
-    probe.executor.add_node(driver)
+    probe = Probe(ros_probe)
+    probe.ros.executor.add_node(driver)
     board = can.Bus(interface='virtual', channel=channel)
     frame = AdcFrameFormat(0x121, False, 0, 'int32', 'little', 0.001, 0.0)
     try:
@@ -172,5 +159,5 @@ def test_can_source_on_a_virtual_bus(ros_context):
     finally:
         board.shutdown()
         driver.on_shutdown()
-        probe.close()
+        probe.ros.executor.remove_node(driver)
         driver.destroy_node()

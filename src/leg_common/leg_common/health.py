@@ -5,7 +5,6 @@ from collections import deque
 from dataclasses import dataclass, field
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
-LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
 
 
 @dataclass

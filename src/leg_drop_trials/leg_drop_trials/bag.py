@@ -1,6 +1,7 @@
 """One rosbag2 bag per trial (metadata.yaml v9 + MCAP) written from raw CDR bytes, without rclpy.
 
-Built on rosbags 0.11.9's ``Writer``; two additions for trials:
+rosbags 0.11.9's ``Writer`` keeps the rosbag2 side (metadata.yaml v9), the public ``mcap`` writer writes
+the .mcap through rosbags' storage-plugin interface; two additions for trials:
 
 * every message record carries two times: MCAP ``log_time`` = when the recorder received it (the bag's
   timeline, what ``ros2 bag play`` replays by) and ``publish_time`` = its ``header.stamp`` when the type
@@ -18,9 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
+from importlib.metadata import version
+
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapFileWriter
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2 import storage_mcap as _mcap
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.msg import get_types_from_msg
 
@@ -30,34 +34,57 @@ PROGRESS_FILE = 'recording.json'
 BAG_VERSION = 9
 
 
-class _McapStorage(_mcap.McapWriter):
-    """rosbags' MCAP storage with a separate publish_time per message (base writes log_time twice)."""
+class _McapStorage:
+    """rosbags' storage-plugin interface (``Writer.STORAGE_PLUGINS``) on the public ``mcap`` writer.
 
-    publish_time: int | None = None
+    rosbags keeps the bag's bookkeeping (connections, counts, metadata.yaml); this writes the .mcap the
+    way rosbag2's MCAP plugin does (profile ros2, one schema per type, channel metadata with the offered
+    QoS, the 'rosbag2' metadata record), plus a publish_time of its own per message and ``checkpoint``.
+    """
 
-    def write(self, connection, timestamp, data):
-        publish_time = timestamp if self.publish_time is None else self.publish_time
-        self.message_start_time = min(timestamp, self.message_start_time)
-        self.message_end_time = max(timestamp, self.message_end_time)
-        self.channel_stats[connection.id] += 1
-        self.chunk.message_start_time = min(timestamp, self.chunk.message_start_time)
-        self.chunk.message_end_time = max(timestamp, self.chunk.message_end_time)
-        self.chunk.msgs[connection.id].append((timestamp, self.chunk.bio.tell()))
-        record = _mcap.BytesIO()
-        _mcap.write_uint16(record, connection.id)
-        _mcap.write_uint32(record, 0)
-        _mcap.write_uint64(record, timestamp)
-        _mcap.write_uint64(record, max(0, publish_time))
-        record.write(data)
-        _mcap.write_record(self.chunk.bio, 0x05, record)
-        if self.chunk.bio.tell() > 2**20:
-            self.close_chunk()
+    publish_time: int | None = None       # set by TrialBag.write for the one message being written
+
+    def __init__(self, path: Path, compression) -> None:
+        self.path = path / f'{path.name}.mcap'
+        self._stream = self.path.open('xb')
+        # Uncompressed 1 MiB chunks, like rosbags' writer: trial_bag_recover reads them back record by
+        # record from a file cut short.
+        self._mcap = McapFileWriter(self._stream, chunk_size=2**20, compression=CompressionType.NONE)
+        self._mcap.start(profile='ros2', library=f'leg_drop_trials (mcap {version("mcap")})')
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[int, int] = {}       # rosbags connection id -> mcap channel id
+
+    def add_msgtype(self, connection) -> None:
+        encoding = 'ros2msg' if connection.msgdef.format.name == 'MSG' else 'ros2idl'
+        self._schemas[connection.msgtype] = self._mcap.register_schema(
+            connection.msgtype, encoding, connection.msgdef.data.encode())
+
+    def add_connection(self, connection, offered_qos_profiles: str) -> None:
+        self._channels[connection.id] = self._mcap.register_channel(
+            connection.topic, connection.ext.serialization_format, self._schemas[connection.msgtype],
+            {'offered_qos_profiles': offered_qos_profiles})
+
+    def write(self, connection, timestamp: int, data) -> None:
+        publish_time = timestamp if self.publish_time is None else max(0, self.publish_time)
+        self._mcap.add_message(self._channels[connection.id], log_time=timestamp, data=bytes(data),
+                               publish_time=publish_time)
 
     def checkpoint(self) -> None:
-        if self.chunk.msgs:
-            self.close_chunk()
-        self.bio.flush()
-        os.fsync(self.bio.fileno())
+        """The pending chunk to disk (fsync): recoverable after a SIGKILL up to here."""
+        self._mcap.flush()
+        os.fsync(self._stream.fileno())
+
+    def close(self, version: int, metadata: str) -> None:
+        try:
+            self._mcap.add_metadata('rosbag2', {'serialized_metadata': metadata})
+            self._mcap.finish()
+            self._stream.flush()
+            os.fsync(self._stream.fileno())
+        finally:
+            self._stream.close()
+
+    def abort(self) -> None:
+        self._stream.close()
 
 
 class _Writer(Writer):
@@ -115,7 +142,11 @@ class TopicInfo:
 
 
 class TrialBag:
-    """Writes one trial. ``add_topic`` then ``write`` raw CDR; ``close`` (always: also on errors) finishes it."""
+    """Writes one trial. ``add_topic`` then ``write`` raw CDR; ``close`` (always: also on errors) finishes it.
+
+    A context manager: ``with TrialBag(path) as bag:`` closes the bag on leaving, also on an exception
+    (what was written stays readable; rosbags' own writer would abort and leave no metadata.yaml).
+    """
 
     def __init__(self, path: str | os.PathLike, custom_data: dict[str, str] | None = None,
                  typestore=None):
@@ -177,6 +208,12 @@ class TrialBag:
             'messages_per_topic': {t: i.count for t, i in self.topics.items()},
             'custom_data': self.custom_data, **(extra or {})}
         _write_json(self.path / PROGRESS_FILE, progress)
+
+    def __enter__(self) -> 'TrialBag':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def close(self) -> None:
         """Write the MCAP summary and metadata.yaml; safe to call twice."""

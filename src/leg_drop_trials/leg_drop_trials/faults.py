@@ -62,7 +62,6 @@ class Fault:
         self.ended_at: float | None = None
         self.affected = 0          # incoming items changed, dropped, duplicated or held back
         self.dropped = 0
-        self.forwarded = 0
         self._held: Any = None
         self._count = 0
 
@@ -75,11 +74,6 @@ class Fault:
             self.started_at = now
 
     def process(self, now: float, item: Any, replace: Callable[[Any, float], Any] | None = None) -> list:
-        out = self._process(now, item, replace)
-        self.forwarded += len(out)
-        return out
-
-    def _process(self, now, item, replace) -> list:
         if not self.active:
             return [item]
         spec = self.spec
@@ -128,14 +122,6 @@ def max_command_step(commands: Sequence[Sequence[float]]) -> float:
     for previous, present in zip(commands, commands[1:]):
         step = max(step, max(abs(a - b) for a, b in zip(previous, present)))
     return step
-
-
-def first_time(times: Sequence[float], condition: Sequence[bool], after: float) -> float | None:
-    """The first time >= ``after`` where ``condition`` holds, or None."""
-    for t, ok in zip(times, condition):
-        if t >= after and ok:
-            return t
-    return None
 
 
 def standstill_time(times: Sequence[float], velocities: Sequence[Sequence[float]], after: float,

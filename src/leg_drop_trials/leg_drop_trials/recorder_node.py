@@ -124,7 +124,6 @@ class TrialRecorder(Node):
         DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
 
-    # --- stopping ------------------------------------------------------------------------------
     # --- subscriptions -------------------------------------------------------------------------
     def _discover(self) -> None:
         for topic, type_name in self._wanted.items():

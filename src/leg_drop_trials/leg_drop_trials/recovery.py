@@ -101,8 +101,7 @@ def recover(trial_dir: str | os.PathLike) -> RecoveryResult:
         shutil.rmtree(staging)
     types = {schemas[c.schema_id].name for c in channels.values() if c.schema_id in schemas}
     store = typestore_with(types)
-    bag = TrialBag(staging, custom, typestore=store)
-    try:
+    with TrialBag(staging, custom, typestore=store) as bag:
         topic_of = {}
         for channel in channels.values():
             schema = schemas.get(channel.schema_id)
@@ -116,8 +115,6 @@ def recover(trial_dir: str | os.PathLike) -> RecoveryResult:
                 continue
             bag.write(topic, message.log_time, message.data, publish_time_ns=message.publish_time)
             result.per_topic[topic] = result.per_topic.get(topic, 0) + 1
-    finally:
-        bag.close()
     result.recovered = sum(result.per_topic.values())
     # Put the recovered bag in place of the damaged one; keep the damaged file for inspection.
     damaged.rename(trial / (damaged.stem + '.crashed.mcap'))

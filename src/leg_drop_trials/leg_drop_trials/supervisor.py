@@ -144,7 +144,6 @@ class TrialSupervisor:
         self.sim_time: float | None = None
         self.bridge_state: str | None = None
         self.released_at: float | None = None
-        self.state_messages = 0
         self.free_run_entries = 0
         self._node = self._executor = self._context = None
         self._next_publisher_check = 0.0
@@ -294,7 +293,6 @@ class TrialSupervisor:
         self.bridge_state = message.source
         released = message.time_ref.sec + message.time_ref.nanosec * 1e-9
         self.released_at = released if released > 0.0 else None
-        self.state_messages += 1
 
     def _in_lockstep(self) -> bool:
         return self.bridge_state == LOCKSTEP

@@ -97,6 +97,29 @@ def test_bag_round_trip_with_times(tmp_path):
     assert progress['complete'] and progress['messages_on_disk'] == 51
 
 
+def test_bag_closed_by_its_with_block_also_on_an_error(tmp_path):
+    """``with TrialBag(...)``: an exception inside leaves a complete bag (metadata.yaml, MCAP summary),
+    readable by rosbags and by mcap's own reader."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    path = tmp_path / 'bag'
+    with pytest.raises(RuntimeError):
+        with TrialBag(path) as bag:
+            bag.add_topic('/sim/foot_contact_wrench', 'geometry_msgs/msg/WrenchStamped')
+            for k in range(5):
+                bag.write('/sim/foot_contact_wrench', 1000 + k,
+                          bag.serialize(wrench(0, k, 1.0), 'geometry_msgs/msg/WrenchStamped'))
+            raise RuntimeError('the recorder failed')
+    assert bag.closed and (path / 'metadata.yaml').is_file()
+    with Reader(path) as reader:
+        assert reader.message_count == 5
+    with open(path / 'bag.mcap', 'rb') as stream:
+        reader = make_reader(stream)
+        assert reader.get_summary().statistics.message_count == 5
+        assert reader.get_header().profile == 'ros2'
+
+
 def test_recover_a_killed_recording(tmp_path):
     bag = write_bag(tmp_path / 'live', n=40, close=False)
     bag.checkpoint()                                       # what the recorder does periodically
