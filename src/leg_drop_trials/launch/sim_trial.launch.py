@@ -14,6 +14,7 @@ from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
+from leg_buffer_control.parameters import STRATEGIES
 from leg_drop_trials.trial_nodes import SIM_TRIAL_NODES
 
 
@@ -37,7 +38,7 @@ def generate_launch_description():
 
     return LaunchDescription([
         DeclareLaunchArgument('strategy', default_value='velocity_planning',
-                              description='none | velocity_planning | sigmoid | vmc | min_peak_force'),
+                              description=' | '.join(STRATEGIES)),
         DeclareLaunchArgument('drop_height', default_value='0.1', description='[m]'),
         DeclareLaunchArgument('params_file', default_value='', description='params file overriding config/'),
         DeclareLaunchArgument('output_dir', default_value='trials', description='bag folder parent'),
