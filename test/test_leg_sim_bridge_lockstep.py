@@ -47,6 +47,14 @@ def test_pacer_schedules_on_the_wall_clock_and_reanchors_after_a_stall():
     assert pacer.origin == 11.0 and MAX_CATCH_UP_STEPS < 1000
 
 
+def test_pacer_before_its_start_schedules_nothing():
+    """The bridge's pacing thread, woken at shutdown while lockstep never broke (the pacer never
+    started), asks for the next deadline: no step is due, and no TypeError."""
+    pacer = Pacer(0.001)
+    assert pacer.scheduled() == float('-inf')
+    assert pacer.due(5.0) == 1 and pacer.scheduled() == pytest.approx(5.0)
+
+
 def test_command_checks():
     validator = CommandValidator(np.array([20.0, 20.0]), np.array([150.0, 150.0]))
     assert validator.check('velocity', [1.0, -19.9]).tolist() == [1.0, -19.9]

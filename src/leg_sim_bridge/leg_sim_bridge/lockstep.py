@@ -38,7 +38,10 @@ class Pacer:
         return max(due, 0)
 
     def scheduled(self) -> float:
-        """Wall time at which the next step is due."""
+        """Wall time at which the next step is due; -inf before ``start`` (nothing scheduled yet:
+        a pacing loop woken to shut down must not wait for, nor fail on, a step never planned)."""
+        if self.origin is None:
+            return float('-inf')
         return self.origin + self.taken * self.period
 
     def took(self) -> None:
