@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import signal
 import subprocess
 
 import numpy as np
@@ -96,6 +97,7 @@ def test_bags_complete_and_readable(node_run):
         # The params file reached the buffer_controller process: it started (and was reset) ARMED.
         assert phases[0] == 'ARMED' and 'IDLE' not in phases, phases
     assert 'nodes connected' in output and 'released at' in output   # progress was shown
+    assert_clean_node_logs(run_dir)
 
 
 def test_report_and_velocity_planning_below_no_buffer(node_run):
@@ -195,3 +197,176 @@ def test_refuses_to_overwrite_a_run_folder(tmp_path):
                              '--output', str(tmp_path)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 1 and 'refusing to overwrite a run' in result.stderr, result.stderr
     assert sorted(tmp_path.iterdir()) == sorted(taken) and not any(any(f.iterdir()) for f in taken)
+
+
+# --- runs that stop, share a machine, or get bad arguments ---------------------------------------
+class Run:
+    """drop_trial as a process, its output collected line by line (a thread: waits never block)."""
+
+    def __init__(self, args, env, folder):
+        import threading
+
+        self.folder = folder
+        self.process = subprocess.Popen(['drop_trial', *args, '--output', str(folder)], env=env, text=True,
+                                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.process.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self) -> str:
+        return ''.join(self.lines)
+
+    def wait_for(self, predicate, timeout: float) -> None:
+        import time
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if any(predicate(line) for line in list(self.lines)):
+                return
+            if self.process.poll() is not None:
+                break
+            time.sleep(0.05)
+        raise AssertionError(f'not seen in time; output:\n{self.output[-4000:]}')
+
+    def finish(self, timeout: float) -> int:
+        code = self.process.wait(timeout=timeout)
+        self._reader.join(timeout=5)
+        return code
+
+
+def processes_of(folder) -> list[str]:
+    """Live processes started for a run under ``folder`` (their ROS_LOG_DIR lies in it)."""
+    import os
+    found = []
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            environ = open(f'/proc/{pid}/environ', 'rb').read().split(b'\0')
+            state = open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()[0]
+            cmdline = open(f'/proc/{pid}/cmdline', 'rb').read().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        if state != 'Z' and any(e.startswith(b'ROS_LOG_DIR=' + str(folder).encode()) for e in environ):
+            found.append(f'{pid} {cmdline}')
+    return found
+
+
+@pytest.fixture
+def run_env(tmp_path):
+    from leg_common.processes import ros_env
+    from leg_common.testing import next_domain_id
+
+    domain = next_domain_id()
+    return domain, ros_env(domain, tmp_path / 'ros_log')
+
+
+def test_sigterm_stops_the_run_at_once_reports_the_finished_trials_and_leaves_nothing(tmp_path, run_env):
+    domain, env = run_env
+    run = Run(['--strategies', 'none,velocity_planning,vmc', '--jobs', '1', '--duration', '0.3',
+               '--domain-base', str(domain)], env, tmp_path)
+    run.wait_for(lambda line: '[2/3' in line and 'dropped' in line, 240)
+    run.process.send_signal(signal.SIGTERM)
+    assert run.finish(timeout=60) == 143, run.output[-3000:]
+    run_dir, = tmp_path.glob('*_drop_trial')
+    assert not processes_of(run_dir), processes_of(run_dir)          # no node outlived the run
+    assert '1 queued trials cancelled' in run.output, run.output[-3000:]
+    assert '[3/3' not in run.output                                   # the queued trial never started
+    summary = json.loads((run_dir / 'summary.json').read_text())      # report of the finished trial
+    assert [t['strategy'] for t in summary['trials']] == ['none']
+    assert summary['run']['finished'] == 1 and summary['run']['planned'] == 3
+    interrupted, = (run_dir / 'interrupted').iterdir()                # the running one: bag closed
+    assert 'velocity_planning' in interrupted.name and (interrupted / 'metadata.yaml').is_file()
+    metadata, _ = read_independently(interrupted)
+    assert metadata['message_count'] > 0
+    assert 'Traceback' not in run.output
+    assert_clean_node_logs(run_dir)
+
+
+def assert_clean_node_logs(run_dir):
+    """Every node of the run stopped without a traceback (a clean stop prints none)."""
+    logs = list((run_dir / 'logs').glob('*/*.log'))
+    assert logs
+    dirty = {str(log.relative_to(run_dir)): log.read_text(errors='replace')[-1500:] for log in logs
+             if 'Traceback' in log.read_text(errors='replace')}
+    assert not dirty, dirty
+
+
+def test_a_second_sigint_kills_every_node_and_cleans_the_domains_shared_memory(tmp_path, run_env):
+    import time
+
+    from leg_common.processes import stale_port_files
+
+    domain, env = run_env
+    run = Run(['--strategies', 'none', '--jobs', '1', '--duration', '0.3', '--domain-base', str(domain)],
+              env, tmp_path)
+    run.wait_for(lambda line: 'nodes connected' in line, 120)
+    run_dir, = tmp_path.glob('*_drop_trial')
+    assert len(processes_of(run_dir)) == 4
+    run.process.send_signal(signal.SIGINT)
+    time.sleep(0.1)
+    run.process.send_signal(signal.SIGINT)
+    assert run.finish(timeout=30) == 130, run.output[-3000:]
+    assert 'killed' in run.output, run.output[-3000:]
+    assert not processes_of(run_dir), processes_of(run_dir)
+    assert not stale_port_files(domain), stale_port_files(domain)     # SIGKILL leaves them: cleaned
+
+
+def test_runs_take_domains_no_other_run_holds_and_a_stranger_makes_a_trial_invalid(tmp_path, run_env):
+    """Another run holds the domain asked for: this one takes the next. A publisher the node table does
+    not name on a contract topic (here /imu from a node of someone else) invalidates the trial, loudly."""
+    import sys
+
+    from leg_common.processes import NodeProcess, lease_domains, ros_env
+
+    domain, env = run_env
+    stranger_code = ('import rclpy, time\nfrom sensor_msgs.msg import Imu\nrclpy.init()\n'
+                     "node = rclpy.create_node('someone_elses_imu')\npub = node.create_publisher(Imu, '/imu', 10)\n"
+                     'while True:\n    pub.publish(Imu())\n    time.sleep(0.02)\n')
+    with lease_domains(1, [domain]):                    # "another run" holds the domain
+        stranger = NodeProcess([sys.executable, '-c', stranger_code], ros_env(domain + 1, tmp_path / 'stranger'),
+                               tmp_path / 'stranger.log')
+        try:
+            run = Run(['--strategies', 'none', '--jobs', '1', '--duration', '0.3',
+                       '--domain-base', str(domain)], env, tmp_path)
+            code = run.finish(timeout=240)
+        finally:
+            stranger.stop()
+    assert f'ROS_DOMAIN_IDs {domain + 1}' in run.output, run.output[-3000:]   # not the held one
+    assert code == 1, run.output[-3000:]
+    assert "is not this trial's alone" in run.output and "someone_elses_imu" in run.output, run.output[-3000:]
+    run_dir, = tmp_path.glob('*_drop_trial')
+    assert not [p for p in run_dir.iterdir() if (p / 'metadata.yaml').exists()]    # nothing reported
+    assert list((run_dir / 'invalid').iterdir())                                    # the bag set aside
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--domain-base', '500'], '--domain-base must be within 0..232'),
+    (['--jobs', '0'], '--jobs must be at least 1'),
+])
+def test_bad_arguments_are_refused_naming_them(tmp_path, args, message):
+    result = subprocess.run(['drop_trial', *args, '--output', str(tmp_path)], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert not list(tmp_path.iterdir())
+
+
+def test_an_output_folder_that_cannot_be_written_is_named_without_a_traceback(tmp_path):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    result = subprocess.run(['drop_trial', '--mode', 'inprocess', '--strategies', 'none', '--duration', '0.2',
+                             '--output', str(blocker / 'runs')], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1, result.stderr
+    assert 'cannot create the run folder' in result.stderr and 'Traceback' not in result.stderr, result.stderr
+
+
+def test_a_drop_from_zero_height_runs(tmp_path):
+    """0 mm is allowed by --heights (the leg set down); it must not be refused for the controller's
+    fallback touchdown height."""
+    result = subprocess.run(['drop_trial', '--mode', 'inprocess', '--heights', '0', '--strategies', 'none',
+                             '--duration', '0.2', '--output', str(tmp_path)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert 'touchdown.drop_height' not in result.stderr

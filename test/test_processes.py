@@ -10,7 +10,7 @@ import textwrap
 import time
 
 from leg_common.processes import (NodeProcess, kill_all, lease_domains, live_processes,
-                                  shared_memory_port_files)
+                                  shared_memory_port_files, stale_port_files)
 
 # A stand-in node: counts the SIGINTs it gets while it takes 1 s to shut down (as a node's
 # on_shutdown + destroy_node does), then prints the count.
@@ -95,3 +95,16 @@ def test_shared_memory_port_files_of_a_domain(tmp_path):
     assert [os.path.basename(p) for p in shared_memory_port_files(0, str(tmp_path))] == [
         'fastrtps_port7411', 'fastrtps_port7411_el', 'sem.fastrtps_port7411_mutex']
     assert [os.path.basename(p) for p in shared_memory_port_files(1, str(tmp_path))] == ['fastrtps_port7661']
+
+
+def test_stale_port_files_are_those_no_live_process_locks(tmp_path):
+    import fcntl
+
+    for name in ('fastrtps_port7411', 'fastrtps_port7411_el', 'fastrtps_port7413', 'fastrtps_port7413_el',
+                 'fastrtps_port7415', 'sem.fastrtps_port7415_mutex'):
+        (tmp_path / name).write_text('')
+    with open(tmp_path / 'fastrtps_port7413_el', 'rb') as held:      # a live participant holds 7413
+        fcntl.flock(held, fcntl.LOCK_EX)
+        stale = [os.path.basename(p) for p in stale_port_files(0, str(tmp_path))]
+    assert stale == ['fastrtps_port7411', 'fastrtps_port7411_el', 'fastrtps_port7415',
+                     'sem.fastrtps_port7415_mutex']

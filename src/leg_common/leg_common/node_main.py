@@ -3,8 +3,8 @@
 * ``--ros-args`` are parsed by ``rclpy.init``;
 * a bad parameter or params file stops the node before anything is published: the message names the
   parameter and its allowed range, exit code 2;
-* SIGINT (KeyboardInterrupt) and SIGTERM (ExternalShutdownException) end the spin cleanly and run the
-  node's ``on_shutdown()`` (leave motor mode, close the bag, ...), exit code 0.
+* SIGINT (KeyboardInterrupt) and SIGTERM (ExternalShutdownException) end the spin cleanly, between two
+  callbacks (``stop_signals``), and run the node's ``on_shutdown()`` (leave motor mode, close the bag, ...), exit code 0.
 * SingleThreadedExecutor only: the MultiThreadedExecutor drops messages at kHz rates (rclpy#1223).
 """
 from __future__ import annotations
@@ -20,6 +20,7 @@ from rclpy.node import Node
 
 from .param_spec import ParameterValidationError
 from .params_file import ParamsFileError
+from .stop_signals import install_stop_signals
 
 EXIT_BAD_PARAMETER = 2
 
@@ -38,6 +39,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             name = getattr(factory, 'NODE_NAME', None) or _snake_case(getattr(factory, '__name__', 'node'))
             print(f'[{name}] refusing to start: {error}', file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMETER
+        # SIGINT/SIGTERM end the spin between two callbacks: a KeyboardInterrupt raised inside rclpy's
+        # take (pybind11) surfaced as "RuntimeError: Unable to convert call argument" with a traceback.
+        install_stop_signals(node)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:

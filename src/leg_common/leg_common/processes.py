@@ -173,6 +173,44 @@ def shared_memory_port_files(domain_id: int, shm_dir: str = '/dev/shm') -> list[
     return sorted(found)
 
 
+def stale_port_files(domain_id: int, shm_dir: str = '/dev/shm') -> list[str]:
+    """``domain_id``'s Fast DDS shared-memory port files that no live process holds (their ``_el``/``_sl``
+    lock is free or gone; ``fastdds shm clean`` keeps a port whose lock file went missing forever)."""
+    ports: dict[str, list[str]] = {}
+    for path in shared_memory_port_files(domain_id, shm_dir):
+        digits = ''.join(c for c in os.path.basename(path).split('port', 1)[1] if c.isdigit())
+        ports.setdefault(digits, []).append(path)
+    return [path for paths in ports.values()
+            if not any(_is_locked(p) for p in paths if p.endswith(('_el', '_sl'))) for path in paths]
+
+
+def clean_domain_shared_memory(domain_ids: Iterable[int], shm_dir: str = '/dev/shm') -> list[str]:
+    """Remove the stale port files of ``domain_ids``, then the zombie segments (``fastdds shm clean``:
+    segments carry no domain; it removes only those no live process holds). Returns the files removed."""
+    removed = []
+    for domain_id in domain_ids:
+        for path in stale_port_files(domain_id, shm_dir):
+            try:
+                os.unlink(path)
+                removed.append(path)
+            except FileNotFoundError:
+                pass
+    clean_shared_memory()
+    return removed
+
+
+def _is_locked(path: str) -> bool:
+    try:
+        with open(path, 'rb') as stream:
+            fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(stream, fcntl.LOCK_UN)
+        return False
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+
+
 # --- ROS domains ---------------------------------------------------------------------------------
 def runtime_dir() -> str:
     """Where runs on this machine leave their domain locks ($XDG_RUNTIME_DIR, else the temp dir)."""

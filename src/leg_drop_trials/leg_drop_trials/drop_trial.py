@@ -26,7 +26,7 @@ from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
 from leg_common.param_spec import ParameterValidationError
 from leg_common.params_file import ParamsFileError
-from leg_common.processes import (MAX_DOMAIN_ID, NoFreeDomain, clean_shared_memory, discovery_profile,
+from leg_common.processes import (MAX_DOMAIN_ID, NoFreeDomain, clean_domain_shared_memory, discovery_profile,
                                   kill_all, lease_domains)
 
 from .analysis import analyse, compare_to_none
@@ -251,7 +251,8 @@ def main(argv: list[str] | None = None) -> None:
                 progress(spec, 'done (in-process)')
     finally:
         if lease is not None:
-            clean_shared_memory()      # segments a killed node left (only ones no live process holds)
+            # What a killed node left in /dev/shm on this run's domains (only files no live process holds).
+            clean_domain_shared_memory(lease.domain_ids)
             lease.release()
     wall = time.monotonic() - started
     code = 0
