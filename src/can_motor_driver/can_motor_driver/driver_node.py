@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, StatusReport
-from leg_common.leg_config import LegConfig
+from leg_common.leg_config import LegConfig, leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
@@ -53,7 +53,7 @@ class CanMotorDriver(Node):
         # so a command never waits for a whole switch interval.
         sys.setswitchinterval(0.0005)
         p = declare_parameters(self, ALL_DRIVER_PARAMS, CONFIG_FILES)
-        leg = LegConfig.from_params(p)
+        leg = leg_config(p)
         specs = motor_specs(p, leg)
         self.bus_config = bus_config(p)
         self.core = DriverCore(specs, p['command_timeout'], p['keepalive_period'], p['reply_timeout'])

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from leg_common.leg_config import JOINT_COUNT, LEG_PARAMS, LegConfig
+from leg_common.leg_config import JOINT_COUNT, LEG_PARAMS, LegConfig, leg_config
 from leg_common.param_spec import ParameterValidationError, ParamSpec
 
 from .joint_map import JointLimits, JointTransform
@@ -204,7 +204,7 @@ def load_driver(override_files=(), overrides: dict | None = None,
     from leg_common.config import load_config
 
     p = load_config(specs, NODE_NAME, CONFIG_FILES, override_files, overrides)
-    return p, bus_config(p), motor_specs(p, LegConfig.from_params(p))
+    return p, bus_config(p), motor_specs(p, leg_config(p))
 
 
 def load_emulator(override_files=(), overrides: dict | None = None) -> EmulatorConfig:
