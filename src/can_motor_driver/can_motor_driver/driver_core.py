@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from leg_common.health import ERROR, OK, WARN, Freshness, RateMeter, StatusReport
-from leg_common.joint_command import EFFORT, VELOCITY, CommandRejected, JointCommandLimiter, clamp
+from leg_common.joint_command import VELOCITY, CommandRejected, JointCommandLimiter, clamp
 
 from .frames import Frame
 from .joint_map import soft_stop

@@ -4,7 +4,8 @@ Per step it publishes, in this order, /clock, /joint_states, /imu, /foot_load_ce
 /sim/foot_contact_wrench, /sim/hip_odometry. Commands come on /leg_velocity_controller/commands and
 /leg_effort_controller/commands ([hip, knee]); the mode follows the topic last written. Lockstep
 (default) takes one step per command message (``lockstep.Handshake``); realtime paces to the wall
-clock. Services ~/drop and ~/reset; health on /diagnostics.
+clock. Services ~/drop and ~/reset; health on /diagnostics; the stepping state and the last release
+time, typed, on the latched ~/state (docs/interfaces.md).
 """
 from __future__ import annotations
 
@@ -23,14 +24,14 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMessage
-from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from sensor_msgs.msg import Imu, JointState, TimeReference
+from std_msgs.msg import Float64, Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, RateMeter, StatusReport
 from leg_common.joint_command import CommandRejected, JointCommandLimiter
-from leg_common.leg_config import LEG_PARAMS, LegConfig
+from leg_common.leg_config import LEG_PARAMS, leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
@@ -38,7 +39,7 @@ from leg_common.ros_params import declare_parameters
 from .lockstep import FREE_RUN, LOCKSTEP, Handshake, Pacer
 from .parameters import BRIDGE_PARAMS, CONFIG_FILES, NODE_NAME, SIM_PARAMS
 from .rig import DropRig, RigSample
-from .sim_config import SimConfig
+from .sim_config import SimConfig, sim_config
 from .urdf import RAIL_JOINT
 
 VELOCITY_TOPIC = '/leg_velocity_controller/commands'
@@ -47,6 +48,9 @@ EFFORT_TOPIC = '/leg_effort_controller/commands'
 # let a reliable reader that lagged by one step under load (a recorder, a test) lose a clock tick.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# ~/state: latched, deep enough that a reader sees every transition (they are >= resync_quiet apart).
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JITTER_WINDOW = 10000        # step latencies kept for the jitter statistics (10 s at 1 kHz)
 # Realtime: hand the GIL to the pacing thread within 0.1 ms (Python's default is 5 ms).
 REALTIME_SWITCH_INTERVAL = 0.0001
@@ -96,10 +100,12 @@ def stamp(sim_time: float) -> Time:
 class LegSimBridge(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
-        p = declare_parameters(self, LEG_PARAMS + SIM_PARAMS + BRIDGE_PARAMS, CONFIG_FILES)
+        p = declare_parameters(self, LEG_PARAMS + SIM_PARAMS + BRIDGE_PARAMS, CONFIG_FILES,
+                               on_change=self._on_parameters_set)
         self.params = p
-        self.leg = LegConfig.from_params(p)
-        self.sim = SimConfig.from_params(p)
+        self.leg = leg_config(p)
+        self.sim = sim_config(p)
+        self._pending_sim: SimConfig | None = None
         self.mode = p['mode']
         self.command_timeout = p['command_timeout']
         self.commands = JointCommandLimiter(self.leg.joint_names, self.leg.velocity_limit, self.leg.effort_limit)
@@ -131,6 +137,8 @@ class LegSimBridge(Node):
         self.create_service(Trigger, '~/drop', self._on_drop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
+        self._state_pub = self.create_publisher(TimeReference, '~/state', STATE_QOS)
+        self._released_at = 0.0
 
         # One lock around the rig and the command state: the executor thread steps in lockstep,
         # the pacing thread in realtime mode and while free-running.
@@ -155,6 +163,7 @@ class LegSimBridge(Node):
         # keeps the step jitter to the scheduler's.
         self._pace_thread = threading.Thread(target=self._pace_loop, name='pacer', daemon=True)
         self._pace_thread.start()
+        self._publish_state()
         self._priority_problem = None
         if p['realtime_priority']:
             self._priority_problem = set_realtime_priority(p['realtime_priority'],
@@ -169,7 +178,28 @@ class LegSimBridge(Node):
                 f'beta={self.sim.hunt_crossley_damping:g} s/m' if self.sim.contact_model == 'hunt_crossley'
                 else f'c={self.sim.contact_damping:g} N s/m'))
 
+    # -- run-time parameter sets ---------------------------------------------------------------
+    def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
+        # Drop height, noise and seed: taken at the next ~/drop or ~/reset (which re-seed the noise),
+        # so a trial in flight keeps the stream it started with.
+        self._pending_sim = sim_config(values)
+        self.get_logger().info(f'{", ".join(names)}: applied at the next ~/drop or ~/reset')
+
+    def _apply_pending_sim(self) -> None:
+        if self._pending_sim is None:
+            return
+        self.sim, self._pending_sim = self._pending_sim, None
+        self.rig.set_live_config(self.sim)
+        self._set_imu_covariance()
+
     # -- messages -----------------------------------------------------------------------------
+    def _set_imu_covariance(self) -> None:
+        accel_var, gyro_var = self.sim.accel_noise ** 2, self.sim.gyro_noise ** 2
+        self._imu_msg.linear_acceleration_covariance = [accel_var, 0., 0., 0., accel_var, 0., 0., 0.,
+                                                        accel_var]
+        self._imu_msg.angular_velocity_covariance = [gyro_var, 0., 0., 0., gyro_var, 0., 0., 0.,
+                                                     gyro_var]
+
     def _prepare_messages(self) -> None:
         self._clock_msg = ClockMessage()
         self._joint_msg = JointState()
@@ -177,11 +207,7 @@ class LegSimBridge(Node):
         self._imu_msg = Imu()
         self._imu_msg.header.frame_id = self._imu_frame
         self._imu_msg.orientation.w = 1.0         # the hip block only translates on its rail
-        accel_var, gyro_var = self.sim.accel_noise ** 2, self.sim.gyro_noise ** 2
-        self._imu_msg.linear_acceleration_covariance = [accel_var, 0., 0., 0., accel_var, 0., 0., 0.,
-                                                        accel_var]
-        self._imu_msg.angular_velocity_covariance = [gyro_var, 0., 0., 0., gyro_var, 0., 0., 0.,
-                                                     gyro_var]
+        self._set_imu_covariance()
         self._voltage_msg = Float64()
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = self._world_frame
@@ -275,12 +301,14 @@ class LegSimBridge(Node):
                     'clock (lockstep resumes when commands come)')
                 self._pacer.start(time.monotonic())
                 self._pacing.set()
+                self._publish_state()
             elif transition == LOCKSTEP:
                 self._pacing.clear()
                 self.get_logger().info('commands are back: lockstep')
                 self._advance()
                 self._prime()
                 self._handshake.published(time.monotonic())
+                self._publish_state()
             elif self._handshake.state != FREE_RUN:
                 self._pacing.clear()
 
@@ -313,8 +341,11 @@ class LegSimBridge(Node):
 
     def _on_drop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock:
+            self._apply_pending_sim()
             sample = self.rig.drop()
             self._hold_until_commanded()
+            self._released_at = sample.time
+            self._publish_state()
         response.success = True
         response.message = (f'released at t={sample.time:.3f} s with the foot '
                             f'{sample.foot_height * 1000:.1f} mm above the ground')
@@ -323,12 +354,19 @@ class LegSimBridge(Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock:
+            self._apply_pending_sim()
             sample = self.rig.reset()
             self._hold_until_commanded()
         response.success = True
         response.message = f'standing at the start pose at t={sample.time:.3f} s'
         self.get_logger().info(response.message)
         return response
+
+    def _publish_state(self) -> None:
+        """header.stamp = now (sim), time_ref = the last release (sim), source = the stepping state."""
+        self._state_pub.publish(TimeReference(
+            header=Header(stamp=stamp(self.rig.time)), time_ref=stamp(self._released_at),
+            source=self._handshake.state if self.mode == LOCKSTEP else 'realtime'))
 
     # -- health -------------------------------------------------------------------------------
     def jitter(self) -> dict:
