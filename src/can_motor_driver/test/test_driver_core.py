@@ -222,3 +222,102 @@ def test_odrive_frames_and_cyclic_feedback(odrive_specs):
     assert sample.velocity[0] == pytest.approx(1.0, abs=0.05)
     assert loop.core.motors[0].temperature == 35.0 and loop.core.motors[0].fault == ''
     assert [f.arbitration_id for f in loop.core.disable(1.0)] == [0x027, 0x047]
+
+
+def test_soft_stop_acts_between_commands_from_the_replies(mit_specs):
+    loop = Loop(mit_specs, **{'emulator.start_position': [1.2, 1.0]})
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.01)
+    loop.deliver(loop.core.command('velocity', [10.0, 0.0], loop.now))     # one command, then only ticks
+    peak = 0.0
+    for _ in range(45):
+        loop.run(0.001)
+        peak = max(peak, loop.core.motors[0].position)
+    assert loop.core.mode == 'velocity' and loop.core.soft_stops > 0
+    assert peak < mit_specs[0].limits.position_max + 0.01, peak          # 10 rad/s for 45 ms: +0.08 rad
+
+
+def test_stale_motor_is_held_not_driven(mit_specs):
+    loop = Loop(mit_specs)
+    loop.core.safety = loop.core.safety.replace(firmware_timeout=0.5)   # stale (0.1 s), not yet out of mode
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.05, command=('velocity', [0.5, 0.5]))
+    loop.emulator.control('silent knee_joint')
+    loop.run(0.15, command=('velocity', [0.5, 0.5]))
+    knee = mit.decode_command(loop.core.command('velocity', [0.5, 0.5], loop.now)[1].data, mit_specs[1].ranges)
+    assert knee.velocity == pytest.approx(0.0, abs=0.025) and knee.kd == pytest.approx(1.0, abs=2e-3)
+
+
+def test_enable_is_verified(mit_specs):
+    loop = Loop(mit_specs)
+    loop.emulator.control('silent knee_joint')
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.05)
+    assert loop.core.enable_problem(loop.now) == 'knee_joint: no reply from motor 2'
+    loop.emulator.control('resume knee_joint')
+    loop.emulator.control('fault hip_joint 1')
+    loop.deliver(loop.core.enable(loop.now))
+    loop.run(0.05)
+    assert loop.core.enable_problem(loop.now) == 'hip_joint: motor fault over temperature'
+    loop.emulator.control('clear hip_joint')
+    loop.deliver(loop.core.enable(loop.now))
+    loop.run(0.05)
+    assert loop.core.enable_problem(loop.now) == ''
+
+
+def test_fault_is_latched_and_holds_every_joint_until_cleared(mit_specs):
+    loop = Loop(mit_specs)
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.05, command=('velocity', [0.0, 0.5]))
+    loop.emulator.control('fault-once hip_joint 2')
+    loop.run(0.1, command=('velocity', [0.0, 0.5]))
+    hip = loop.core.motors[0]
+    assert hip.fault == '' and hip.latched_fault == 'over current' and hip.faults == 1
+    assert loop.core.mode == 'hold' and loop.core.ignored_fault > 50
+    assert loop.core.command('velocity', [0.0, 0.5], loop.now) == []
+    assert loop.core.joint_state(loop.now).names == ['knee_joint']
+    assert loop.core.clear_faults(loop.now) == 'hip_joint (over current)'
+    assert len(loop.core.command('velocity', [0.0, 0.5], loop.now)) == 2
+
+
+def test_mode_loss_from_a_reply_gap_until_enable(mit_specs):
+    loop = Loop(mit_specs)
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.05, command=('velocity', [0.1, 0.1]))
+    gap_end = loop.now + 0.15                   # nothing on the bus for 150 ms (> firmware timeout 0.1 s)
+    loop.core.tick(gap_end)
+    assert all(m.mode_lost for m in loop.core.motors)
+    loop.now = gap_end
+    loop.run(0.05, command=('velocity', [0.1, 0.1]))
+    assert all(m.mode_lost for m in loop.core.motors) and loop.core.joint_state(loop.now) is None
+
+
+def test_extended_ids_mixed_formats_and_odrive_ranges():
+    specs = load_driver(overrides={'motors.reply_format': ['tmotor', 'cheetah']})[2]
+    core = DriverCore(specs)
+    core.enable(0.0)
+    hip_reply = mit.encode_reply(mit.MitReply(1, 1.0, 0.0, 0.0, temperature=30.0), specs[0].ranges, 'tmotor')
+    knee_reply = mit.encode_reply(mit.MitReply(2, 0.5, 0.0, 0.0), specs[1].ranges, 'cheetah')
+    assert core.on_frame(Frame(0, hip_reply, is_extended_id=True), 0.01) is None     # 29-bit: not ours
+    assert core.motors[0].position is None and core.foreign_frames == 1
+    assert core.on_frame(Frame(0, hip_reply), 0.01) == 'state'
+    assert core.on_frame(Frame(0, knee_reply), 0.01) == 'state'
+    assert core.motors[0].position == pytest.approx(1.0, abs=1e-3)
+    assert core.motors[1].position == pytest.approx(0.5, abs=1e-3)
+    odrive_specs = load_driver(overrides={'motors.protocol': ['odrive', 'odrive'], 'motors.gear_ratio': [3.0, 1.0]})[2]
+    loop = Loop(odrive_specs)
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.01)
+    frames = loop.core.command('velocity', [18.0, 0.0], loop.now)        # 54 rad/s motor side > MIT v_max 50
+    assert odrive.decode_pair(frames[0].data)[0] == pytest.approx(54.0 / (2 * math.pi), rel=1e-6)
+
+
+def test_odrive_non_finite_estimates_are_decode_errors(odrive_specs):
+    loop = Loop(odrive_specs)
+    loop.deliver(loop.core.enable(0.0))
+    loop.run(0.05, command=('velocity', [0.5, 0.5]))
+    loop.emulator.control('nan hip_joint')
+    loop.run(0.2, command=('velocity', [0.5, 0.5]))
+    hip = loop.core.motors[0]
+    assert hip.decode_errors > 100 and 'non-finite' in hip.last_decode_error and not hip.mode_lost
+    assert loop.core.joint_state(loop.now).names == ['knee_joint']
