@@ -182,21 +182,19 @@ def test_lockstep_one_step_per_command_and_same_trial_twice(start_node, peer, le
     assert bridge.stop(signal.SIGINT) == 0
 
 
-def test_bad_commands_are_rejected_and_never_reach_the_leg(start_node, peer):
+def test_bad_commands_are_rejected_and_never_reach_the_leg_over_limit_ones_clamped(start_node, peer):
     bridge = start_bridge(start_node, 'mode:=realtime')
     assert peer.spin_until(lambda: len(peer.received['joints']) > 50), bridge.output()
     assert peer.call(peer.drop_client).success
-    for bad in ([1.0], [0.0, 1.0, 2.0], [math.nan, 0.0], [0.0, math.inf], [0.0, 25.0]):
+    for bad in ([1.0], [0.0, 1.0, 2.0], [math.nan, 0.0], [0.0, math.inf]):
         peer.command(bad)
-    peer.command([0.0, 500.0], effort=True)
     peer.spin_until(lambda: False, timeout=0.3)
     _, values = peer.diagnostic('commands')
-    assert peer.spin_until(lambda: peer.diagnostic('commands')[1].get('rejected') == '6')
+    assert peer.spin_until(lambda: peer.diagnostic('commands')[1].get('rejected') == '4')
     _, values = peer.diagnostic('commands')
     assert values['rejected_wrong_length'] == '2'
     assert values['rejected_not_finite'] == '2'
-    assert values['rejected_above_limit'] == '2'
-    assert values['accepted'] == '0'
+    assert values['accepted'] == '0' and values['clamped'] == '0'
     # the joints were never driven: held in the air, where an accepted command would spin the free
     # knee at once (after touchdown the 150 N m knee yields a little to the impact, so the check
     # stops at the first ground contact after the drop)
@@ -210,6 +208,11 @@ def test_bad_commands_are_rejected_and_never_reach_the_leg(start_node, peer):
     for joints in in_air:
         assert abs(joints.velocity[1]) < 0.05
     assert 'rejected' in bridge.output()
+    # Over the limits: clamped to them and counted, as the CAN driver does (leg_common.joint_command).
+    peer.command([0.0, 25.0])
+    peer.command([0.0, 500.0], effort=True)
+    assert peer.spin_until(lambda: peer.diagnostic('commands')[1].get('clamped') == '2')
+    assert peer.diagnostic('commands')[1]['accepted'] == '2'
     assert bridge.stop(signal.SIGINT) == 0
 
 
