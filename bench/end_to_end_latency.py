@@ -72,9 +72,7 @@ def make_node(name: str):
             tag[0] = float('nan')
     node._on_force = tagged_on_force
     # The subscription holds the bound method it was created with: point it at the wrapper.
-    for subscription in node.subscriptions:
-        if subscription.topic_name == node.params['force_topic']:
-            subscription.callback = tagged_on_force
+    node._force_subscription.callback = tagged_on_force
     publish = node._velocity_publisher.publish
 
     def tagged_publish(message):

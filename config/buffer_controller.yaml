@@ -53,10 +53,5 @@ buffer_controller:
     none:
       duration: 0.3              # [s] BUFFERING (joints held) before HOLD, to compare with the plans
     sensor_data_qos: false
-    force_topic: /foot_force
-    joint_states_topic: /joint_states
-    imu_topic: /imu
-    velocity_command_topic: /leg_velocity_controller/commands
-    effort_command_topic: /leg_effort_controller/commands
     check_period: 0.004          # [s] staleness check (also fires when /foot_force stops)
     diagnostics_period: 1.0      # [s]

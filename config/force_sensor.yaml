@@ -18,9 +18,7 @@
       bits: 16                 # ADC resolution over [min_voltage, max_voltage]
 force_sensor_driver:
   ros__parameters:
-    source: topic              # topic (std_msgs/Float64 on voltage_topic) or can (ADC board via python-can)
-    voltage_topic: /foot_load_cell/voltage
-    force_topic: /foot_force
+    source: topic              # topic (std_msgs/Float64 on foot_load_cell/voltage) or can (ADC board via python-can)
     frame_id: foot_load_cell
     sensor_data_qos: false     # true: best-effort sensor-data QoS on voltage in / force out
     input_timeout: 0.1         # [s] no sample for longer -> diagnostics ERROR

@@ -1,21 +1,9 @@
 # trial_recorder: one rosbag2 bag (metadata.yaml v9 + MCAP) per trial, raw CDR as received.
 trial_recorder:
   ros__parameters:
-    # Every topic of the interface contract; '/topic' takes the contract's type (or the graph's),
-    # '/topic pkg/msg/Type' names it.
-    topics:
-      - /clock
-      - /foot_load_cell/voltage
-      - /foot_force
-      - /joint_states
-      - /imu
-      - /leg_velocity_controller/commands
-      - /leg_effort_controller/commands
-      - /buffer_controller/phase
-      - /buffer_controller/plan
-      - /diagnostics
-      - /sim/foot_contact_wrench
-      - /sim/hip_odometry
+    # '*' = every topic of the interface table (leg_common.interfaces, docs/interfaces.md); add
+    # '/topic' (the contract's or the graph's type) or '/topic pkg/msg/Type' entries to record more.
+    topics: ['*']
     output_dir: trials         # relative to the working directory
     bag_path: ''               # '' = <output_dir>/<UTC date-time>_<strategy>_<height>mm
     trial:

@@ -74,7 +74,7 @@ class FaultTrial:
                     '-r', f'/foot_load_cell/voltage:={RAW_VOLTAGE}', *extra]
         if name == 'force_sensor_driver':
             return ['force_sensor_driver', '--ros-args', '-p', 'use_sim_time:=true',
-                    '-p', f'force_topic:={RAW_FORCE}', *extra]
+                    '-r', f'/foot_force:={RAW_FORCE}', *extra]
         if name == 'buffer_controller':
             return ['buffer_controller', '--ros-args', '-p', 'use_sim_time:=true',
                     '-p', f'strategy:={self.strategy}', *extra]

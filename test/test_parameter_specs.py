@@ -48,3 +48,10 @@ def test_every_yaml_key_is_a_parameter_of_a_node_that_reads_it():
             known = set().union(*({spec.name for spec in specs[n][0]} for n in wanted))
             stray += [f'{file_name} {section}: {key}' for key in params if key not in known]
     assert not stray, f'YAML keys without a parameter spec: {stray}'
+
+
+@pytest.mark.parametrize('node', ['buffer_controller', 'force_sensor_driver', 'leg_sim_bridge', 'trial_recorder'])
+def test_topic_names_are_not_parameters(node):
+    # Names come from leg_common.interfaces and are remapped, as ROS names are (docs/interfaces.md).
+    specs, _ = node_specs()[node]
+    assert not [spec.name for spec in specs if spec.name.endswith('_topic')]

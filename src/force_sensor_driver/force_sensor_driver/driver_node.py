@@ -14,6 +14,7 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, Freshness, RateMeter, StatusReport
+from leg_common.interfaces import FOOT_FORCE, VOLTAGE
 from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
@@ -43,7 +44,8 @@ class ForceSensorDriver(Node):
         frame_format = make_frame_format(p)
         self._frame_id = p['frame_id']
         self._stamper = MonotonicStamper(self)   # sim time without racing /clock
-        self._publisher = self.create_publisher(WrenchStamped, p['force_topic'],
+        # Names from the interface table: relative, remappable (-r foot_force:=...).
+        self._publisher = self.create_publisher(WrenchStamped, FOOT_FORCE.node_name(NODE_NAME),
                                                 stream_qos(p['sensor_data_qos']))
         self._rate = RateMeter(window=1.0)
         self._freshness = Freshness(p['input_timeout'])
@@ -51,7 +53,7 @@ class ForceSensorDriver(Node):
         self._tare_future: Future | None = None
         self._can_source = None
         if p['source'] == 'topic':
-            self.create_subscription(Float64, p['voltage_topic'], self._on_voltage_message,
+            self.create_subscription(Float64, VOLTAGE.node_name(NODE_NAME), self._on_voltage_message,
                                      stream_qos(p['sensor_data_qos']))
         else:
             self._can_source = self._open_can(p, frame_format)
@@ -62,7 +64,7 @@ class ForceSensorDriver(Node):
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
         self.get_logger().info(
             f"source={p['source']} F = {self.core.calibration.gain:.4f} V + "
-            f"{self.core.calibration.offset:.4f} N, publishing {p['force_topic']}")
+            f"{self.core.calibration.offset:.4f} N, publishing {self._publisher.topic_name}")
 
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
         # Samples are independent: a new line, range or offset applies from the next one. A tare

@@ -57,9 +57,8 @@ def _sample_fits(v: Mapping[str, Any]) -> str | None:
 
 
 DRIVER_PARAMS = CALIBRATION_PARAMS + FIT_PARAMS + ParameterSet((
-    ParamSpec('source', 'string', 'where voltage samples come from', choices=('topic', 'can')),
-    ParamSpec('voltage_topic', 'string', 'std_msgs/Float64 voltage input (source topic)'),
-    ParamSpec('force_topic', 'string', 'geometry_msgs/WrenchStamped output'),
+    ParamSpec('source', 'string', 'where voltage samples come from: the voltage topic or the CAN ADC board',
+              choices=('topic', 'can')),
     ParamSpec('frame_id', 'string', 'frame of the published wrench'),
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on voltage in and force out'),
     ParamSpec('input_timeout', 'double', 'no sample for longer -> diagnostics ERROR', 0.001, 60.0, unit='s'),

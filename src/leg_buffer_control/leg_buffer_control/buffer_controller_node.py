@@ -19,6 +19,8 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
+from leg_common.interfaces import (EFFORT_COMMANDS, FOOT_FORCE, IMU, JOINT_STATES, PHASE, PLAN,
+                                   VELOCITY_COMMANDS)
 from leg_common.leg_config import leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import LATCHED_QOS, stream_qos
@@ -42,17 +44,19 @@ class BufferControllerNode(Node):
         self.core = BufferController(self.leg, controller_config(p))
         self._joint_names = list(self.leg.joint_names)
         qos = stream_qos(p['sensor_data_qos'])
-        self._velocity_publisher = self.create_publisher(Float64MultiArray, p['velocity_command_topic'],
-                                                         stream_qos())
-        self._effort_publisher = self.create_publisher(Float64MultiArray, p['effort_command_topic'],
-                                                       stream_qos())
-        self._phase_publisher = self.create_publisher(String, '~/phase', LATCHED_QOS)
-        self._plan_publisher = self.create_publisher(TwistStamped, '~/plan', stream_qos())
+        # Names from the interface table: relative / private, remappable (-r foot_force:=...).
+        self._velocity_publisher = self.create_publisher(
+            Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME), stream_qos())
+        self._effort_publisher = self.create_publisher(
+            Float64MultiArray, EFFORT_COMMANDS.node_name(NODE_NAME), stream_qos())
+        self._phase_publisher = self.create_publisher(String, PHASE.node_name(NODE_NAME), LATCHED_QOS)
+        self._plan_publisher = self.create_publisher(TwistStamped, PLAN.node_name(NODE_NAME), stream_qos())
         # Joint states and IMU first: when a step's samples are ready together, the executor serves
         # subscriptions in creation order, so the force callback sees this step's pose.
-        self.create_subscription(JointState, p['joint_states_topic'], self._on_joint_state, qos)
-        self.create_subscription(Imu, p['imu_topic'], self._on_imu, qos)
-        self.create_subscription(WrenchStamped, p['force_topic'], self._on_force, qos)
+        self.create_subscription(JointState, JOINT_STATES.node_name(NODE_NAME), self._on_joint_state, qos)
+        self.create_subscription(Imu, IMU.node_name(NODE_NAME), self._on_imu, qos)
+        self._force_subscription = self.create_subscription(
+            WrenchStamped, FOOT_FORCE.node_name(NODE_NAME), self._on_force, qos)
         self.create_service(Trigger, '~/arm', self._on_arm)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(p['check_period'], self._check_inputs)
@@ -67,7 +71,7 @@ class BufferControllerNode(Node):
         self._publish_phase()
         self.get_logger().info(
             f"strategy={p['strategy']} phase={self.core.phase.value} joints={self._joint_names}; "
-            f"one command per {p['force_topic']} sample")
+            f'one command per {self._force_subscription.topic_name} sample')
 
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
         # Validated by the spec already; the core takes it at its next safe point (never mid-buffer).

@@ -82,11 +82,6 @@ CONTROLLER_PARAMS = ParameterSet((
 
 NODE_PARAMS = ParameterSet((
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on the input streams'),
-    ParamSpec('force_topic', 'string', 'geometry_msgs/WrenchStamped axial load (force.z)'),
-    ParamSpec('joint_states_topic', 'string', 'sensor_msgs/JointState'),
-    ParamSpec('imu_topic', 'string', 'sensor_msgs/Imu (free fall, touchdown speed)'),
-    ParamSpec('velocity_command_topic', 'string', 'std_msgs/Float64MultiArray joint rates out'),
-    ParamSpec('effort_command_topic', 'string', 'std_msgs/Float64MultiArray joint torques out'),
     ParamSpec('check_period', 'double', 'staleness check timer period', 0.001, 10.0, unit='s'),
     ParamSpec('diagnostics_period', 'double', '/diagnostics period', 0.05, 60.0, unit='s'),
 ))

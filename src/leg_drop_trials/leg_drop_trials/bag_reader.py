@@ -16,14 +16,17 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from leg_common.config import load_config
+from leg_common.interfaces import (CONTACT_WRENCH, EFFORT_COMMANDS, FOOT_FORCE, HIP_ODOMETRY, IMU,
+                                   JOINT_STATES, PHASE, PLAN, VELOCITY_COMMANDS)
 from leg_common.leg_config import LEG_PARAMS
 
 from .analysis import Series, TrialData
 from .naming import parse_trial_name
 from .trial_metadata import decode_custom_data
 
-VELOCITY_TOPIC = '/leg_velocity_controller/commands'
-EFFORT_TOPIC = '/leg_effort_controller/commands'
+# The bag's topics are the contract's absolute names (the interface table).
+VELOCITY_TOPIC = VELOCITY_COMMANDS.name
+EFFORT_TOPIC = EFFORT_COMMANDS.name
 
 
 def _stamp(header) -> float:
@@ -60,9 +63,9 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
             except Exception:  # noqa: BLE001 - a type this reader does not know: not needed here
                 continue
             t_log = log_time * 1e-9
-            if topic in ('/sim/foot_contact_wrench', '/foot_force'):
+            if topic in (CONTACT_WRENCH.name, FOOT_FORCE.name):
                 series.setdefault(topic, []).append((_stamp(msg.header), msg.wrench.force.z))
-            elif topic == '/joint_states':
+            elif topic == JOINT_STATES.name:
                 try:
                     index = [list(msg.name).index(n) for n in names]
                 except ValueError:
@@ -72,14 +75,14 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
                     values = np.asarray(getattr(msg, field), float)
                     row.append(values[index] if len(values) == len(msg.name) else np.full(2, np.nan))
                 series.setdefault(topic, []).append((_stamp(msg.header), row))
-            elif topic == '/imu':
+            elif topic == IMU.name:
                 series.setdefault(topic, []).append((_stamp(msg.header), msg.linear_acceleration.z))
-            elif topic == '/sim/hip_odometry':
+            elif topic == HIP_ODOMETRY.name:
                 series.setdefault(topic, []).append(
                     (_stamp(msg.header), (msg.pose.pose.position.z, msg.twist.twist.linear.z)))
-            elif topic == '/buffer_controller/plan':
+            elif topic == PLAN.name:
                 series.setdefault(topic, []).append((_stamp(msg.header), msg.twist.linear.z))
-            elif topic == '/buffer_controller/phase':
+            elif topic == PHASE.name:
                 phases.append((t_log, msg.data))
             elif topic in (VELOCITY_TOPIC, EFFORT_TOPIC):
                 values = np.asarray(msg.data, float)
@@ -101,18 +104,18 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
     order = np.argsort([r[0] for r in command_rows], kind='stable')
     commands = Series(np.array([command_rows[i][0] for i in order]),
                       np.array([command_rows[i][1] for i in order])) if command_rows else None
-    odometry = series.get('/sim/hip_odometry')
+    odometry = series.get(HIP_ODOMETRY.name)
     data = TrialData(
         strategy=strategy, drop_height=height,
         mass=leg['leg.hip_mass'] + leg['leg.thigh_mass'] + leg['leg.shank_mass'],
         gravity=leg['leg.gravity'], thigh_length=leg['leg.thigh_length'],
         shank_length=leg['leg.shank_length'],
-        contact_force=make('/sim/foot_contact_wrench'), axial_force=make('/foot_force'),
-        joint_position=make('/joint_states', 0), joint_velocity=make('/joint_states', 1),
-        joint_effort=make('/joint_states', 2), imu_acceleration_z=make('/imu'),
+        contact_force=make(CONTACT_WRENCH.name), axial_force=make(FOOT_FORCE.name),
+        joint_position=make(JOINT_STATES.name, 0), joint_velocity=make(JOINT_STATES.name, 1),
+        joint_effort=make(JOINT_STATES.name, 2), imu_acceleration_z=make(IMU.name),
         hip_height=Series([r[0] for r in odometry], [r[1][0] for r in odometry]) if odometry else None,
         hip_velocity=Series([r[0] for r in odometry], [r[1][1] for r in odometry]) if odometry else None,
-        plan=make('/buffer_controller/plan'), phases=sorted(phases, key=lambda p: p[0]),
+        plan=make(PLAN.name), phases=sorted(phases, key=lambda p: p[0]),
         commands=commands, command_modes=[command_modes[i] for i in order],
         source=str(path), metadata=info,
         link_masses=(leg['leg.hip_mass'], leg['leg.thigh_mass'], leg['leg.shank_mass']))

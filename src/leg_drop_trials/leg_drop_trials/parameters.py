@@ -8,7 +8,8 @@ from leg_common.param_spec import ParameterSet, ParamSpec
 
 RECORDER_PARAMS = ParameterSet((
     ParamSpec('topics', 'string_array',
-              "topics to record: '/topic' (type from the contract or the graph) or '/topic pkg/msg/Type'"),
+              "topics to record: '*' (every topic of the interface table, leg_common.interfaces), "
+              "'/topic' (type from the contract or the graph) or '/topic pkg/msg/Type'"),
     ParamSpec('output_dir', 'string', 'folder that receives one bag folder per trial'),
     ParamSpec('bag_path', 'string', "explicit bag folder; '' = <output_dir>/<UTC>_<strategy>_<height>mm"),
     ParamSpec('trial.strategy', 'string', 'strategy under test (bag name and metadata)'),

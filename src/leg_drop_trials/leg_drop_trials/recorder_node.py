@@ -22,6 +22,7 @@ from std_msgs.msg import String
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
+from leg_common.interfaces import CLOCK, TRIAL_METADATA, TRIAL_RECORDER
 from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import LATCHED_QOS
@@ -34,7 +35,7 @@ from .cdr import stamp_ns
 from .clock_map import SimClockMap
 from .naming import TrialExistsError, new_trial_path, refuse_existing
 from .parameters import RECORDER_PARAMS
-from .topics import METADATA_TOPIC, METADATA_TYPE, parse_topic_entry
+from .topics import METADATA_TOPIC, METADATA_TYPE, parse_topic_entries
 from .trial_metadata import load_metadata_file, trial_custom_data
 
 
@@ -62,10 +63,10 @@ def to_bag_qos(profile) -> Qos:
 
 class TrialRecorder(Node):
     def __init__(self):
-        super().__init__('trial_recorder')
+        super().__init__(TRIAL_RECORDER)
         p = declare_parameters(self, RECORDER_PARAMS, config_files=('trial_recorder.yaml',))
         try:
-            self._wanted = dict(parse_topic_entry(entry) for entry in p['topics'])
+            self._wanted = parse_topic_entries(p['topics'])
         except ValueError as error:
             raise ParameterValidationError(f"parameter 'topics': {error}") from error
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -105,13 +106,14 @@ class TrialRecorder(Node):
         self._rate = RateMeter(1.0)
         self._errors = 0
         self._closed = False
-        if self._sim_time and '/clock' not in self._wanted:
+        if self._sim_time and CLOCK.name not in self._wanted:
             self._wanted_clock_only = True
-            self._wanted['/clock'] = 'rosgraph_msgs/msg/Clock'
+            self._wanted[CLOCK.name] = CLOCK.type
         else:
             self._wanted_clock_only = False
 
-        self._metadata_publisher = self.create_publisher(String, METADATA_TOPIC, LATCHED_QOS)
+        self._metadata_publisher = self.create_publisher(
+            String, TRIAL_METADATA.node_name(TRIAL_RECORDER), LATCHED_QOS)
         self._metadata_publisher.publish(String(data=json.dumps(self._custom, sort_keys=True)))
         self._discover()
         # Discovery and checkpoints on the steady clock: under use_sim_time a ROS-time timer would not
@@ -153,7 +155,7 @@ class TrialRecorder(Node):
                              else ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                              else DurabilityPolicy.VOLATILE)
-            record = not (topic == '/clock' and self._wanted_clock_only)
+            record = not (topic == CLOCK.name and self._wanted_clock_only)
             if record:
                 self.bag.add_topic(topic, type_name, [to_bag_qos(pub.qos_profile) for pub in publishers])
             self._recorded_subs[topic] = self.create_subscription(
@@ -179,7 +181,7 @@ class TrialRecorder(Node):
         # a sim trial), so a message maps to the /clock last published before it was sent. In lockstep
         # that is exactly its step, however late the recorder takes it.
         sent = int(info.get('source_timestamp') or 0) or received
-        if topic == '/clock':
+        if topic == CLOCK.name:
             sim = stamp_ns(data)
             if sim is not None:
                 self._clock_map.add(sent, sim)
@@ -227,7 +229,7 @@ class TrialRecorder(Node):
         self.bag.checkpoint()
 
     def _take_clock(self) -> None:
-        subscription = self._recorded_subs.get('/clock')
+        subscription = self._recorded_subs.get(CLOCK.name)
         if subscription is None:
             return
         for data, info in take_pending(subscription, raw=True):

@@ -1,35 +1,39 @@
-"""The topic set a trial records by default (the interface contract, ../shared/interfaces.md)."""
+"""The topic set a trial records by default: the interface table (``leg_common.interfaces``)."""
 from __future__ import annotations
 
+from leg_common.interfaces import RECORDED_TOPICS, TRIAL_METADATA
+
 # topic -> ROS 2 type string; the recorder records these unless its ``topics`` parameter says otherwise.
-DEFAULT_TOPICS: dict[str, str] = {
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/foot_load_cell/voltage': 'std_msgs/msg/Float64',
-    '/foot_force': 'geometry_msgs/msg/WrenchStamped',
-    '/joint_states': 'sensor_msgs/msg/JointState',
-    '/imu': 'sensor_msgs/msg/Imu',
-    '/leg_velocity_controller/commands': 'std_msgs/msg/Float64MultiArray',
-    '/leg_effort_controller/commands': 'std_msgs/msg/Float64MultiArray',
-    '/buffer_controller/phase': 'std_msgs/msg/String',
-    '/buffer_controller/plan': 'geometry_msgs/msg/TwistStamped',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-    '/sim/foot_contact_wrench': 'geometry_msgs/msg/WrenchStamped',
-    '/sim/hip_odometry': 'nav_msgs/msg/Odometry',
-}
+DEFAULT_TOPICS: dict[str, str] = dict(RECORDED_TOPICS)
+# In the ``topics`` parameter: every topic of DEFAULT_TOPICS (config/trial_recorder.yaml's default).
+CONTRACT_ENTRY = '*'
 
 # The recorder's own latched topic with the trial metadata (JSON in std_msgs/String), also in the bag.
-METADATA_TOPIC = '/trial_recorder/metadata'
-METADATA_TYPE = 'std_msgs/msg/String'
+METADATA_TOPIC = TRIAL_METADATA.name
+METADATA_TYPE = TRIAL_METADATA.type
+
+
+def parse_topic_entries(entries) -> dict[str, str | None]:
+    """The ``topics`` parameter -> {topic: type or None}; ``'*'`` stands for every contract topic."""
+    wanted: dict[str, str | None] = {}
+    for entry in entries:
+        if entry.strip() == CONTRACT_ENTRY:
+            wanted.update(DEFAULT_TOPICS)
+        else:
+            topic, type_name = parse_topic_entry(entry)
+            wanted[topic] = type_name
+    return wanted
 
 
 def parse_topic_entry(entry: str) -> tuple[str, str | None]:
     """``'/foot_force geometry_msgs/msg/WrenchStamped'`` or ``'/foot_force'`` -> (topic, type or None).
 
-    A type may be written ``pkg/Type`` or ``pkg/msg/Type``; without one the recorder takes it from the graph.
+    A type may be written ``pkg/Type`` or ``pkg/msg/Type``; without one the recorder takes it from the
+    contract, else from the graph.
     """
     parts = entry.split()
     if not parts or len(parts) > 2 or not parts[0].startswith('/'):
-        raise ValueError(f"topic entry {entry!r} must be '/topic' or '/topic pkg/msg/Type'")
+        raise ValueError(f"topic entry {entry!r} must be '/topic', '/topic pkg/msg/Type' or '*'")
     if len(parts) == 1:
         return parts[0], DEFAULT_TOPICS.get(parts[0])
     return parts[0], normalise_type(parts[1])

@@ -29,6 +29,8 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, RateMeter, StatusReport
+from leg_common.interfaces import (CLOCK, CONTACT_WRENCH, EFFORT_COMMANDS, HIP_ODOMETRY, IMU, JOINT_STATES,
+                                   VELOCITY_COMMANDS, VOLTAGE)
 from leg_common.leg_config import LEG_PARAMS, leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
@@ -41,8 +43,6 @@ from .rig import DropRig, RigSample
 from .sim_config import SimConfig, sim_config
 from .urdf import RAIL_JOINT
 
-VELOCITY_TOPIC = '/leg_velocity_controller/commands'
-EFFORT_TOPIC = '/leg_effort_controller/commands'
 # /clock: reliable keep-last 10 (matches rclpy's best-effort TimeSource subscription too). Depth 1
 # let a reliable reader that lagged by one step under load (a recorder, a test) lose a clock tick.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -119,16 +119,17 @@ class LegSimBridge(Node):
         self.rig = DropRig(self.leg, self.sim, gui=p['gui'])
         qos = stream_qos(p['sensor_data_qos'])
         # Creation order = publishing order: /clock first, so nodes on sim time stamp with it.
-        self._clock_pub = self.create_publisher(ClockMessage, '/clock', CLOCK_QOS)
-        self._joint_pub = self.create_publisher(JointState, '/joint_states', qos)
-        self._imu_pub = self.create_publisher(Imu, '/imu', qos)
-        self._voltage_pub = self.create_publisher(Float64, '/foot_load_cell/voltage', qos)
-        self._wrench_pub = self.create_publisher(WrenchStamped, '/sim/foot_contact_wrench', qos)
-        self._odometry_pub = self.create_publisher(Odometry, '/sim/hip_odometry', qos)
+        # Names from the interface table: relative (remappable), /clock absolute.
+        self._clock_pub = self.create_publisher(ClockMessage, CLOCK.node_name(NODE_NAME), CLOCK_QOS)
+        self._joint_pub = self.create_publisher(JointState, JOINT_STATES.node_name(NODE_NAME), qos)
+        self._imu_pub = self.create_publisher(Imu, IMU.node_name(NODE_NAME), qos)
+        self._voltage_pub = self.create_publisher(Float64, VOLTAGE.node_name(NODE_NAME), qos)
+        self._wrench_pub = self.create_publisher(WrenchStamped, CONTACT_WRENCH.node_name(NODE_NAME), qos)
+        self._odometry_pub = self.create_publisher(Odometry, HIP_ODOMETRY.node_name(NODE_NAME), qos)
         self._prepare_messages()
-        self.create_subscription(Float64MultiArray, VELOCITY_TOPIC,
+        self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
                                  lambda m: self._on_command('velocity', m), qos)
-        self.create_subscription(Float64MultiArray, EFFORT_TOPIC,
+        self.create_subscription(Float64MultiArray, EFFORT_COMMANDS.node_name(NODE_NAME),
                                  lambda m: self._on_command('effort', m), qos)
         self.create_service(Trigger, '~/drop', self._on_drop)
         self.create_service(Trigger, '~/reset', self._on_reset)
