@@ -372,6 +372,7 @@ class BufferController:
         """Counters and state for diagnostics."""
         return {
             'phase': self._phase.value, 'strategy': self.config.strategy,
+            'config_pending': self.pending_config is not None,
             'fault_reason': self.fault_reason, 'hold_reason': self.hold_reason,
             'touchdown_time': self.touchdown_time, 'touchdown_speed': self.touchdown_speed,
             'touchdown_speed_source': self.touchdown_speed_source,
