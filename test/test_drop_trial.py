@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import os
 import signal
 import subprocess
 
@@ -273,7 +274,7 @@ def test_sigterm_stops_the_run_at_once_reports_the_finished_trials_and_leaves_no
     run_dir, = tmp_path.glob('*_drop_trial')
     assert not processes_of(run_dir), processes_of(run_dir)          # no node outlived the run
     assert '1 queued trials cancelled' in run.output, run.output[-3000:]
-    assert '[3/3' not in run.output                                   # the queued trial never started
+    assert '[3/3 vmc 100 mm] cancelled' in run.output and '[3/3 vmc 100 mm] starting' not in run.output
     summary = json.loads((run_dir / 'summary.json').read_text())      # report of the finished trial
     assert [t['strategy'] for t in summary['trials']] == ['none']
     assert summary['run']['finished'] == 1 and summary['run']['planned'] == 3
@@ -370,3 +371,32 @@ def test_a_drop_from_zero_height_runs(tmp_path):
                             timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     assert 'touchdown.drop_height' not in result.stderr
+
+
+def test_a_full_disk_is_named_the_bag_closed_and_the_run_stopped(tmp_path, run_env):
+    """--output on a 3 MB file system (tmpfs in a mount namespace of its own): the recorder runs out of
+    space mid-trial, closes its bag with what it has, and drop_trial stops the run saying why."""
+    import shutil
+    if os.geteuid() != 0 or not shutil.which('unshare'):
+        pytest.skip('needs root for a small tmpfs in a mount namespace')
+    domain, env = run_env
+    disk = tmp_path / 'small_disk'
+    disk.mkdir()
+    script = (f'mount -t tmpfs -o size=3m tmpfs {disk} && {{ drop_trial --strategies none,velocity_planning '
+              f'--jobs 1 --duration 2.0 --domain-base {domain} --output {disk}/runs; code=$?; '
+              f'cp -r {disk}/runs {tmp_path}/copy; exit $code; }}')
+    result = subprocess.run(['unshare', '-m', 'bash', '-c', script], env=env, capture_output=True, text=True,
+                            timeout=300)
+    output = result.stdout + result.stderr
+    assert result.returncode == 1, output[-3000:]
+    assert 'No space left on device' in output and 'the run stopped early' in output, output[-3000:]
+    assert 'Traceback' not in output and 'flush of closed file' not in output, output[-3000:]
+    assert not [line for line in output.splitlines() if '[2/2' in line and 'cancelled' not in line], output[-3000:]
+    run_dir, = (tmp_path / 'copy').glob('*_drop_trial')
+    bag, = (run_dir / 'invalid').iterdir()                       # closed with what it had, set aside
+    metadata, by_topic = read_independently(bag)
+    assert metadata['message_count'] > 100 and sum(map(len, by_topic.values())) == metadata['message_count']
+    progress = json.loads((bag / 'recording.json').read_text())
+    assert progress['complete'] and progress['stopped_errno'] == 28
+    parameters, = run_dir.glob('logs/*/trial_parameters.json')
+    assert json.loads(parameters.read_text())['strategy'] == 'none'     # whole, never a 0-byte file

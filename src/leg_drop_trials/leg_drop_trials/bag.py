@@ -32,6 +32,11 @@ from .naming import refuse_existing
 
 PROGRESS_FILE = 'recording.json'
 BAG_VERSION = 9
+# Disk space set aside when a bag opens and given back when the disk is full, so the bag can still be
+# closed (pending chunk of up to CHUNK_SIZE, indexes, summary, metadata.yaml) with what it has.
+CHUNK_SIZE = 2**20
+RESERVE_FILE = '.space_reserve'
+RESERVE_BYTES = CHUNK_SIZE + 2**19
 
 
 class _McapStorage:
@@ -49,7 +54,7 @@ class _McapStorage:
         self._stream = self.path.open('xb')
         # Uncompressed 1 MiB chunks, like rosbags' writer: trial_bag_recover reads them back record by
         # record from a file cut short.
-        self._mcap = McapFileWriter(self._stream, chunk_size=2**20, compression=CompressionType.NONE)
+        self._mcap = McapFileWriter(self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.NONE)
         self._mcap.start(profile='ros2', library=f'leg_drop_trials (mcap {version("mcap")})')
         self._schemas: dict[str, int] = {}
         self._channels: dict[int, int] = {}       # rosbags connection id -> mcap channel id
@@ -158,8 +163,17 @@ class TrialBag:
         for key, value in self.custom_data.items():
             self._writer.set_custom_data(key, value)
         self._writer.open()
+        self._reserve = self.path / RESERVE_FILE
+        try:
+            with open(self._reserve, 'wb') as stream:
+                os.posix_fallocate(stream.fileno(), 0, RESERVE_BYTES)
+        except OSError:
+            self._writer.abort()
+            raise
         self.topics: dict[str, TopicInfo] = {}
         self.closed = False
+        self.stopped_early: str | None = None    # why recording stopped before close (disk full)
+        self.dropped = 0                         # messages refused after that
         self.received = 0          # messages handed to write() (they are all in the bag after close())
         self.checkpointed = 0      # messages on disk at the last checkpoint
         self.mcap_path = self._writer.storage.path
@@ -185,6 +199,9 @@ class TrialBag:
 
     def write(self, topic: str, receive_time_ns: int, data: bytes | memoryview,
               publish_time_ns: int | None = None) -> None:
+        if self.stopped_early is not None or self.closed:
+            self.dropped += 1
+            return
         info = self.topics[topic]
         if publish_time_ns is None and info.has_stamp:
             from .cdr import stamp_ns
@@ -200,6 +217,8 @@ class TrialBag:
 
     def checkpoint(self, extra: dict | None = None) -> None:
         """Make everything written so far recoverable after a crash; update recording.json."""
+        if self.stopped_early is not None or self.closed:
+            return
         self._writer.storage.checkpoint()
         self.checkpointed = self.received
         progress = {
@@ -215,16 +234,35 @@ class TrialBag:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    def stop_early(self, error: OSError) -> None:
+        """The disk is full (or failing): give back the reserved space and close the bag with what it
+        holds; later messages are counted as dropped. Raises if even that cannot be written."""
+        if self.stopped_early is None:
+            self.stopped_early = f'{error.strerror or error} (errno {error.errno})'
+            self._stop_errno = error.errno
+        self._release_reserve()
+        self.close()
+
+    def _release_reserve(self) -> None:
+        try:
+            self._reserve.unlink()
+        except FileNotFoundError:
+            pass
+
     def close(self) -> None:
         """Write the MCAP summary and metadata.yaml; safe to call twice."""
         if self.closed:
             return
+        self._release_reserve()
         self._writer.close()
         self.closed = True
-        _write_json(self.path / PROGRESS_FILE, {
-            'bag': self.path.name, 'complete': True, 'messages_on_disk': self.received,
-            'messages_per_topic': {t: i.count for t, i in self.topics.items()},
-            'custom_data': self.custom_data})
+        progress = {'bag': self.path.name, 'complete': True, 'messages_on_disk': self.received,
+                    'messages_per_topic': {t: i.count for t, i in self.topics.items()},
+                    'custom_data': self.custom_data}
+        if self.stopped_early is not None:
+            progress.update(stopped_early=self.stopped_early, stopped_errno=self._stop_errno,
+                            dropped_after_stop=self.dropped)
+        _write_json(self.path / PROGRESS_FILE, progress)
 
 
 def _write_json(path: Path, data: dict) -> None:

@@ -18,6 +18,7 @@ import argparse
 import datetime as _dt
 import os
 import queue
+import shutil
 import signal
 import sys
 import threading
@@ -32,8 +33,9 @@ from leg_common.processes import (MAX_DOMAIN_ID, NoFreeDomain, clean_domain_shar
 from .analysis import analyse, compare_to_none
 from .inprocess import TRIAL_DURATION, run_trial
 from .report import format_table, write_report
-from .supervisor import (LockstepLost, RunStop, TrialFailed, TrialInterrupted, TrialSpec, TrialSupervisor,
-                         is_disk_full, resolved_parameters)
+from .bag import RESERVE_BYTES
+from .supervisor import (DiskFull, LockstepLost, RunStop, TrialCancelled, TrialFailed, TrialInterrupted, TrialSpec,
+                         TrialSupervisor, is_disk_full, resolved_parameters)
 from .trial_metadata import git_revision
 
 DEFAULT_STRATEGIES = ('none', 'velocity_planning', 'vmc', 'sigmoid', 'min_peak_force')
@@ -57,6 +59,13 @@ class Progress:
             print(f'{time.monotonic() - self.start:6.1f} s {prefix} {message}', flush=True)
 
 
+def free_space(path: str) -> int:
+    try:
+        return shutil.disk_usage(path).free
+    except OSError:
+        return 0
+
+
 def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress: Progress,
                     stop: RunStop) -> tuple[dict, list[str]]:
     """Every spec through a TrialSupervisor, ``jobs`` side by side, one leased domain each."""
@@ -76,30 +85,39 @@ def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress
 
     def one(spec):
         if stop.is_set():
-            raise TrialInterrupted(stop.reason)
+            raise TrialCancelled(stop.reason)
         domain = free.get()
         try:
             progress(spec, f'starting nodes on ROS_DOMAIN_ID {domain}')
+            return supervise(spec, domain)
+        finally:
+            free.put(domain)
+
+    def supervise(spec, domain):
+        for attempt in (1, 2):       # a trial that lost lockstep (machine stalled) is run once more
             supervisor = TrialSupervisor(spec, run_dir, domain, progress, stop)
             try:
                 return supervisor.run()
             except LockstepLost as error:
                 folder = set_aside(error.bag, 'invalid')
+                if attempt == 2:
+                    raise
                 progress(spec, f'{error}: running it again (bag moved to {folder})')
-                return TrialSupervisor(spec, run_dir, domain, progress, stop).run()
             except TrialInterrupted:
                 set_aside(supervisor.bag, 'interrupted')
                 raise
             except TrialFailed as error:
                 set_aside(error.bag, 'invalid')
+                if isinstance(error, DiskFull) or free_space(run_dir) < RESERVE_BYTES:
+                    stop.set(f'no space left on the device of {run_dir} ({free_space(run_dir) // 1024} kB '
+                             'free): no further trial can be recorded')
                 raise
             except OSError as error:
                 if is_disk_full(error):
-                    stop.set(f'disk full: {error}')
-                    raise TrialFailed(f'no space left on the device: {error}') from error
+                    stop.set(f'no space left on the device of {run_dir}: {error.strerror} writing '
+                             f'{error.filename}')
+                    raise TrialFailed(f'{error.strerror} writing {error.filename}') from error
                 raise
-        finally:
-            free.put(domain)
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(one, spec): spec for spec in specs}
@@ -115,10 +133,13 @@ def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress
             for future in done:
                 spec = futures[future]
                 if future.cancelled():
+                    progress(spec, 'cancelled: the run is stopping')
                     continue
                 try:
                     results[spec.index] = future.result()
                     progress(spec, f'bag: {results[spec.index]}')
+                except TrialCancelled:
+                    progress(spec, 'cancelled: the run is stopping')
                 except TrialInterrupted:
                     progress(spec, 'interrupted: nodes stopped, bag closed (not reported)')
                 except TrialFailed as error:

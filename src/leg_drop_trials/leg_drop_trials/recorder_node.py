@@ -94,7 +94,10 @@ class TrialRecorder(Node):
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self._store = typestore_with([t for t in self._wanted.values() if t] + [METADATA_TYPE],
                                      _share_dirs())
-        self.bag = TrialBag(path, self._custom, typestore=self._store)
+        try:
+            self.bag = TrialBag(path, self._custom, typestore=self._store)
+        except OSError as error:
+            raise ParameterValidationError(f"parameter 'bag_path' = {path!r}: {error.strerror}") from error
         self._recorded_subs: dict[str, object] = {}
         self._clock_map = SimClockMap()
         self._pending: list[tuple[int, str, bytes]] = []
@@ -193,6 +196,8 @@ class TrialRecorder(Node):
             self._first_log_time = log_time
         try:
             self.bag.write(topic, log_time, data)
+        except OSError as error:
+            self._stop_recording(error)
         except Exception as error:  # noqa: BLE001 - one bad message must not end the recording
             self._errors += 1
             self.get_logger().error(f'dropped a message on {topic}: {error}')
@@ -223,7 +228,22 @@ class TrialRecorder(Node):
             self._take_clock()
             if time.time_ns() - self._last_clock_received > self._clock_stopped_after_ns:
                 self._write_mapped(force=True)
-        self.bag.checkpoint()
+        try:
+            self.bag.checkpoint()
+        except OSError as error:
+            self._stop_recording(error)
+
+    def _stop_recording(self, error: OSError) -> None:
+        """The disk is full (or failing): close the bag with what it has and say so (ERROR), once."""
+        if self.bag.stopped_early is not None:
+            return
+        self._errors += 1
+        try:
+            self.bag.stop_early(error)
+            outcome = f'bag closed with the {self.bag.received} messages written'
+        except OSError as again:
+            outcome = f'the bag could not be closed ({again.strerror}): trial_bag_recover salvages it'
+        self.get_logger().error(f'{error.strerror or error} writing {self.bag.path}: recording stopped, {outcome}')
 
     def _take_clock(self) -> None:
         subscription = self._recorded_subs.get('/clock')
@@ -238,6 +258,8 @@ class TrialRecorder(Node):
         level = ERROR if self._errors else (WARN if missing else OK)
         message = 'recording' if level == OK else (
             f'{self._errors} errors' if self._errors else f'no publisher yet on {", ".join(missing)}')
+        if self.bag.stopped_early is not None:
+            message = f'recording stopped: {self.bag.stopped_early}'
         return [StatusReport('bag', level, message, {
             'path': str(self.bag.path), 'messages': self.bag.received,
             'rate': self._rate.rate(time.monotonic()), 'subscribed': len(subscribed),
@@ -259,17 +281,33 @@ class TrialRecorder(Node):
             return
         drained = self._drain()
         self._write_mapped(force=True)
-        try:
-            self.bag.add_topic(METADATA_TOPIC, METADATA_TYPE, [to_bag_qos(LATCHED_QOS)])
-            metadata = self.bag.serialize(
-                self._store.types[METADATA_TYPE](data=json.dumps(self._custom, sort_keys=True)),
-                METADATA_TYPE)
-            self.bag.write(METADATA_TOPIC, self._first_log_time or 0, metadata)
-        finally:
-            self.bag.close()
+        if self.bag.closed:          # stopped early (disk full): nothing more can go in
             self._closed = True
-        print(f'[trial_recorder] closed {self.bag.path}: {self.bag.received} messages '
-              f'({drained} drained at shutdown)', flush=True)
+            _say(f'[trial_recorder] {self.bag.path}: recording had stopped early '
+                 f'({self.bag.stopped_early}); {self.bag.received} messages in the bag')
+            return
+        try:
+            try:
+                self.bag.add_topic(METADATA_TOPIC, METADATA_TYPE, [to_bag_qos(LATCHED_QOS)])
+                metadata = self.bag.serialize(
+                    self._store.types[METADATA_TYPE](data=json.dumps(self._custom, sort_keys=True)),
+                    METADATA_TYPE)
+                self.bag.write(METADATA_TOPIC, self._first_log_time or 0, metadata)
+            finally:
+                self.bag.close()
+        except OSError as error:
+            self._stop_recording(error)
+        self._closed = True
+        _say(f'[trial_recorder] closed {self.bag.path}: {self.bag.received} messages '
+             f'({drained} drained at shutdown)')
+
+
+def _say(line: str) -> None:
+    """A last line to the log, which may sit on the disk that just filled up."""
+    try:
+        print(line, flush=True)
+    except OSError:
+        pass
 
 
 def _share_dirs() -> list[str]:

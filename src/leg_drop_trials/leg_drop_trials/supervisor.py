@@ -22,6 +22,7 @@ from typing import Callable
 
 from leg_common.processes import NodeProcess, ros_env
 
+from .bag import PROGRESS_FILE
 from .naming import trial_name
 from .trial_nodes import (BRIDGE_STATE, CLOCK, CONTROLLER_RESET_SERVICE, DROP_SERVICE, SIM_TRIAL_NODES,
                           TrialNode, expected_publishers)
@@ -59,8 +60,16 @@ class StrangerOnDomain(TrialFailed):
     """A contract topic had a publisher the node table does not name: the data may be mixed."""
 
 
+class DiskFull(TrialFailed):
+    """No space left where the run writes: this trial's bag stopped early and no later trial can fit."""
+
+
 class TrialInterrupted(Exception):
     """The run was stopped (signal, full disk) while this trial ran; its nodes are stopped."""
+
+
+class TrialCancelled(TrialInterrupted):
+    """The run stopped before this trial started."""
 
 
 class RunStop:
@@ -195,12 +204,26 @@ class TrialSupervisor:
         finally:
             self._close_ros()
             self.stop_nodes()
+        self._check_recording()
         recorder = self.processes.get('trial_recorder')
         if recorder is not None and (recorder.process.returncode != 0 or not os.path.isfile(
                 os.path.join(self.bag, 'metadata.yaml'))):
             raise self._failed(TrialFailed('the recorder did not close its bag cleanly:\n'
                                            + _tail(recorder.output())))
         return self.bag
+
+    def _check_recording(self) -> None:
+        """The recorder's recording.json: a recording that stopped early (disk full) is not a trial."""
+        try:
+            with open(os.path.join(self.bag, PROGRESS_FILE), encoding='utf-8') as stream:
+                progress = json.load(stream)
+        except (OSError, ValueError):
+            return
+        if progress.get('stopped_early'):
+            kind = DiskFull if progress.get('stopped_errno') in (errno.ENOSPC, errno.EDQUOT) else TrialFailed
+            raise self._failed(kind(
+                f'the recorder stopped early: {progress["stopped_early"]}; the bag holds only the first '
+                f'{progress.get("messages_on_disk")} messages (closed, in invalid/)'))
 
     def _run_until(self, end: float, released: float) -> None:
         reported = [0.0]
