@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, StatusReport
-from leg_common.leg_config import LegConfig, leg_config
+from leg_common.leg_config import leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters

@@ -20,7 +20,6 @@ from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
 from leg_common.sim_clock import MonotonicStamper
 
-from .calibration import LinearCalibration
 from .can_adc import AdcFrameFormat
 from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
 from .sensor_core import make_sensor_core
