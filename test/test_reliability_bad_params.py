@@ -91,7 +91,7 @@ def test_bad_params_file_refused_naming_the_parameter(start_node, watch, tmp_pat
         watch.spin()
     assert process.poll() == 2, process.output()
     output = process.output()
-    assert f"'{parameter}'" in output and 'refusing to start' in output, output
+    assert f"'{parameter}'" in output and f'[{executable}] refusing to start' in output, output
     assert watch.counts == {}, watch.counts
 
 

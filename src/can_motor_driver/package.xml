@@ -7,7 +7,7 @@
     CANSimple): velocity/effort commands in, /joint_states out, with a watchdog, and a motor emulator for
     tests and bench bring-up without hardware.</description>
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>leg_common</exec_depend>
@@ -17,6 +17,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-msgpack</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

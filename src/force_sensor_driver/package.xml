@@ -6,7 +6,7 @@
   <description>Foot load-cell driver: least-squares calibration (the paper's Eq. 14) and the voltage to
     /foot_force node, with tare, input validation and diagnostics; voltage from a topic or a CAN ADC board.</description>
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>leg_common</exec_depend>

@@ -7,7 +7,7 @@
     (the paper's cubic Eq. 11-12, a Sigmoid baseline and a minimum-peak-force planner), the foot-pinned
     joint-rate mapping, contact and free-fall detection, virtual model control, and the buffer_controller node.</description>
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>leg_common</exec_depend>

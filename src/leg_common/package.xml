@@ -6,7 +6,7 @@
   <description>Shared pieces of the leg buffer node set: params-file loading, parameter specs with ranges,
     QoS profiles, diagnostics and the node entry point; also installs the project's config/ files.</description>
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
@@ -14,6 +14,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

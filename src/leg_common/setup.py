@@ -20,7 +20,7 @@ setup(
     packages=find_packages(exclude=['test']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name, ['package.xml', 'LICENSE', 'CHANGELOG.rst']),
         ('share/' + package_name + '/config', config_files('*.yaml')),
         ('share/' + package_name + '/config/calibration', config_files('calibration/*')),
         ('share/' + package_name + '/config/dds', config_files('dds/*.xml')),
@@ -31,6 +31,7 @@ setup(
     maintainer_email='maintainers@leg-buffer.invalid',
     description='Shared pieces of the leg buffer node set',
     license='Apache-2.0',
+    license_files=['LICENSE'],
     tests_require=['pytest'],
     entry_points={'console_scripts': []},
 )

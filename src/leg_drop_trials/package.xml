@@ -6,7 +6,7 @@
   <description>Drop trials of the leg buffer node set: the trial_recorder node (rosbag2/MCAP), the drop_trial
     main job, trial_report (analysis and the paper's figures), the in-process fast path and launch files.</description>
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>leg_common</exec_depend>
@@ -23,7 +23,13 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- rosbags (writer/reader) and mcap + mcap-ros2-support (recovery, independent reader) are pip pins. -->
+  <exec_depend>can_motor_driver</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- rosbags (writer/reader) and mcap-ros2-support (recovery, independent reader; pulls mcap) are
+       rosdep pip keys; requirements.txt pins their versions. -->
 
   <test_depend>python3-pytest</test_depend>
 

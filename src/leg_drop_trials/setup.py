@@ -10,7 +10,7 @@ setup(
     packages=find_packages(exclude=['test']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name, ['package.xml', 'LICENSE', 'CHANGELOG.rst']),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
     install_requires=['setuptools'],
@@ -19,6 +19,7 @@ setup(
     maintainer_email='maintainers@leg-buffer.invalid',
     description='Drop trials: recorder, main job, analysis and report',
     license='Apache-2.0',
+    license_files=['LICENSE'],
     tests_require=['pytest'],
     entry_points={'console_scripts': [
         'trial_recorder = leg_drop_trials.recorder_node:main',

@@ -7,7 +7,7 @@
     compliant foot with load cell) and the leg_sim_bridge node that puts it on the robot's topics, in
     lockstep with the controller or paced to the wall clock.</description>
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>leg_common</exec_depend>
@@ -21,7 +21,9 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>pybullet</exec_depend>
+  <!-- rosdep key of the pip package (rosdistro has no apt one): rosdep installs it with pip. -->
+  <exec_depend>python3-pybullet-pip</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -7,7 +7,7 @@
     contract topics, the robot model and TF), leg_state_publisher (robot_description and TF), and the
     leg_echo / leg_hz topic tools.</description>
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>leg_common</exec_depend>
@@ -20,9 +20,14 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <!-- Optional: with tf2_msgs (a full Jazzy install) leg_state_publisher also publishes /tf. -->
   <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
   <!-- foxglove-sdk and rosbags are pip pins (requirements.txt): no rosdep keys exist for them. -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>leg_buffer_control</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -34,6 +34,8 @@ def stamp_seconds(stamp) -> float:
 
 
 class BufferControllerNode(Node):
+    NODE_NAME = NODE_NAME        # the name in a start-up refusal, not the class's
+
     def __init__(self):
         super().__init__(NODE_NAME)
         self.params = p = declare_parameters(self, BUFFER_CONTROLLER_PARAMS, CONFIG_FILES)

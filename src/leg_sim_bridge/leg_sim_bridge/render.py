@@ -12,8 +12,8 @@ import os
 from typing import Callable
 
 import numpy as np
-import pybullet
 
+from .quiet_bullet import pybullet
 from .rig import DropRig, RigSample
 
 Controller = Callable[[RigSample], tuple[str, np.ndarray]]

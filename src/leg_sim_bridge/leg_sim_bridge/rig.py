@@ -18,14 +18,13 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
 from force_sensor_driver.calibration import LinearCalibration
 from leg_common.leg_config import LegConfig
 
 from .foot_contact import NO_CONTACT, ContactForce, HuntCrossleyFoot
 from .load_cell import LoadCellModel
+from .quiet_bullet import connect, pybullet
 from .sim_config import SimConfig, load_rig_config
 from .urdf import RAIL_JOINT, build_urdf
 
@@ -90,7 +89,7 @@ class DropRig:
         self.time = 0.0
         self.drop_time: float | None = None   # sim time of the last drop()
         self.urdf = build_urdf(leg, sim)
-        self._client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self._client = connect(gui)
         # The per-step calls bound once: BulletClient's __getattr__ costs ~5 µs per call.
         cid = self._client._client
         self._step_simulation = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
