@@ -10,6 +10,8 @@
       r_squared: 0.962651      # fit statistics of Table 3, for the record
       rms_residual: 1.895106   # [N]
       max_residual: 3.525133   # [N]
+      range_min: 4.903         # [N] the calibration's loads (Table 3: 0.5 .. 3.5 kg): the driver counts
+      range_max: 34.321        # [N] samples beyond them on /diagnostics (Eq. 14 extrapolated there)
     adc:
       # The paper's cell was calibrated up to 34 N (Table 3); the rig's amplifier range must cover the
       # impact (thousands of N unbuffered), so the default range spans -0.5 .. 45 V (about -30 .. 3037 N).

@@ -96,6 +96,11 @@ def test_forces_follow_the_calibration_file_and_nan_never_passes(probe, start_no
                     return True
         return False
     assert wait_until(reports_rejections, 5.0, probe.spin)
+    # Calibrated with 10..30 N (1..3 kg at g = 10), used up to 300 N: every sample above 30 N counts.
+    values = {kv.key: kv.value for array in probe.diagnostics for status in array.status
+              for kv in status.values}
+    assert values['calibrated_range_n'] == '10..30'
+    assert values['beyond_calibrated_range'] == '4' and values['largest_force_n'] == '300'
 
 
 def test_tare_sets_the_zero_offset(probe, start_node):

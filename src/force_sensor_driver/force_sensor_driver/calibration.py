@@ -144,4 +144,6 @@ def params_document(fit: CalibrationFit) -> dict:
         'r_squared': round(fit.r_squared, 6),
         'rms_residual': round(fit.rms_residual, 6),
         'max_residual': round(fit.max_residual, 6),
+        'range_min': round(float(np.min(fit.forces)), 6),
+        'range_max': round(float(np.max(fit.forces)), 6),
     }}}}

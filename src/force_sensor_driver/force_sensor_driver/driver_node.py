@@ -23,7 +23,7 @@ from leg_common.sim_clock import MonotonicStamper
 from .calibration import LinearCalibration
 from .can_adc import DATA_TYPES, MAX_EXTENDED_ID, MAX_STANDARD_ID, AdcFrameFormat
 from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
-from .sensor_core import ForceSensorCore
+from .sensor_core import CalibratedRange, ForceSensorCore
 
 TARE_TIMEOUT_MARGIN = 2.0   # s beyond input_timeout * tare_samples before a tare gives up
 
@@ -61,6 +61,10 @@ class ForceSensorDriver(Node):
         super().__init__(NODE_NAME, **node_options)
         self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES)
         self.core = make_core(p)
+        try:
+            self._calibrated = CalibratedRange(p['calibration.range_min'], p['calibration.range_max'])
+        except ValueError as error:
+            raise ParameterValidationError(f"parameter 'calibration.range_min': {error}") from None
         frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
         self._frame_id = p['frame_id']
         self._stamper = MonotonicStamper(self)   # sim time without racing /clock
@@ -120,6 +124,7 @@ class ForceSensorDriver(Node):
         message.header.frame_id = self._frame_id
         message.wrench.force.z = reading.force
         self._publisher.publish(message)
+        self._calibrated.check(reading.force)
         if self._tare_future is not None and self.core.tare_result is not None:
             self._tare_future.set_result(self.core.tare_result)
 
@@ -156,7 +161,10 @@ class ForceSensorDriver(Node):
         now = time.monotonic()
         values = {'input_rate_hz': self._rate.rate(now), 'samples': self._rate.total,
                   'rejected_non_finite': self.core.rejected, 'saturated': self.core.saturated,
-                  'zero_offset_n': self.core.zero_offset, 'source': self.params['source']}
+                  'zero_offset_n': self.core.zero_offset, 'source': self.params['source'],
+                  'calibrated_range_n': f'{self._calibrated.range_min:g}..{self._calibrated.range_max:g}',
+                  'beyond_calibrated_range': self._calibrated.beyond,
+                  'largest_force_n': -1.0 if self._calibrated.largest is None else self._calibrated.largest}
         if self._can_source is not None:
             values.update(bus_errors=self._can_source.bus_errors,
                           malformed_frames=self._can_source.malformed_frames)
@@ -167,6 +175,8 @@ class ForceSensorDriver(Node):
             message = 'no load-cell input' if age is None else f'no load-cell input for {age:.3f} s'
         elif self.core.rejected or self.core.saturated:
             level, message = WARN, f'{self.core.rejected} rejected, {self.core.saturated} saturated samples'
+        elif self._calibrated.beyond:
+            level, message = WARN, self._calibrated.warning()
         else:
             level, message = OK, 'ok'
         return [StatusReport('load cell', level, message, values)]

@@ -11,6 +11,9 @@ CONFIG_FILES = ('leg.yaml', 'force_sensor.yaml')
 CALIBRATION_PARAMS = (
     ParamSpec('calibration.gain', 'double', 'Eq. 14 slope: F = gain V + offset', 1e-6, 1e7, unit='N/V'),
     ParamSpec('calibration.offset', 'double', 'Eq. 14 intercept', -1e6, 1e6, unit='N'),
+    ParamSpec('calibration.range_min', 'double', 'smallest load of the calibration table', -1e6, 1e6, unit='N'),
+    ParamSpec('calibration.range_max', 'double',
+              'largest load of the calibration table: beyond it Eq. 14 is extrapolated', -1e6, 1e6, unit='N'),
     ParamSpec('adc.min_voltage', 'double', 'lowest valid reading; below is saturated', -1e3, 1e3, unit='V'),
     ParamSpec('adc.max_voltage', 'double', 'highest valid reading; above is saturated', -1e3, 1e3, unit='V'),
     ParamSpec('adc.bits', 'integer', 'ADC resolution over the range', 1, 32),

@@ -85,3 +85,32 @@ class ForceSensorCore:
 
     def cancel_tare(self) -> None:
         self._tare_remaining = 0
+
+
+class CalibratedRange:
+    """Counts forces outside the loads the calibration was fitted on (Eq. 14 is extrapolated there:
+    the paper's cell was calibrated to 34 N and a 100 mm drop loads it to ~1.8 kN)."""
+
+    def __init__(self, range_min: float, range_max: float):
+        if not range_min < range_max:
+            raise ValueError('calibration range_min must be below range_max')
+        self.range_min, self.range_max = range_min, range_max
+        self.beyond = 0
+        self.largest: float | None = None      # N, the largest |force| seen
+
+    def check(self, force: float) -> bool:
+        """True if ``force`` lies beyond the calibrated loads (counted)."""
+        magnitude = abs(force)
+        if self.largest is None or magnitude > self.largest:
+            self.largest = magnitude
+        if force > self.range_max:
+            self.beyond += 1
+            return True
+        return False
+
+    def warning(self) -> str:
+        """'' while within range; else what a report or diagnostics says."""
+        if not self.beyond:
+            return ''
+        return (f'used beyond its calibrated range: up to {self.largest:.0f} N, calibrated '
+                f'{self.range_min:.1f}..{self.range_max:.1f} N ({self.beyond} samples above)')

@@ -4,7 +4,7 @@ import pytest
 
 from force_sensor_driver.calibration import LinearCalibration
 from force_sensor_driver.can_adc import AdcFrameError, AdcFrameFormat
-from force_sensor_driver.sensor_core import ForceSensorCore
+from force_sensor_driver.sensor_core import CalibratedRange, ForceSensorCore
 
 CAL = LinearCalibration(67.3999, 4.0161)
 
@@ -61,3 +61,14 @@ def test_adc_frame_checks():
     frame = AdcFrameFormat(0x120, False, 4, 'int32', 'little', 0.001, 0.0)
     with pytest.raises(AdcFrameError, match='needs 8'):
         frame.decode(b'\x00' * 6)
+
+
+def test_forces_beyond_the_calibrated_loads_are_counted():
+    calibrated = CalibratedRange(4.903, 34.321)          # Table 3: 0.5 .. 3.5 kg
+    assert not calibrated.check(0.0) and not calibrated.check(34.3) and calibrated.warning() == ''
+    assert calibrated.check(1756.6) and calibrated.check(40.0) and not calibrated.check(-2.0)
+    assert calibrated.beyond == 2 and calibrated.largest == 1756.6
+    assert calibrated.warning() == ('used beyond its calibrated range: up to 1757 N, calibrated '
+                                    '4.9..34.3 N (2 samples above)')
+    with pytest.raises(ValueError):
+        CalibratedRange(35.0, 5.0)
