@@ -1,6 +1,9 @@
-"""The per-trial table, report.md and summary.json (same content for drop_trial and trial_report)."""
+"""The per-trial table, report.md, trials.csv and summary.json (same content for drop_trial and
+trial_report)."""
 from __future__ import annotations
 
+import csv
+import dataclasses
 import datetime as _dt
 import json
 import math
@@ -114,6 +117,58 @@ def summary(trials: list[TrialData], metrics: list[TrialMetrics], extra: dict | 
     }
 
 
+# trials.csv: every TrialMetrics figure in SI units (m, s, N, N m, rad; *_W in leg weights, *_vs_* and
+# ratio_* dimensionless), one row per trial, plus where the data came from and the load cell's range.
+CSV_EXTRA = ('load_cell_peak_force', 'calibration_range_max', 'source')
+
+
+def calibrated_range_max(data: TrialData) -> float | None:
+    """The largest calibrated load [N] of the trial's force sensor: the trial's recorded parameters,
+    else the installed config/force_sensor.yaml."""
+    recorded = ((data.metadata or {}).get('parameters') or {}).get('force_sensor') or {}
+    if 'calibration.range_max' in recorded:
+        return float(recorded['calibration.range_max'])
+    try:
+        from force_sensor_driver.parameters import CALIBRATION_PARAMS, CONFIG_FILES, NODE_NAME
+        from leg_common.config import load_config
+        return float(load_config(CALIBRATION_PARAMS, NODE_NAME, CONFIG_FILES)['calibration.range_max'])
+    except Exception:  # noqa: BLE001 - no installed config (a bag read elsewhere): no figure
+        return None
+
+
+def load_cell_peak(data: TrialData) -> float | None:
+    force = data.axial_force
+    if force is None or len(force.v) == 0:
+        return None
+    return float(max(force.v))
+
+
+def calibration_warnings(trials: list[TrialData]) -> list[str]:
+    """One line per trial whose load cell went beyond its calibrated loads (Eq. 14 extrapolated)."""
+    lines = []
+    for data in trials:
+        peak, calibrated = load_cell_peak(data), calibrated_range_max(data)
+        if peak is not None and calibrated is not None and peak > calibrated:
+            lines.append(f'* **{data.strategy}**: the load cell read up to {peak:.0f} N, calibrated only to '
+                         f'{calibrated:.1f} N ({peak / calibrated:.0f} x): its force is Eq. 14 extrapolated')
+    return lines
+
+
+def write_trials_csv(path, trials: list[TrialData], metrics: list[TrialMetrics]) -> str:
+    """trials.csv: one row per trial, every figure (for spreadsheets and pandas)."""
+    names = [f.name for f in dataclasses.fields(TrialMetrics)] + list(CSV_EXTRA)
+    with open(path, 'w', encoding='utf-8', newline='') as stream:
+        writer = csv.DictWriter(stream, fieldnames=names)
+        writer.writeheader()
+        for data, m in zip(trials, metrics):
+            row = m.as_dict()
+            row['notes'] = '; '.join(str(n) for n in m.notes)
+            row.update(load_cell_peak_force=load_cell_peak(data),
+                       calibration_range_max=calibrated_range_max(data), source=data.source)
+            writer.writerow({k: ('' if v is None else v) for k, v in row.items()})
+    return str(path)
+
+
 def write_report(folder, trials: list[TrialData], metrics: list[TrialMetrics], title: str = 'Drop trials',
                  intro: str = '', extra_summary: dict | None = None) -> dict[str, str]:
     """report.md, summary.json and the figures into ``folder``; returns their paths."""
@@ -122,21 +177,29 @@ def write_report(folder, trials: list[TrialData], metrics: list[TrialMetrics], t
     lines = [f'# {title}', '']
     if intro:
         lines += [intro, '']
-    lines += [format_table(metrics, markdown=True), '', DEFINITIONS, '## Trials', '']
+    lines += [format_table(metrics, markdown=True), '', 'Every figure of every trial, in SI units: '
+              '[trials.csv](trials.csv).', '', DEFINITIONS, '## Trials', '']
     for data, m in zip(trials, metrics):
         height = '-' if m.drop_height is None else f'{m.drop_height * 1000:.0f} mm'
         lines.append(f'* **{m.strategy}**, {height}: force from {m.force_source}; touchdown speed '
                      f'{_cell("", m.touchdown_speed, "{:.3f}")} m/s ({m.touchdown_speed_source or "-"}); '
                      f'travel from {m.hip_travel_source or "-"}; data: `{data.source}`'
                      + (f"; notes: {'; '.join(m.notes)}" if m.notes else ''))
+    warnings = calibration_warnings(trials)
+    if warnings:
+        lines += ['', '## Load cell beyond its calibrated range', '',
+                  'The calibration (Eq. 14) was fitted on the loads of its table only; above them the '
+                  'line is an extrapolation (the force figures above come from '
+                  'the ground truth in simulation, from the load cell on the robot).', ''] + warnings
     lines += ['', '## Figures', '']
     for name, file_name in figures.items():
         lines += [f'### {name.replace("_", " ")}', '', f'![{name}]({file_name})', '']
     report_path = os.path.join(folder, 'report.md')
     with open(report_path, 'w', encoding='utf-8') as stream:
         stream.write('\n'.join(lines))
+    csv_path = write_trials_csv(os.path.join(folder, 'trials.csv'), trials, metrics)
     summary_path = os.path.join(folder, 'summary.json')
     with open(summary_path, 'w', encoding='utf-8') as stream:
         json.dump(summary(trials, metrics, extra_summary), stream, indent=1, sort_keys=False)
-    return {'report': report_path, 'summary': summary_path,
+    return {'report': report_path, 'summary': summary_path, 'trials_csv': csv_path,
             **{k: os.path.join(folder, v) for k, v in figures.items()}}

@@ -40,4 +40,4 @@ def main(argv: list[str] | None = None) -> None:
     folder = args.output or os.path.join('trials', f'report_{stamp}')
     paths = write_report(folder, trials, metrics, title='Trial report',
                          intro='Bags: ' + ', '.join(f'`{b}`' for b in args.bags))
-    print(f'report: {paths["report"]}\nsummary: {paths["summary"]}', flush=True)
+    print(f'report: {paths["report"]}\ntrials: {paths["trials_csv"]}\nsummary: {paths["summary"]}', flush=True)
