@@ -7,6 +7,7 @@ import matplotlib
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .analysis import Series, TrialData, TrialMetrics, aligned  # noqa: E402
@@ -31,9 +32,15 @@ def _column(series: Series | None, column: int) -> Series | None:
     return Series(series.t, series.v[:, column])
 
 
-def _plot_aligned(path, trials, metrics, pick, ylabel, title, after=0.5, extra=None):
+ZOOM_MS = (-2.0, 20.0)      # the touchdown transient (the torque spike) gets its own panel
+
+
+def _plot_aligned(path, trials, metrics, pick, ylabel, title, after=0.5, extra=None, zoom=False,
+                  legend_extra=()):
     heights = {d.drop_height for d in trials}
     figure, axes = plt.subplots(figsize=(7.5, 4.2), dpi=110)
+    # Inset for the first 20 ms: on the 0.5 s axis a 150 N m spike is a few pixels wide.
+    inset = axes.inset_axes([0.52, 0.5, 0.45, 0.45]) if zoom else None
     drawn = 0
     for data, m in zip(trials, metrics):
         x, y = aligned(pick(data), m.touchdown_time, after=after)
@@ -42,16 +49,26 @@ def _plot_aligned(path, trials, metrics, pick, ylabel, title, after=0.5, extra=N
         color, style = _style(data.strategy)
         axes.plot(x * 1000.0, y, linestyle=style, color=color, linewidth=1.3,
                   label=_label(data, len(heights) > 1))
+        if inset is not None:
+            near = (x * 1000.0 >= ZOOM_MS[0]) & (x * 1000.0 <= ZOOM_MS[1])
+            inset.plot(x[near] * 1000.0, y[near], linestyle=style, color=color, linewidth=1.1)
         drawn += 1
         if extra:
             extra(axes, data, m, color)
+    if inset is not None:
+        inset.set_xlim(*ZOOM_MS)
+        inset.set_title(f'first {ZOOM_MS[1]:.0f} ms', fontsize=8)
+        inset.tick_params(labelsize=7)
+        inset.grid(True, alpha=0.3)
     axes.axvline(0.0, color='0.6', linewidth=0.8)
     axes.set_xlabel('time from touchdown [ms]')
     axes.set_ylabel(ylabel)
     axes.set_title(title, fontsize=10)
     axes.grid(True, alpha=0.3)
     if drawn:
-        axes.legend(fontsize=8)
+        handles, _ = axes.get_legend_handles_labels()
+        axes.legend(handles=handles + list(legend_extra), fontsize=8,
+                    loc='lower left' if zoom else 'best')
     figure.tight_layout()
     figure.savefig(path)
     plt.close(figure)
@@ -74,7 +91,7 @@ def contact_force_figure(path, trials, metrics):
 def knee_torque_figure(path, trials, metrics):
     """Fig. 6: knee joint torque."""
     return _plot_aligned(path, trials, metrics, lambda d: _column(d.joint_effort, 1), 'knee torque [N m]',
-                         'Knee joint torque (cf. Fig. 6)')
+                         'Knee joint torque (cf. Fig. 6)', zoom=True)
 
 
 def knee_velocity_figure(path, trials, metrics):
@@ -88,12 +105,17 @@ def hip_velocity_figure(path, trials, metrics):
     def measured(d):
         return d.hip_velocity
 
+    # The plan as open circles (no line): it stays apart from every strategy's line style.
     def plan(axes, data, m, color):
         x, y = aligned(data.plan, m.touchdown_time)
         if len(x):
-            axes.plot(x * 1000.0, y, color=color, linestyle=':', linewidth=1.0)
+            axes.plot(x * 1000.0, y, color=color, linestyle='none', marker='o', markersize=3.0,
+                      fillstyle='none', markevery=max(1, len(x) // 40))
+    planned = Line2D([], [], color='0.3', linestyle='none', marker='o', markersize=4.0, fillstyle='none',
+                     label='planned S(t)')
     path = _plot_aligned(path, trials, metrics, measured, 'hip vertical velocity [m/s] (z up)',
-                         'Hip velocity (solid) and planned S(t) (dotted) (cf. Fig. 7)', extra=plan)
+                         'Hip velocity (lines) and planned S(t) (circles) (cf. Fig. 7)', extra=plan,
+                         legend_extra=(planned,))
     return path
 
 
