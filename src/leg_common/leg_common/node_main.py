@@ -9,6 +9,7 @@
 """
 from __future__ import annotations
 
+import os
 import re
 import sys
 from typing import Callable
@@ -20,6 +21,7 @@ from rclpy.node import Node
 
 from .param_spec import ParameterValidationError
 from .params_file import ParamsFileError
+from .sros2 import enclave_args
 
 EXIT_BAD_PARAMETER = 2
 
@@ -29,13 +31,14 @@ def _snake_case(name: str) -> str:
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
+    name = getattr(factory, 'NODE_NAME', None) or _snake_case(getattr(factory, '__name__', 'node'))
+    # With ROS_SECURITY_ENABLE=true every node takes its own SROS2 enclave (docs/reliability.md).
+    rclpy.init(args=[*(sys.argv if args is None else args), *enclave_args(name, os.environ)])
     node = None
     try:
         try:
             node = factory()
         except (ParameterValidationError, ParamsFileError) as error:
-            name = getattr(factory, 'NODE_NAME', None) or _snake_case(getattr(factory, '__name__', 'node'))
             print(f'[{name}] refusing to start: {error}', file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMETER
         executor = SingleThreadedExecutor()
