@@ -100,6 +100,7 @@ class FoxgloveClient:
         self._connection = connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL], open_timeout=10)
         self.socket = self._connection.__enter__()
         self.channels: dict[int, dict] = {}
+        self.server_info: dict = {}
         self.messages: dict[str, list[tuple[int, bytes]]] = {}
         self._topic_of_subscription: dict[int, str] = {}
 
@@ -110,6 +111,8 @@ class FoxgloveClient:
             return
         if isinstance(frame, str):
             operation = json.loads(frame)
+            if operation.get('op') == 'serverInfo':
+                self.server_info = operation
             if operation.get('op') == 'advertise':
                 for channel in operation['channels']:
                     self.channels[channel['id']] = channel
@@ -166,6 +169,8 @@ def test_every_advertised_channel_delivers(ros_context, start_node):
         assert wait_until(lambda: len(client.channels) >= len(CONTRACT_TOPICS) + 3, 10, client.poll)
         topics = {c['topic'] for c in client.channels.values()}
         assert topics == CONTRACT_TOPICS | {'/tf', '/tf_static', '/robot_description'}
+        # A viewer only: a Foxglove client cannot publish (e.g. commands) through the server.
+        assert 'clientPublish' not in client.server_info['capabilities'], client.server_info
         client.subscribe_all()
 
         def every_channel_delivered():

@@ -65,7 +65,7 @@ SERVICE_CLIENTS: dict[str, tuple[str, ...]] = {
                    '/buffer_controller/arm', '/force_sensor_driver/tare'),
 }
 # Extra readers/writers beyond the table's nodes.
-EXTRA_NODES = ('leg_foxglove', 'leg_state_publisher', 'drop_trial', 'can_motor_emulator')
+EXTRA_NODES = ('leg_foxglove', 'leg_state_publisher', 'drop_trial')
 
 
 # Every node that runs on sim time reads /clock (rclpy's TimeSource), whatever the table lists.
