@@ -22,12 +22,12 @@
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
   <!-- foxglove-sdk and rosbags are pip pins (requirements.txt): no rosdep keys exist for them. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>leg_buffer_control</test_depend>
   <test_depend>python3-numpy</test_depend>
-  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

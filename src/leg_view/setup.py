@@ -23,5 +23,6 @@ setup(
         'leg_state_publisher = leg_view.state_publisher_node:main',
         'leg_echo = leg_view.topic_tools:echo_main',
         'leg_hz = leg_view.topic_tools:hz_main',
+        'leg_view_bag = leg_view.bag_view:console_main',
     ]},
 )
