@@ -21,10 +21,9 @@ from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
 from leg_common.sim_clock import MonotonicStamper
 
-from .calibration import LinearCalibration
 from .can_adc import AdcFrameFormat
 from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
-from .sensor_core import make_sensor_core
+from .sensor_core import CalibratedRange, make_sensor_core
 
 TARE_TIMEOUT_MARGIN = 2.0   # s beyond input_timeout * tare_samples before a tare gives up
 
@@ -41,7 +40,11 @@ class ForceSensorDriver(Node):
         self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES,
                                              on_change=self._on_parameters_set)
         self.core = make_sensor_core(p)
-        frame_format = make_frame_format(p)
+        try:
+            self._calibrated = CalibratedRange(p['calibration.range_min'], p['calibration.range_max'])
+        except ValueError as error:
+            raise ParameterValidationError(f"parameter 'calibration.range_min': {error}") from None
+        frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
         self._frame_id = p['frame_id']
         self._stamper = MonotonicStamper(self)   # sim time without racing /clock
         # Names from the interface table: relative, remappable (-r foot_force:=...).
@@ -106,6 +109,7 @@ class ForceSensorDriver(Node):
         message.header.frame_id = self._frame_id
         message.wrench.force.z = reading.force
         self._publisher.publish(message)
+        self._calibrated.check(reading.force)
         if self._tare_future is not None and self.core.tare_result is not None:
             self._tare_future.set_result(self.core.tare_result)
 
@@ -144,7 +148,10 @@ class ForceSensorDriver(Node):
         now = time.monotonic()
         values = {'input_rate_hz': self._rate.rate(now), 'samples': self._rate.total,
                   'rejected_non_finite': self.core.rejected, 'saturated': self.core.saturated,
-                  'zero_offset_n': self.core.zero_offset, 'source': self.params['source']}
+                  'zero_offset_n': self.core.zero_offset, 'source': self.params['source'],
+                  'calibrated_range_n': f'{self._calibrated.range_min:g}..{self._calibrated.range_max:g}',
+                  'beyond_calibrated_range': self._calibrated.beyond,
+                  'largest_force_n': -1.0 if self._calibrated.largest is None else self._calibrated.largest}
         if self._can_source is not None:
             values.update(bus_errors=self._can_source.bus_errors,
                           malformed_frames=self._can_source.malformed_frames)
@@ -155,6 +162,8 @@ class ForceSensorDriver(Node):
             message = 'no load-cell input' if age is None else f'no load-cell input for {age:.3f} s'
         elif self.core.rejected or self.core.saturated:
             level, message = WARN, f'{self.core.rejected} rejected, {self.core.saturated} saturated samples'
+        elif self._calibrated.beyond:
+            level, message = WARN, self._calibrated.warning()
         else:
             level, message = OK, 'ok'
         return [StatusReport('load cell', level, message, values)]

@@ -112,6 +112,11 @@ CONTACT_WRENCH = Topic(
 HIP_ODOMETRY = Topic(
     '/sim/hip_odometry', 'nav_msgs/msg/Odometry', 'stream', (LEG_SIM_BRIDGE,), (TRIAL_RECORDER,),
     'sim bridge', 'recorder, analysis', 'ground-truth hip height and vertical velocity')
+BRIDGE_STATE = Topic(
+    '/leg_sim_bridge/state', 'sensor_msgs/msg/TimeReference', 'latched', (LEG_SIM_BRIDGE,), (),
+    'sim bridge', "drop_trial's supervisor, users",
+    'the bridge\'s stepping state and last release, typed (see § Sim bridge state); reliable '
+    'transient-local depth 10, published on every change', recorded=False)
 TRIAL_METADATA = Topic(
     '/trial_recorder/metadata', 'std_msgs/msg/String', 'latched', (TRIAL_RECORDER,), (),
     'trial_recorder', 'users, bag readers',
@@ -119,7 +124,8 @@ TRIAL_METADATA = Topic(
 
 # In the order of docs/interfaces.md.
 TOPICS: tuple[Topic, ...] = (VOLTAGE, FOOT_FORCE, JOINT_STATES, IMU, VELOCITY_COMMANDS, EFFORT_COMMANDS,
-                             PHASE, PLAN, DIAGNOSTICS, CLOCK, CONTACT_WRENCH, HIP_ODOMETRY, TRIAL_METADATA)
+                             PHASE, PLAN, DIAGNOSTICS, CLOCK, CONTACT_WRENCH, HIP_ODOMETRY, BRIDGE_STATE,
+                             TRIAL_METADATA)
 BY_NAME: dict[str, Topic] = {topic.name: topic for topic in TOPICS}
 
 # What a trial records by default (the recorder's own metadata topic is written into the bag anyway).

@@ -4,7 +4,8 @@ Per step it publishes, in this order, /clock, /joint_states, /imu, /foot_load_ce
 /sim/foot_contact_wrench, /sim/hip_odometry. Commands come on /leg_velocity_controller/commands and
 /leg_effort_controller/commands ([hip, knee]); the mode follows the topic last written. Lockstep
 (default) takes one step per command message (``lockstep.Handshake``); realtime paces to the wall
-clock. Services ~/drop and ~/reset; health on /diagnostics.
+clock. Services ~/drop and ~/reset; health on /diagnostics; the stepping state and the last release
+time, typed, on the latched ~/state (docs/interfaces.md).
 """
 from __future__ import annotations
 
@@ -23,20 +24,20 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMessage
-from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from sensor_msgs.msg import Imu, JointState, TimeReference
+from std_msgs.msg import Float64, Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, RateMeter, StatusReport
 from leg_common.interfaces import (CLOCK, CONTACT_WRENCH, EFFORT_COMMANDS, HIP_ODOMETRY, IMU, JOINT_STATES,
                                    VELOCITY_COMMANDS, VOLTAGE)
+from leg_common.joint_command import CommandRejected, JointCommandLimiter
 from leg_common.leg_config import LEG_PARAMS, leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
 
-from .commands import CommandRejected, CommandValidator
 from .lockstep import FREE_RUN, LOCKSTEP, Handshake, Pacer
 from .parameters import BRIDGE_PARAMS, CONFIG_FILES, NODE_NAME, SIM_PARAMS
 from .rig import DropRig, RigSample
@@ -47,6 +48,9 @@ from .urdf import RAIL_JOINT
 # let a reliable reader that lagged by one step under load (a recorder, a test) lose a clock tick.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# ~/state: latched, deep enough that a reader sees every transition (they are >= resync_quiet apart).
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JITTER_WINDOW = 10000        # step latencies kept for the jitter statistics (10 s at 1 kHz)
 # Realtime: hand the GIL to the pacing thread within 0.1 ms (Python's default is 5 ms).
 REALTIME_SWITCH_INTERVAL = 0.0001
@@ -104,7 +108,7 @@ class LegSimBridge(Node):
         self._pending_sim: SimConfig | None = None
         self.mode = p['mode']
         self.command_timeout = p['command_timeout']
-        self.validator = CommandValidator(self.leg.velocity_limit, self.leg.effort_limit)
+        self.commands = JointCommandLimiter(self.leg.joint_names, self.leg.velocity_limit, self.leg.effort_limit)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step_rate = RateMeter(window=1.0)
         self._latencies: deque[float] = deque(maxlen=JITTER_WINDOW)
@@ -134,6 +138,8 @@ class LegSimBridge(Node):
         self.create_service(Trigger, '~/drop', self._on_drop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
+        self._state_pub = self.create_publisher(TimeReference, '~/state', STATE_QOS)
+        self._released_at = 0.0
 
         # One lock around the rig and the command state: the executor thread steps in lockstep,
         # the pacing thread in realtime mode and while free-running.
@@ -158,6 +164,7 @@ class LegSimBridge(Node):
         # keeps the step jitter to the scheduler's.
         self._pace_thread = threading.Thread(target=self._pace_loop, name='pacer', daemon=True)
         self._pace_thread.start()
+        self._publish_state()
         self._priority_problem = None
         if p['realtime_priority']:
             self._priority_problem = set_realtime_priority(p['realtime_priority'],
@@ -263,13 +270,13 @@ class LegSimBridge(Node):
 
     def _take_command(self, mode: str, message: Float64MultiArray) -> None:
         try:
-            command = self.validator.check(mode, message.data)
+            command = self.commands.apply(mode, message.data)
         except CommandRejected as error:
             self.get_logger().warning(f'rejected: {error} (total rejected '
-                                      f'{self.validator.rejected_total})',
+                                      f'{self.commands.rejected_total})',
                                       throttle_duration_sec=1.0)
         else:
-            self._command_mode, self._command = mode, command
+            self._command_mode, self._command = mode, np.array(command)
             self._last_command_sim = self.rig.time
         if self.mode == LOCKSTEP:
             # Accepted or rejected, the controller has answered the last sample: take the next step.
@@ -295,12 +302,14 @@ class LegSimBridge(Node):
                     'clock (lockstep resumes when commands come)')
                 self._pacer.start(time.monotonic())
                 self._pacing.set()
+                self._publish_state()
             elif transition == LOCKSTEP:
                 self._pacing.clear()
                 self.get_logger().info('commands are back: lockstep')
                 self._advance()
                 self._prime()
                 self._handshake.published(time.monotonic())
+                self._publish_state()
             elif self._handshake.state != FREE_RUN:
                 self._pacing.clear()
 
@@ -336,6 +345,8 @@ class LegSimBridge(Node):
             self._apply_pending_sim()
             sample = self.rig.drop()
             self._hold_until_commanded()
+            self._released_at = sample.time
+            self._publish_state()
         response.success = True
         response.message = (f'released at t={sample.time:.3f} s with the foot '
                             f'{sample.foot_height * 1000:.1f} mm above the ground')
@@ -351,6 +362,12 @@ class LegSimBridge(Node):
         response.message = f'standing at the start pose at t={sample.time:.3f} s'
         self.get_logger().info(response.message)
         return response
+
+    def _publish_state(self) -> None:
+        """header.stamp = now (sim), time_ref = the last release (sim), source = the stepping state."""
+        self._state_pub.publish(TimeReference(
+            header=Header(stamp=stamp(self.rig.time)), time_ref=stamp(self._released_at),
+            source=self._handshake.state if self.mode == LOCKSTEP else 'realtime'))
 
     # -- health -------------------------------------------------------------------------------
     def jitter(self) -> dict:
@@ -379,10 +396,7 @@ class LegSimBridge(Node):
                                    physics_values)
         else:
             physics = StatusReport('physics', OK, state, physics_values)
-        rejected = dict(self.validator.rejected)
-        command_values = {'accepted': self.validator.accepted,
-                          'rejected': self.validator.rejected_total, 'mode': self._command_mode,
-                          **{f'rejected_{k}': v for k, v in rejected.items()}}
+        command_values = {**self.commands.counts(), 'mode': self._command_mode}
         if self._holding:
             commands = StatusReport('commands', WARN,
                                     f'no command for more than {self.command_timeout:g} s: '
