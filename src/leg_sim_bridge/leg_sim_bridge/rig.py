@@ -330,7 +330,7 @@ class DropRig:
 
     # -- pictures and shutdown ----------------------------------------------------------------
     @property
-    def client(self) -> BulletClient:
+    def client(self):
         """The PyBullet client (rendering, debugging)."""
         return self._client
 
