@@ -133,28 +133,16 @@ def test_calibration_is_live_and_checked_by_the_spec(probe, start_node):
     assert probe.send_and_collect([0.5]) == pytest.approx([50.0])
 
 
-def test_topics_follow_the_namespace(ros_context, start_node):
+def test_topics_follow_the_namespace(ros_probe, start_node):
     # Topic names are relative (leg_common.interfaces): a second leg is the same node in a namespace.
-    node = Node('remap_probe', context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(node)
-    try:
-        voltage = node.create_publisher(Float64, '/leg2/foot_load_cell/voltage', 10)
-        forces = []
-        node.create_subscription(WrenchStamped, '/leg2/foot_force', forces.append, 10)
-        start_node('force_sensor_driver', '--ros-args', '-r', '__ns:=/leg2')
-
-        def spin():
-            executor.spin_once(timeout_sec=0.01)
-        assert wait_until(lambda: voltage.get_subscription_count() > 0
-                          and node.count_publishers('/leg2/foot_force') > 0, 20.0, spin)
-        assert node.count_publishers('/foot_force') == 0
-        assert wait_until(lambda: voltage.publish(Float64(data=1.0)) or bool(forces), 15.0,
-                          lambda: wait_until(lambda: bool(forces), 0.1, spin))
-        assert forces[-1].wrench.force.z == pytest.approx(67.3999 + 4.0161)
-    finally:
-        executor.shutdown()
-        node.destroy_node()
+    voltage = ros_probe.publisher('/leg2/foot_load_cell/voltage', Float64)
+    forces = ros_probe.collect('/leg2/foot_force', WrenchStamped)
+    start_node('force_sensor_driver', '--ros-args', '-r', '__ns:=/leg2')
+    assert ros_probe.spin_until(lambda: voltage.get_subscription_count() > 0
+                                and ros_probe.node.count_publishers('/leg2/foot_force') > 0, 20.0)
+    assert ros_probe.node.count_publishers('/foot_force') == 0
+    assert ros_probe.spin_until(lambda: voltage.publish(Float64(data=1.0)) or bool(forces), 15.0)
+    assert forces[-1].wrench.force.z == pytest.approx(67.3999 + 4.0161)
 
 
 def test_silence_is_an_error_on_diagnostics(probe, start_node):

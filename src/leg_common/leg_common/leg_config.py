@@ -55,11 +55,6 @@ class LegConfig:
     velocity_limit: np.ndarray
     effort_limit: np.ndarray
 
-    @classmethod
-    def from_params(cls, values: Mapping[str, Any]) -> 'LegConfig':
-        """Same as ``leg_config(values)``; kept only for can_motor_driver until it is converted."""
-        return leg_config(values)
-
     @property
     def total_mass(self) -> float:
         return self.hip_mass + self.thigh_mass + self.shank_mass
