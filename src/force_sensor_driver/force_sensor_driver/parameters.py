@@ -21,11 +21,6 @@ CALIBRATION_PARAMS = ParameterSet((
               live=True, field='calibration_gain'),
     ParamSpec('calibration.offset', 'double', 'Eq. 14 intercept', -1e6, 1e6, unit='N', live=True,
               field='calibration_offset'),
-    ParamSpec('calibration.range_min', 'double', 'smallest load of the calibration table', -1e6, 1e6,
-              unit='N', live=True, field='calibration_range_min'),
-    ParamSpec('calibration.range_max', 'double',
-              'largest load of the calibration table: beyond it Eq. 14 is extrapolated', -1e6, 1e6, unit='N',
-              live=True, field='calibration_range_max'),
     ParamSpec('adc.min_voltage', 'double', 'lowest valid reading; below is saturated', -1e3, 1e3, unit='V',
               live=True, field='adc_min_voltage'),
     ParamSpec('adc.max_voltage', 'double', 'highest valid reading; above is saturated', -1e3, 1e3, unit='V',
@@ -33,6 +28,17 @@ CALIBRATION_PARAMS = ParameterSet((
     ParamSpec('adc.bits', 'integer', 'ADC resolution over the range', 1, 32, field='adc_bits'),
 ), validators=(
     less_than('adc.min_voltage', 'adc.max_voltage'),
+))
+
+# The load range the calibration table covered (force_sensor_calibrate writes it): beyond it Eq. 14 is an
+# extrapolation, which the driver's diagnostics and the trial report say. The driver's own, not the sim's.
+CALIBRATED_RANGE_PARAMS = ParameterSet((
+    ParamSpec('calibration.range_min', 'double', 'smallest load of the calibration table', -1e6, 1e6,
+              unit='N', live=True, field='calibration_range_min'),
+    ParamSpec('calibration.range_max', 'double',
+              'largest load of the calibration table: beyond it Eq. 14 is extrapolated', -1e6, 1e6, unit='N',
+              live=True, field='calibration_range_max'),
+), validators=(
     less_than('calibration.range_min', 'calibration.range_max'),
 ))
 
@@ -62,7 +68,7 @@ def _sample_fits(v: Mapping[str, Any]) -> str | None:
             f"for a {v['can.data_type']} sample in 8 data bytes)")
 
 
-DRIVER_PARAMS = CALIBRATION_PARAMS + FIT_PARAMS + ParameterSet((
+DRIVER_PARAMS = CALIBRATION_PARAMS + CALIBRATED_RANGE_PARAMS + FIT_PARAMS + ParameterSet((
     ParamSpec('source', 'string', 'where voltage samples come from: the voltage topic or the CAN ADC board',
               choices=('topic', 'can')),
     ParamSpec('frame_id', 'string', 'frame of the published wrench'),
