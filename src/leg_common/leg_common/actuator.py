@@ -1,0 +1,134 @@
+"""A geared joint actuator from its datasheet, driven the way the MIT protocol drives it (pure, no rclpy).
+
+One model for the sim and the robot: ``ActuatorSpec`` holds the datasheet figures of one joint's
+actuator (config/actuator.yaml, read by leg_sim_bridge and can_motor_driver), ``MitActuator`` applies the
+firmware's law to them:
+
+    tau_cmd   = kp (p_des - p) + kd (v_des - v) + t_ff          (MIT impedance law; velocity mode: kp = 0)
+    tau_motor = clip(tau_cmd, -envelope(v), +envelope(v))       (current limit and back-EMF)
+    tau_joint = tau_motor - J_r a - friction(v)                 (reflected rotor inertia, gear friction)
+
+All figures are on the joint (output) side: the MIT frame's torque, speed and gains are output-side, and
+the rotor's inertia is reflected through the gear as J_r = J_rotor N^2.
+
+The torque-speed envelope: the full peak torque up to ``corner_speed``, then falling linearly to zero at
+``no_load_speed`` (the back-EMF reaches the bus voltage) - but only while the motor drives the joint
+(torque and speed of the same sign). Braking a joint that the load drives backwards (a landing) the
+back-EMF helps the current, and the peak torque is available at any speed.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+FRICTION_SMOOTHING_SPEED = 0.01   # [rad/s] Coulomb friction ramps in over this speed (no chatter at rest)
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    """One joint's actuator, output side, SI units."""
+    name: str                      # e.g. 'RobStride RS04'
+    gear_ratio: float              # motor turns per joint turn (the actuator's own gear x any external stage)
+    peak_torque: float             # [N m] current-limited peak
+    continuous_torque: float       # [N m] rated (thermal), reported against, not enforced over one trial
+    no_load_speed: float           # [rad/s] at the rated bus voltage
+    corner_speed: float            # [rad/s] the peak torque is available up to this speed (motoring)
+    rotor_inertia: float           # [kg m^2] rotor, motor side
+    coulomb_friction: float        # [N m] gear + bearing friction, output side
+    viscous_friction: float        # [N m s/rad] output side
+    velocity_kd: float             # [N m s/rad] the MIT kd of velocity mode (kp = 0)
+
+    def __post_init__(self):
+        for field_name in ('gear_ratio', 'peak_torque', 'no_load_speed'):
+            value = getattr(self, field_name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'actuator {field_name} must be a finite number > 0, got {value!r}')
+        for field_name in ('continuous_torque', 'corner_speed', 'rotor_inertia', 'coulomb_friction',
+                           'viscous_friction', 'velocity_kd'):
+            value = getattr(self, field_name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'actuator {field_name} must be a finite number >= 0, got {value!r}')
+        if self.corner_speed > self.no_load_speed:
+            raise ValueError(f'actuator corner_speed {self.corner_speed!r} must not exceed '
+                             f'no_load_speed {self.no_load_speed!r}')
+        if self.continuous_torque > self.peak_torque:
+            raise ValueError(f'actuator continuous_torque {self.continuous_torque!r} must not exceed '
+                             f'peak_torque {self.peak_torque!r}')
+
+    @property
+    def reflected_inertia(self) -> float:
+        """[kg m^2] the rotor's inertia as the joint feels it: J_rotor N^2."""
+        return self.rotor_inertia * self.gear_ratio ** 2
+
+    def available_torque(self, torque_sign: float, speed: float) -> float:
+        """[N m] >= 0: the most torque of sign ``torque_sign`` the motor makes at joint ``speed``."""
+        if torque_sign * speed <= 0.0:           # braking (or at rest): current-limited only
+            return self.peak_torque
+        s = abs(speed)
+        if s <= self.corner_speed:
+            return self.peak_torque
+        if s >= self.no_load_speed:
+            return 0.0
+        return self.peak_torque * (self.no_load_speed - s) / (self.no_load_speed - self.corner_speed)
+
+    def clip(self, torque: float, speed: float) -> float:
+        """The commanded torque limited by the envelope at this speed."""
+        limit = self.available_torque(1.0 if torque >= 0.0 else -1.0, speed)
+        return min(max(torque, -limit), limit)
+
+    def friction(self, speed: float) -> float:
+        """[N m] the friction torque opposing ``speed`` (Coulomb, smoothed at rest, + viscous)."""
+        return (self.coulomb_friction * math.tanh(speed / FRICTION_SMOOTHING_SPEED)
+                + self.viscous_friction * speed)
+
+
+@dataclass(frozen=True)
+class ActuatorTorque:
+    motor: float      # [N m] what the motor makes (and reports: the MIT reply's torque from its current)
+    joint: float      # [N m] what reaches the joint: motor - reflected inertia x acceleration - friction
+    saturated: bool   # the envelope cut the commanded torque
+
+
+class MitActuator:
+    """The MIT firmware law on one ``ActuatorSpec``: velocity mode (kp = 0, kd = ``velocity_kd``) or
+    torque mode (kp = kd = 0, t_ff = the effort command)."""
+
+    def __init__(self, spec: ActuatorSpec):
+        self.spec = spec
+
+    def commanded_torque(self, mode: str, command: float, speed: float) -> float:
+        if mode == 'velocity':
+            return self.spec.velocity_kd * (command - speed)
+        if mode == 'effort':
+            return command
+        raise ValueError(f"mode must be 'velocity' or 'effort', got {mode!r}")
+
+    def torque(self, mode: str, command: float, speed: float, acceleration: float = 0.0) -> ActuatorTorque:
+        """Torques for a ``command`` (rad/s or N m) at joint ``speed`` [rad/s]; ``acceleration``
+        [rad/s^2] is the joint's (the rotor's reflected inertia resists it)."""
+        wanted = self.commanded_torque(mode, command, speed)
+        motor = self.spec.clip(wanted, speed)
+        joint = motor - self.spec.reflected_inertia * acceleration - self.spec.friction(speed)
+        return ActuatorTorque(motor, joint, abs(motor) < abs(wanted) - 1e-12)
+
+
+def actuator_specs_from_params(p: dict, joints: int = 2) -> tuple[ActuatorSpec, ...]:
+    """One ``ActuatorSpec`` per joint from validated ``actuator.*`` parameters (arrays in joints order)."""
+    def column(key):
+        values = p[f'actuator.{key}']
+        if len(values) != joints:
+            raise ValueError(f"parameter 'actuator.{key}' needs {joints} values (one per joint), "
+                             f'got {len(values)}')
+        return [float(v) for v in values]
+    columns = {key: column(key) for key in (
+        'gear_ratio', 'peak_torque', 'continuous_torque', 'no_load_speed', 'corner_speed',
+        'rotor_inertia', 'coulomb_friction', 'viscous_friction', 'velocity_kd')}
+    return tuple(ActuatorSpec(name=p['actuator.name'], **{k: v[i] for k, v in columns.items()})
+                 for i in range(joints))
+
+
+def envelope_curve(spec: ActuatorSpec, speeds: np.ndarray) -> np.ndarray:
+    """Motoring torque limit over ``speeds`` [rad/s] (for figures)."""
+    return np.array([spec.available_torque(1.0, float(s)) for s in np.abs(speeds)])
