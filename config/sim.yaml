@@ -30,8 +30,25 @@ leg_sim_bridge:
       damping: 1000.0           # [N s/m] kelvin_voigt only
       lateral_friction: 0.8
       restitution: 0.0          # kelvin_voigt only
+      # A named ground (concrete, wood, rubber_mat, grass_over_soil, forest_soil; figures and sources in
+      # docs/leg_sim_bridge.md) replaces stiffness, hunt_crossley_damping and lateral_friction above;
+      # '' keeps them. The controller is not told (buffer_controller.yaml has its own assumption).
+      terrain: ''
     motors:
-      max_torque: [150.0, 150.0]   # [N m] hip, knee: torque the velocity loop may use
+      max_torque: [150.0, 150.0]   # [N m] hip, knee: torque the ideal velocity loop may use
+    actuator:
+      # ideal: PyBullet's velocity motor (perfect tracking up to motors.max_torque);
+      # datasheet: the actuator of config/actuator.yaml with its own law (MIT velocity mode
+      # tau = kd (v_des - v), clipped by the torque-speed envelope, friction, reflected rotor inertia,
+      # its bus delay), applied as joint torques
+      model: ideal
+    delay:
+      # Command latency in physics steps, on top of the lockstep's one step (and, with the datasheet
+      # actuator, its bus_delay). One value: fixed; several: drawn per command with these weights
+      # (e.g. a measured histogram), seeded, in order (a command never overtakes an earlier one).
+      steps: [0]
+      weights: [1.0]
+      seed: 1
     sensors:
       seed: 1
       load_cell:

@@ -23,6 +23,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', config_files('*.yaml')),
         ('share/' + package_name + '/config/calibration', config_files('calibration/*')),
+        ('share/' + package_name + '/config/scenarios', config_files('scenarios/*.yaml')),
         ('share/' + package_name + '/config/dds', config_files('dds/*.xml')),
     ],
     install_requires=['setuptools'],

@@ -132,3 +132,39 @@ def actuator_specs_from_params(p: dict, joints: int = 2) -> tuple[ActuatorSpec, 
 def envelope_curve(spec: ActuatorSpec, speeds: np.ndarray) -> np.ndarray:
     """Motoring torque limit over ``speeds`` [rad/s] (for figures)."""
     return np.array([spec.available_torque(1.0, float(s)) for s in np.abs(speeds)])
+
+
+def _actuator_params():
+    from .param_spec import ParamSpec
+
+    def per_joint(key, description, low, high, unit):
+        return ParamSpec(f'actuator.{key}', 'double_array', description + ' [hip, knee]', low, high,
+                         length=2, unit=unit)
+    return (
+        ParamSpec('actuator.name', 'string', 'the actuator the figures are of (datasheet name)'),
+        per_joint('gear_ratio', 'motor turns per joint turn', 1.0, 1000.0, ''),
+        per_joint('peak_torque', 'current-limited peak torque, output side', 0.1, 10000.0, 'N m'),
+        per_joint('continuous_torque', 'rated (thermal) torque, output side', 0.0, 10000.0, 'N m'),
+        per_joint('no_load_speed', 'joint speed at which the motoring torque reaches zero', 0.1, 1000.0,
+                  'rad/s'),
+        per_joint('corner_speed', 'joint speed up to which the peak torque is available', 0.0, 1000.0,
+                  'rad/s'),
+        per_joint('rotor_inertia', 'rotor inertia, motor side (reflected: x gear_ratio^2)', 0.0, 1.0,
+                  'kg m^2'),
+        per_joint('coulomb_friction', 'gear and bearing Coulomb friction, output side', 0.0, 100.0, 'N m'),
+        per_joint('viscous_friction', 'viscous friction, output side', 0.0, 100.0, 'N m s/rad'),
+        per_joint('velocity_kd', 'MIT kd of velocity mode (kp = 0): tau = kd (v_des - v)', 0.0, 5000.0,
+                  'N m s/rad'),
+        ParamSpec('actuator.bus_delay', 'double',
+                  'command exchange on the bus and the firmware picking it up', 0.0, 0.1, unit='s'),
+        per_joint('mit.p_max', 'MIT frame position range +/-', 0.1, 1000.0, 'rad'),
+        per_joint('mit.v_max', 'MIT frame velocity range +/-', 0.1, 1000.0, 'rad/s'),
+        per_joint('mit.t_max', 'MIT frame torque range +/-', 0.1, 10000.0, 'N m'),
+        per_joint('mit.kp_max', 'MIT frame kp range [0, max]', 0.1, 100000.0, 'N m/rad'),
+        per_joint('mit.kd_max', 'MIT frame kd range [0, max]', 0.1, 10000.0, 'N m s/rad'),
+    )
+
+
+# The datasheet figures every node reads from config/actuator.yaml (/** section): the sim's actuator
+# law and the CAN driver's MIT ranges and velocity gain.
+ACTUATOR_PARAMS = _actuator_params()

@@ -5,10 +5,13 @@ and the sensors (``SimConfig``); ``BRIDGE_PARAMS`` the node's hand-shake, topics
 """
 from __future__ import annotations
 
+from leg_common.actuator import ACTUATOR_PARAMS
 from leg_common.param_spec import ParamSpec
 
+from .terrain import terrain_names
+
 NODE_NAME = 'leg_sim_bridge'
-CONFIG_FILES = ('leg.yaml', 'sim.yaml', 'force_sensor.yaml')
+CONFIG_FILES = ('leg.yaml', 'actuator.yaml', 'sim.yaml', 'force_sensor.yaml')
 
 SIM_PARAMS: tuple[ParamSpec, ...] = (
     # physics
@@ -45,10 +48,26 @@ SIM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('contact.lateral_friction', 'double', 'foot-ground Coulomb friction coefficient',
               0.0, 5.0),
     ParamSpec('contact.restitution', 'double', 'kelvin_voigt: foot-ground restitution', 0.0, 1.0),
+    ParamSpec('contact.terrain', 'string',
+              "named ground (terrain.py): its stiffness, hunt_crossley_damping and lateral_friction "
+              "replace the contact.* values; '' = use contact.* as given",
+              choices=('',) + terrain_names()),
     # motors
     ParamSpec('motors.max_torque', 'double_array',
               'torque available to the velocity loop of [hip, knee]', 0.0, 10000.0,
               length=2, unit='N m'),
+    ParamSpec('actuator.model', 'string',
+              "ideal: PyBullet's velocity motor with motors.max_torque; datasheet: the actuator's own "
+              'law (actuator.yaml: MIT velocity mode, torque-speed envelope, friction, reflected inertia, '
+              'bus delay) applied as joint torques', choices=('ideal', 'datasheet')),
+    *ACTUATOR_PARAMS,
+    # command latency (on top of the lockstep's one step and the actuator's bus delay)
+    ParamSpec('delay.steps', 'integer_array',
+              'command delay in physics steps: one value = fixed, several = drawn per command', 0, 1000),
+    ParamSpec('delay.weights', 'double_array',
+              'histogram weights of delay.steps (empty = equal)', 0.0, 1e9),
+    ParamSpec('delay.seed', 'integer', 'seed of the delay draws (re-seeded at every drop/reset)',
+              0, 2**31 - 1),
     # sensors
     ParamSpec('sensors.seed', 'integer', 'noise generator seed (re-seeded at every drop/reset)',
               0, 2**31 - 1),

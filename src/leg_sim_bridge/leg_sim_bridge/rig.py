@@ -22,8 +22,10 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 from force_sensor_driver.calibration import LinearCalibration
+from leg_common.actuator import MitActuator
 from leg_common.leg_config import LegConfig
 
+from .command_delay import CommandDelay
 from .foot_contact import NO_CONTACT, ContactForce, HuntCrossleyFoot
 from .load_cell import LoadCellModel
 from .sim_config import SimConfig, load_rig_config
@@ -56,6 +58,8 @@ class RigSample:
     foot_height: float = 0.0             # [m] lowest point of the foot above the ground
     mode: str = 'velocity'               # motor mode applied in this step
     command: np.ndarray = field(default_factory=lambda: np.zeros(2))  # what the motors got
+    torque_saturated: np.ndarray = field(default_factory=lambda: np.zeros(2, bool))  # datasheet
+    #                                    actuator: the envelope cut the commanded torque [hip, knee]
 
 
 def foot_point(leg: LegConfig, q: np.ndarray) -> tuple[float, float]:
@@ -78,6 +82,23 @@ def _check_pad_stability(leg: LegConfig, sim: SimConfig) -> None:
             f"parameter 'contact.stiffness' = {sim.contact_stiffness:g} is too stiff for "
             f"'physics.time_step' = {sim.time_step:g} with 'physics.substeps' = {sim.substeps} "
             f"(allowed: <= {light_mass / substep ** 2:.3g} N/m; use physics.substeps >= {needed})")
+
+
+def _check_actuator_stability(leg: LegConfig, sim: SimConfig) -> None:
+    """The datasheet actuator's velocity loop is explicit in time (torque from the speed at the start
+    of each substep): keep kd dt / J < 2 for the lightest joint inertia, the free shank about the knee
+    (m l^2 / 3) plus the reflected rotor inertia, or the loop oscillates instead of tracking."""
+    from leg_common.param_spec import ParameterValidationError
+
+    substep = sim.time_step / (sim.substeps if sim.contact_model == HUNT_CROSSLEY else 1)
+    shank = leg.shank_mass * leg.shank_length ** 2 / 3.0
+    for joint, spec in zip(leg.joint_names, sim.actuators):
+        inertia = shank + spec.reflected_inertia
+        if spec.velocity_kd * substep >= 2.0 * inertia:
+            raise ParameterValidationError(
+                f"parameter 'actuator.velocity_kd' = {spec.velocity_kd:g} ({joint}) is too stiff for "
+                f"'physics.time_step' = {sim.time_step:g} (allowed: < {2.0 * inertia / substep:.3g} "
+                f"N m s/rad; use physics.substeps or a smaller time step)")
 
 
 class DropRig:
@@ -113,6 +134,20 @@ class DropRig:
         # PyBullet's contact with substeps reports the last substep's impulses over the whole time
         # step; the rig's own contact substeps itself (one PyBullet step per substep).
         self._impulse_scale = 1.0 if self._own_contact else float(sim.substeps)
+        # The actuators: PyBullet's ideal velocity motor, or the datasheet actuator's own law applied
+        # as joint torques every (sub)step. Commands reach them through the bus/latency delay.
+        self._datasheet = sim.actuator_model == 'datasheet'
+        if self._datasheet:
+            _check_actuator_stability(leg, sim)
+        self._actuators = tuple(MitActuator(spec) for spec in sim.actuators) if self._datasheet else ()
+        bus_steps = round(sim.bus_delay / sim.time_step) if self._datasheet else 0
+        self._delay = CommandDelay([d + bus_steps for d in sim.delay_steps],
+                                   sim.delay_weights or None, sim.delay_seed)
+        self._delayed = self._delay.max_steps > 0
+        self._step_index = 0
+        self._motor_torque = (0.0, 0.0)
+        self._saturated = np.zeros(2, bool)
+        self._last_joint_velocity = (0.0, 0.0)
         self._build()
         self.reset()
 
@@ -162,6 +197,9 @@ class DropRig:
                          restitution=sim.restitution)
         # PyBullet gives every joint a default velocity motor: the rail must be passive.
         c.setJointMotorControl2(self.body, RAIL, pybullet.VELOCITY_CONTROL, force=0.0)
+        if self._datasheet:      # the actuator law makes the joint torques: no PyBullet motor
+            for joint in (HIP, KNEE):
+                c.setJointMotorControl2(self.body, joint, pybullet.VELOCITY_CONTROL, force=0.0)
 
     def _write_temp_urdf(self) -> str:
         import tempfile
@@ -194,6 +232,11 @@ class DropRig:
         self._contact, self._foot_point = NO_CONTACT, (0.0, 0.0)
         self._mode = None
         self._command = np.zeros(2)
+        self._delay.reset(('velocity', self._command))
+        self._step_index = 0
+        self._motor_torque = (0.0, 0.0)
+        self._saturated = np.zeros(2, bool)
+        self._last_joint_velocity = (0.0, 0.0)
         # Joints held (zero velocity) until the first step says otherwise.
         self._apply('velocity', self._command)
         # Standing: at rest (a = 0); released: free fall (a = -g), as an accelerometer reads it.
@@ -217,7 +260,11 @@ class DropRig:
     # -- stepping -----------------------------------------------------------------------------
     def _apply(self, mode: str, command: np.ndarray) -> None:
         motors, joints = self._motor_array, (HIP, KNEE)
-        if mode == 'velocity':
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        if self._datasheet:          # torques are made per (sub)step by _drive_actuators
+            pass
+        elif mode == 'velocity':
             # A velocity motor keeps its target between steps: only a change is sent.
             if (self._mode != 'velocity' or command[0] != self._command[0]
                     or command[1] != self._command[1]):
@@ -231,8 +278,6 @@ class DropRig:
             # Torques are cleared after every stepSimulation: sent each step.
             motors(self.body, joints, pybullet.TORQUE_CONTROL,
                    forces=(float(command[0]), float(command[1])))
-        else:
-            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
         self._mode = mode
         self._command = command
 
@@ -243,18 +288,44 @@ class DropRig:
             limit = self.leg.effort_limit
             hip = min(max(hip, -limit[0]), limit[0])
             knee = min(max(knee, -limit[1]), limit[1])
-        self._apply(mode, np.array((hip, knee)))
-        if self._own_contact:
-            for substep in range(self.sim.substeps):
-                if substep:
-                    self._contact, self._foot_point = self._foot_contact(
-                        self._joint_states(self.body, (RAIL, HIP, KNEE)))
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        applied = np.array((hip, knee))
+        if self._delayed:
+            mode, applied = self._delay.push(self._step_index, (mode, applied))
+        self._step_index += 1
+        self._apply(mode, applied)
+        substeps = self.sim.substeps if self._own_contact else 1
+        substep_time = self.time_step / substeps
+        for substep in range(substeps):
+            states = None
+            if substep:
+                states = self._joint_states(self.body, (RAIL, HIP, KNEE))
+                self._contact, self._foot_point = self._foot_contact(states)
+            if self._datasheet:
+                self._drive_actuators(states or self._joint_states(self.body, (RAIL, HIP, KNEE)),
+                                      substep_time)
+            if self._own_contact:
                 self._apply_contact(self._contact)
-                self._step_simulation()
-        else:
             self._step_simulation()
         self.time += self.time_step
         return self._sample()
+
+    def _drive_actuators(self, states, dt: float) -> None:
+        """The datasheet actuators' torques for this (sub)step from the joint speeds at its start
+        (explicit, like the firmware's loop); the reflected rotor inertia resists the joint
+        acceleration of the step before."""
+        _, hip, knee = states
+        speeds = (hip[1], knee[1])
+        torques = []
+        for i, actuator in enumerate(self._actuators):
+            acceleration = (speeds[i] - self._last_joint_velocity[i]) / dt
+            torques.append(actuator.torque(self._mode, float(self._command[i]), speeds[i], acceleration))
+        self._last_joint_velocity = speeds
+        self._motor_torque = (torques[0].motor, torques[1].motor)
+        self._saturated = np.array((torques[0].saturated, torques[1].saturated))
+        self._motor_array(self.body, (HIP, KNEE), pybullet.TORQUE_CONTROL,
+                          forces=(torques[0].joint, torques[1].joint))
 
     # -- the rig's own foot pad (contact.model: hunt_crossley) ------------------------------------
     def _foot_kinematics(self, states) -> tuple[float, float, float, float]:
@@ -341,8 +412,11 @@ class DropRig:
             imu_rate = np.zeros(3)
         volts, saturated = self._load_cell.read(axial, rng)
         x2 = leg.thigh_length * math.cos(q1) + leg.shank_length * math.cos(angle)
-        effort = (self._command.copy() if self._mode == 'effort'
-                  else np.array((hip[3] * scale, knee[3] * scale)))
+        if self._datasheet:              # what the motors report: their torque from the current
+            effort = np.array(self._motor_torque)
+        else:
+            effort = (self._command.copy() if self._mode == 'effort'
+                      else np.array((hip[3] * scale, knee[3] * scale)))
         return RigSample(
             time=self.time, joint_position=np.array((q1, q2)),
             joint_velocity=np.array((hip[1], knee[1])), joint_effort=effort,
@@ -350,7 +424,7 @@ class DropRig:
             contact_force_world=np.array((fx, fy, fz)), imu_linear_acceleration=imu_acceleration,
             imu_angular_velocity=imu_rate, load_cell_voltage=volts, in_contact=in_contact,
             load_cell_saturated=saturated, foot_height=rail[0] - x2 - sim.foot_radius,
-            mode=self._mode, command=self._command)
+            mode=self._mode, command=self._command, torque_saturated=self._saturated.copy())
 
     # -- pictures and shutdown ----------------------------------------------------------------
     @property
