@@ -68,6 +68,7 @@ class TrialData:
     source: str = ''
     metadata: dict = field(default_factory=dict)
     link_masses: tuple[float, float, float] | None = None   # [kg] hip, thigh, shank (CoM travel)
+    contact_tangential: Series | None = None   # ground-truth tangential force (world x) [N]
 
     @property
     def weight(self) -> float:
@@ -103,6 +104,20 @@ class TrialMetrics:
     com_travel: float | None = None             # [m] touchdown -> lowest CoM (link masses, Eq. 1)
     lower_bound_com: float | None = None        # [N] W + m v^2 / (2 d_cm): the physical lower bound
     ratio_to_com_bound_after_transient: float | None = None
+    ratio_to_com_bound: float | None = None     # whole-trial peak / the CoM bound: >= 1 (physics)
+    # what the landing did beyond its peak (landing_metrics.py)
+    airborne_time: float | None = None          # [s] foot off the ground after touchdown
+    liftoff_count: int | None = None
+    peak_tangential_force: float | None = None  # [N] max |Fx|
+    peak_hip_torque: float | None = None        # [N m]
+    peak_hip_torque_first_5ms: float | None = None
+    peak_hip_torque_after_5ms: float | None = None
+    peak_knee_torque_first_5ms: float | None = None
+    peak_knee_torque_after_5ms: float | None = None
+    hip_torque_impulse: float | None = None     # [N m s] integral |tau| over the buffer
+    knee_torque_impulse: float | None = None
+    false_trigger: bool | None = None           # BUFFERING began before the real contact
+    trigger_lead: float | None = None           # [s] how long before
     weight: float = 0.0
     notes: list = field(default_factory=list)
 
@@ -284,8 +299,15 @@ def analyse(data: TrialData, transient_window: float = TRANSIENT_WINDOW,
     m.com_travel = _com_travel(data, td)
     if m.touchdown_speed is not None and m.com_travel and m.com_travel > 1e-4:
         m.lower_bound_com = W + data.mass * m.touchdown_speed ** 2 / (2.0 * m.com_travel)
+        m.ratio_to_com_bound = m.peak_force / m.lower_bound_com
         if m.peak_force_after_transient is not None:
             m.ratio_to_com_bound_after_transient = m.peak_force_after_transient / m.lower_bound_com
+    from .landing_metrics import landing_metrics
+    for key, value in vars(landing_metrics(data, td, data.contact_tangential)).items():
+        setattr(m, key, value)
+    if m.false_trigger:
+        m.notes.append(f'FALSE TRIGGER: the buffer started {m.trigger_lead * 1000:.0f} ms before the '
+                       'foot touched the ground')
     return m
 
 

@@ -62,6 +62,8 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
             t_log = log_time * 1e-9
             if topic in ('/sim/foot_contact_wrench', '/foot_force'):
                 series.setdefault(topic, []).append((_stamp(msg.header), msg.wrench.force.z))
+                if topic == '/sim/foot_contact_wrench':
+                    series.setdefault('tangential', []).append((_stamp(msg.header), msg.wrench.force.x))
             elif topic == '/joint_states':
                 try:
                     index = [list(msg.name).index(n) for n in names]
@@ -115,5 +117,6 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
         plan=make('/buffer_controller/plan'), phases=sorted(phases, key=lambda p: p[0]),
         commands=commands, command_modes=[command_modes[i] for i in order],
         source=str(path), metadata=info,
-        link_masses=(leg['leg.hip_mass'], leg['leg.thigh_mass'], leg['leg.shank_mass']))
+        link_masses=(leg['leg.hip_mass'], leg['leg.thigh_mass'], leg['leg.shank_mass']),
+        contact_tangential=make('tangential'))
     return data

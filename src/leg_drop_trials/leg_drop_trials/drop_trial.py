@@ -298,7 +298,14 @@ def parse_args(argv):
     parser.add_argument('--output', default='trials', help='parent folder of the run folder (default trials/)')
     parser.add_argument('--domain-base', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '42')),
                         help='ROS_DOMAIN_ID of the first parallel trial (default $ROS_DOMAIN_ID)')
+    parser.add_argument('--scenarios', metavar='FILE',
+                        help='robustness sweep: the rigs of a scenario file (config/scenarios/robustness.yaml) '
+                             'x its strategies, in-process, on a local process pool (--jobs, default: one per '
+                             'core) or on a Dask cluster (--scheduler); results.csv, summary.json, a figure')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='with --scenarios: a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786')
     args = parser.parse_args(argv)
+    args.jobs_given = any(a == '--jobs' or a.startswith('--jobs=') for a in argv)
     try:
         args.strategy_list = [s.strip() for s in args.strategies.split(',') if s.strip()]
         args.height_list = [float(h) / 1000.0 for h in args.heights.split(',') if h.strip()]
@@ -322,6 +329,10 @@ def parse_args(argv):
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.scenarios:
+        from .scenarios import main_from_args
+        sys.exit(main_from_args(args.scenarios, args.output, args.params_file,
+                                args.jobs if args.jobs_given else None, args.scheduler))
     from leg_common.testing import discovery_profile
     # This process and the nodes it starts: faster DDS discovery (config/dds/fastdds_discovery.xml).
     profile = discovery_profile()

@@ -79,7 +79,7 @@ def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
     leg = rig.leg
     sample = rig.drop(drop_height)
     end = sample.time + duration
-    rows = {k: [] for k in ('t', 'contact', 'axial_t', 'axial', 'q', 'qd', 'tau', 'imu', 'z', 'vz',
+    rows = {k: [] for k in ('t', 'contact', 'tangential', 'axial_t', 'axial', 'q', 'qd', 'tau', 'imu', 'z', 'vz',
                             'plan_t', 'plan', 'cmd_t', 'cmd')}
     modes, phases = [], []
     last_phase = None
@@ -87,6 +87,7 @@ def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
         t = sample.time
         rows['t'].append(t)
         rows['contact'].append(sample.contact_force_world[2])
+        rows['tangential'].append(sample.contact_force_world[0])
         rows['q'].append(sample.joint_position)
         rows['qd'].append(sample.joint_velocity)
         rows['tau'].append(sample.joint_effort)
@@ -130,4 +131,5 @@ def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
         plan=Series(rows['plan_t'], rows['plan']) if rows['plan'] else None, phases=phases,
         commands=Series(rows['cmd_t'], np.array(rows['cmd']).reshape(-1, 2)), command_modes=modes,
         source='in-process', metadata={'strategy': strategy, 'drop_height': drop_height},
-        link_masses=(leg.hip_mass, leg.thigh_mass, leg.shank_mass))
+        link_masses=(leg.hip_mass, leg.thigh_mass, leg.shank_mass),
+        contact_tangential=Series(t, rows['tangential']))

@@ -17,20 +17,28 @@ COLUMNS = (
     ('peak_force_W', 'peak F [W]', '{:.3f}'),
     ('peak_force_vs_none', 'F / none', '{:.3f}'),
     ('peak_hip_acceleration_g', 'hip acc. [g]', '{:.2f}'),
+    ('airborne_time', 'airborne [ms]', '{:.0f}'),
+    ('peak_tangential_force', '|Fx| peak [N]', '{:.0f}'),
+    ('false_trigger', 'false trigger', '{}'),
+    ('peak_hip_torque', 'hip tau [N m]', '{:.1f}'),
     ('peak_knee_torque', 'knee tau [N m]', '{:.1f}'),
+    ('peak_knee_torque_first_5ms', 'knee tau 0-5 ms', '{:.1f}'),
+    ('peak_knee_torque_after_5ms', 'knee tau > 5 ms', '{:.1f}'),
     ('peak_knee_torque_vs_none', 'tau / none', '{:.3f}'),
+    ('knee_torque_impulse', 'knee impulse [N m s]', '{:.2f}'),
     ('hip_travel', 'hip travel [mm]', '{:.1f}'),
     ('knee_stroke', 'knee stroke [deg]', '{:.1f}'),
     ('settle_time', 'settle [ms]', '{:.0f}'),
     ('detection_latency_phase', 'latency phase [ms]', '{:.1f}'),
     ('detection_latency_command', 'latency cmd [ms]', '{:.1f}'),
     ('actuation_latency', 'knee moves [ms]', '{:.1f}'),
-    ('lower_bound', 'bound W+mv2/2d [N]', '{:.1f}'),
-    ('ratio_to_bound', 'F / bound', '{:.3f}'),
-    ('ratio_to_bound_after_transient', 'F / bound after transient', '{:.3f}'),
-    ('ratio_to_com_bound_after_transient', 'F / CoM bound after transient', '{:.3f}'),
+    ('lower_bound_com', 'lower bound (CoM) [N]', '{:.1f}'),
+    ('ratio_to_com_bound', 'F / lower bound', '{:.3f}'),
+    ('lower_bound', 'hip-travel ref. W+mv2/2d [N]', '{:.1f}'),
+    ('ratio_to_bound', 'F / hip-travel ref.', '{:.3f}'),
+    ('ratio_to_com_bound_after_transient', 'secondary: F after transient / lower bound', '{:.3f}'),
 )
-_SCALE = {'height': 1000.0, 'hip_travel': 1000.0, 'knee_stroke': 180.0 / math.pi, 'settle_time': 1000.0,
+_SCALE = {'height': 1000.0, 'airborne_time': 1000.0, 'hip_travel': 1000.0, 'knee_stroke': 180.0 / math.pi, 'settle_time': 1000.0,
           'detection_latency_phase': 1000.0, 'detection_latency_command': 1000.0,
           'actuation_latency': 1000.0}
 
@@ -38,6 +46,8 @@ _SCALE = {'height': 1000.0, 'hip_travel': 1000.0, 'knee_stroke': 180.0 / math.pi
 def _cell(key: str, value, fmt: str) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return '-'
+    if isinstance(value, bool):
+        return 'YES' if value else 'no'
     if isinstance(value, (int, float)):
         return fmt.format(value * _SCALE.get(key, 1.0))
     return str(value)
@@ -83,20 +93,29 @@ without ground truth, the first /foot_force sample > max(10 N, 0.05 W)):
   **F / none**: ratio to the no-buffer trial of the same height and rig.
 * **hip acc.**: peak of the hip IMU's vertical specific force (accelerometer convention, 1 g at rest),
   2nd-order Butterworth low-pass at {HIP_ACCEL_CUTOFF_HZ:.0f} Hz run forward and backward (zero phase).
-* **knee tau**: peak |knee torque| (joint_states effort); **tau / none** as for the force (paper: 0.583, Fig. 6).
+* **airborne**: time the foot spends off the ground (contact force <= 1 N) after the touchdown, summed over
+  every bounce: a buffer that lifts the foot again is reported here. **|Fx| peak**: the largest tangential
+  ground force (the foot pushed or skidding along the ground). **false trigger**: the buffer started
+  (BUFFERING) before the foot touched the ground - e.g. a noisy load cell - so it ran in the air.
+* **hip / knee tau**: peak |torque| (joint_states effort: with the datasheet actuator what the motor reports,
+  limited by its torque-speed envelope); **0-5 ms / > 5 ms** split it at 5 ms after the touchdown, where
+  the spin-up of a velocity-commanded joint spikes; **tau / none** is the whole-trial ratio (paper: 0.583,
+  Fig. 6); **knee impulse**: integral of |knee torque| over the 0.3 s after the touchdown.
 * **hip travel**: hip height at touchdown minus its lowest point after (ground truth, else Eq. 1 from the
   joint angles); **knee stroke**: maximum knee flexion after touchdown.
 * **settle**: time after touchdown when the contact force last leaves its final value +/- {SETTLE_BAND:.0%} W.
 * **latency phase / cmd**: touchdown to the first BUFFERING phase / to the first command that differs from the
   hold before touchdown (bag log times; in lockstep simulation one step is 1 ms). **knee moves**: touchdown
   to the first knee speed above 0.5 rad/s (joint_states): the whole loop's latency, sensor to motion.
-* **bound**: the lower bound on the peak force for that travel, energy balance of the whole leg:
-  the ground removes m v^2/2 over the travel d against gravity, so max F >= W + m v^2 / (2 d), v = the
-  touchdown speed, d = the hip travel. **F / bound** says how close a strategy comes to the ideal constant
-  force; **after transient** ignores the first {TRANSIENT_WINDOW * 1000:.0f} ms (the foot/shank impact).
-  The hip travels farther than the leg's centre of mass (the shank stays on the ground), so with d = hip
-  travel the "bound" is stricter than physics; **F / CoM bound** uses the CoM's travel (link masses, Eq. 1),
-  the true physical lower bound, which no strategy can go below (ratio >= 1).
+* **lower bound (CoM)**: energy balance of the whole leg's centre of mass (link masses, Eq. 1): the ground
+  removes m v^2/2 over the CoM's travel d_cm against gravity, so max F >= W + m v^2 / (2 d_cm) in every trial
+  (v = the touchdown speed). **F / lower bound** (whole trial) is therefore >= 1, and says how close a
+  strategy comes to the ideal constant force. The headline ratios (F / none, tau / none, F / lower bound) are
+  all whole-trial.
+* **hip-travel ref.**: the same formula with the HIP travel d, which is longer than the CoM's (the shank
+  stays on the ground): a reference, not a bound (a trial may go below it).
+* **secondary: after transient** ignores the first {TRANSIENT_WINDOW * 1000:.0f} ms (the foot/shank
+  impact); it is not a bound either (the transient may hold the peak, e.g. for none and vmc).
 * **paper** rows: the paper's numbers (0.671 x no buffer and 1.5505 W in the experiment, 0.583 x torque in
   ADAMS; 1.7 W for the VMC of its ref. [20]) beside ours.
 """
@@ -107,7 +126,10 @@ def summary(trials: list[TrialData], metrics: list[TrialMetrics], extra: dict | 
         'generated_utc': _dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds'),
         'definitions': {'hip_acceleration_filter': f'2nd-order Butterworth {HIP_ACCEL_CUTOFF_HZ:g} Hz, zero phase',
                         'transient_window_s': TRANSIENT_WINDOW, 'settle_band_W': SETTLE_BAND,
-                        'lower_bound': 'W + m v^2 / (2 d)'},
+                        'lower_bound_com': 'W + m v^2 / (2 d_cm), d_cm the CoM travel: a true lower bound',
+                        'lower_bound': 'W + m v^2 / (2 d), d the hip travel: a reference, not a bound',
+                        'headline_ratios': 'whole trial; *_after_transient: secondary',
+                        'spin_up_window_s': 0.005, 'torque_impulse_window_s': 0.3},
         'paper': PAPER_ROWS,
         'trials': [{**m.as_dict(), 'source': d.source} for d, m in zip(trials, metrics)],
         **(extra or {}),
