@@ -35,7 +35,9 @@ def load_params_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     """Return ``{node_key: {dotted_param: value}}`` for one params file."""
     try:
         with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
+            # libyaml's parser when PyYAML has it: the same documents, ~10 x faster (sweeps load the
+            # config files for every trial)
+            document = yaml.load(stream, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
     except OSError as error:
         raise ParamsFileError(f'cannot read params file {path}: {error.strerror}') from error
     except yaml.YAMLError as error:
