@@ -259,13 +259,23 @@ def _progress_bar(total: int):
 def run_local(spec: SweepSpec, base_files, folder, jobs: int) -> list[dict]:
     import multiprocessing
     rows: list[dict] = []
-    with _progress_bar(len(spec.scenarios)) as bar, ProcessPoolExecutor(
-            max_workers=jobs, mp_context=multiprocessing.get_context('spawn')) as pool:
-        futures = [pool.submit(run_scenario, s, spec.strategies, spec.duration, base_files, folder)
-                   for s in spec.scenarios]
-        for future in as_completed(futures):
-            rows.extend(future.result())
-            bar.update(1)
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context('spawn'))
+    try:
+        with _progress_bar(len(spec.scenarios)) as bar:
+            futures = [pool.submit(run_scenario, s, spec.strategies, spec.duration, base_files, folder)
+                       for s in spec.scenarios]
+            for future in as_completed(futures):
+                rows.extend(future.result())
+                bar.update(1)
+    except BaseException:
+        # Interrupted (or a worker died): no worker may outlive the sweep. The executor only stops
+        # idle workers, so the busy ones are terminated (Python 3.11 has no public call for it).
+        workers = list((getattr(pool, '_processes', None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in workers:
+            process.terminate()
+        raise
+    pool.shutdown()
     return rows
 
 
@@ -408,7 +418,18 @@ def main_from_args(scenario_file: str, output_parent: str, params_files: Sequenc
     if os.path.exists(run_dir):
         print(f'drop_trial: {run_dir} exists already; refusing to overwrite a run', file=sys.stderr)
         return 1
-    result = run_sweep(scenario_file, run_dir, params_files, jobs, scheduler)
+    import signal
+
+    def interrupted(signum, frame):
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, interrupted)
+    try:
+        result = run_sweep(scenario_file, run_dir, params_files, jobs, scheduler)
+    except KeyboardInterrupt:
+        print('drop_trial: sweep interrupted; workers stopped', file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     s = result['summary']
     print(f"{s['run']['trials']} trials of {s['scenarios']} scenarios in {s['run']['wall_time_s']:.1f} s "
           f"({s['run']['engine']}); results {result['paths']['results']}")

@@ -77,3 +77,27 @@ def test_the_sweep_gives_the_same_figures_on_a_process_pool_and_on_dask(tmp_path
     assert (tmp_path / 'local' / 'robustness.png').stat().st_size > 10000
     # every scenario's params file is kept, to re-run one with drop_trial --params-file
     assert len(list((tmp_path / 'local' / 'scenarios').glob('*.yaml'))) == 4
+
+
+def test_a_terminated_sweep_leaves_no_worker_behind(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    psutil = pytest.importorskip('psutil')
+    path = write(tmp_path, {**SMALL, 'count': 6, 'duration': 6.0})   # a task outlasts the wait
+    env = {**os.environ, 'LEG_NO_PROGRESS': '1'}
+    run = subprocess.Popen([sys.executable, '-c', 'from leg_drop_trials.drop_trial import main; main()',
+                            '--scenarios', str(path), '--output', str(tmp_path / 'out'), '--jobs', '2'],
+                           env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 120.0
+    while not list((tmp_path / 'out').glob('*/scenarios/*.yaml')) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    children = psutil.Process(run.pid).children(recursive=True)
+    assert children, 'the sweep started no worker'
+    run.send_signal(signal.SIGTERM)
+    output = run.communicate(timeout=60)[0].decode()
+    assert run.returncode == 130, output
+    gone, alive = psutil.wait_procs(children, timeout=10)
+    assert not alive, f'workers outlived the sweep: {alive}'
