@@ -37,9 +37,10 @@ buffer_controller:
     min_peak_force:
       stroke: 0.228              # [m] hip travel relative to the foot (the cubic plans 0.2325 m at 1.4 m/s);
                                  #     capped by the joint limits from the touchdown pose
-      contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes (sim.yaml contact.stiffness)
+      contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes: the rubber foot on rigid
+                                 #     ground (its own assumption; the sim's terrain is not told to it)
       contact_damping: 0.0       # [N s/m] linear pad damping the plan assumes (a kelvin_voigt sim: contact.damping)
-      hunt_crossley_damping: 0.7 # [s/m] Hunt-Crossley pad damping the plan assumes (sim.yaml contact.hunt_crossley_damping)
+      hunt_crossley_damping: 0.7 # [s/m] Hunt-Crossley pad damping the plan assumes (the same rubber foot)
       end_ramp_time: 0.02        # [s] raised-cosine fall of the force to the weight at the end
       start_time_constant: 0.002 # [s] joint spin-up at touchdown (0 = delta_p / |v|, the fastest without force
                                  #     overshoot, ~2 ms here); a floor of 2 ms is what the 150 N m motors follow

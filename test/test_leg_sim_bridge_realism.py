@@ -98,3 +98,17 @@ def test_a_velocity_gain_too_stiff_for_the_time_step_is_refused_naming_the_key()
     with pytest.raises(ParameterValidationError, match="'actuator.velocity_kd'.*too stiff"):
         DropRig.from_config(overrides={**DATASHEET, 'actuator.velocity_kd': [100.0, 1000.0]})
     DropRig.from_config(overrides={'actuator.velocity_kd': [100.0, 1000.0]}).close()   # ideal: unused
+
+
+def test_the_mit_velocity_hold_creeps_under_the_standing_load():
+    # kp = 0: zero commanded speed is held only by kd, so a standing leg sinks at about tau / kd.
+    # (PyBullet's ideal motor holds it still.) The robot's MIT velocity hold does the same.
+    creep = {}
+    for model in ('ideal', 'datasheet'):
+        with DropRig.from_config(overrides={'actuator.model': model}) as rig:
+            start = rig.reset().joint_position[1]
+            for _ in range(300):
+                sample = rig.step('velocity', HOLD)
+            creep[model] = sample.joint_position[1] - start
+    assert abs(creep['ideal']) < 1e-3
+    assert creep['datasheet'] > 0.05            # [rad] in 0.3 s: the knee folds under the weight

@@ -1,4 +1,7 @@
-"""The drop rig core (no ROS): physics, Eq. 1 geometry, sensors, determinism, configuration."""
+"""The drop rig core (no ROS): physics, Eq. 1 geometry, sensors, determinism, configuration.
+
+With PyBullet's ideal velocity motor (actuator.model: ideal), whose exact tracking these mechanics tests
+rely on; the datasheet actuator, terrains and delay are tested in test_leg_sim_bridge_realism.py."""
 from __future__ import annotations
 
 import math
@@ -14,11 +17,12 @@ from leg_sim_bridge.sim_config import load_rig_config
 from leg_sim_bridge.urdf import box_inertia
 
 HOLD = np.zeros(2)
+IDEAL = {'actuator.model': 'ideal'}
 
 
 @pytest.fixture(scope='module')
 def rig():
-    with DropRig.from_config() as rig:
+    with DropRig.from_config(overrides=IDEAL) as rig:
         yield rig
 
 
@@ -124,7 +128,7 @@ def test_same_trial_twice_is_identical(rig):
     for _ in range(50):                                # unrelated motion in between
         rig.step('effort', np.array([5.0, -3.0]))
     second = trial(rig)
-    with DropRig.from_config() as fresh:
+    with DropRig.from_config(overrides=IDEAL) as fresh:
         third = trial(fresh)
     assert np.array_equal(first, second)
     assert np.array_equal(first, third)
