@@ -16,8 +16,10 @@
                                       #   datasheet - a published robot model's armature, see the docs
       coulomb_friction: [0.5, 0.5]    # [N m] estimate (not on the datasheet): a 9:1 planetary QDD
       viscous_friction: [0.05, 0.05]  # [N m s/rad] estimate
-      velocity_kd: [100.0, 100.0]     # [N m s/rad] MIT velocity mode: kp = 0, kd = this, v_des; the
-                                      #   frame's kd_max: a 19 kg landing needs the stiffest loop (docs)
+      velocity_kd: [40.0, 40.0]       # [N m s/rad] MIT velocity mode: kp = 0, kd = this, v_des. The sim's
+                                      #   1 kHz loop carries <= ~50 stably (the rig refuses more unless
+                                      #   physics.substeps is raised); the firmware's own loop takes up to
+                                      #   the frame's kd_max (docs/leg_sim_bridge.md)
       bus_delay: 0.001                # [s] command + reply of two motors at 1 Mbit/s (~0.5 ms) and the
                                       #   firmware's pick-up, rounded up to one 1 kHz step
       mit:                            # MIT frame ranges of the RS04 (its manual's MIT/operation mode)

@@ -69,7 +69,11 @@ class FaultTrial:
     def command(self, name: str) -> list[str]:
         extra = [a for value in self.extra.get(name, ()) for a in ('-p', value)]
         if name == 'leg_sim_bridge':
+            # The ideal motor: these tests time the fault reactions down to a standstill; the datasheet
+            # actuator's zero-velocity hold (MIT kp = 0) creeps under the leg's weight instead
+            # (test_leg_sim_bridge_realism.py), which no fault reaction can change.
             return ['leg_sim_bridge', '--ros-args', '-p', 'mode:=realtime', '-p', 'diagnostics_period:=0.1',
+                    '-p', 'actuator.model:=ideal',
                     '-p', f'realtime_factor:={float(self.realtime_factor)!r}',
                     '-r', f'/foot_load_cell/voltage:={RAW_VOLTAGE}', *extra]
         if name == 'force_sensor_driver':

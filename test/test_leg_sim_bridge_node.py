@@ -103,7 +103,9 @@ def start_bridge(start_node, *params):
 
 
 def test_publishes_every_stream_in_order_and_stands_still(start_node, peer):
-    bridge = start_bridge(start_node)
+    # The ideal motor stands still at the start pose; the datasheet actuator's velocity hold creeps
+    # (test_leg_sim_bridge_realism.py::test_the_mit_velocity_hold_creeps_under_the_standing_load).
+    bridge = start_bridge(start_node, 'actuator.model:=ideal')
     assert peer.spin_until(lambda: len(peer.received['odometry']) >= 600), bridge.output()
     joints = peer.received['joints'][-1]
     assert list(joints.name) == ['hip_joint', 'knee_joint', 'rail_joint']

@@ -97,7 +97,16 @@ def test_delay_weights_must_match_the_steps():
 def test_a_velocity_gain_too_stiff_for_the_time_step_is_refused_naming_the_key():
     with pytest.raises(ParameterValidationError, match="'actuator.velocity_kd'.*too stiff"):
         DropRig.from_config(overrides={**DATASHEET, 'actuator.velocity_kd': [100.0, 1000.0]})
-    DropRig.from_config(overrides={'actuator.velocity_kd': [100.0, 1000.0]}).close()   # ideal: unused
+    with pytest.raises(ParameterValidationError, match="'actuator.velocity_kd' = 70"):
+        DropRig.from_config(overrides={**DATASHEET, 'actuator.velocity_kd': [70.0, 70.0]})   # oscillates
+    with DropRig.from_config(overrides={**DATASHEET, 'actuator.velocity_kd': [100.0, 100.0],
+                                        'physics.substeps': 4}) as rig:     # a faster loop carries it
+        rig.drop(1.0)
+        for _ in range(100):
+            sample = rig.step('velocity', np.array([1.0, -2.0]))
+        assert sample.joint_velocity == pytest.approx([1.0, -2.0], abs=0.05)
+    DropRig.from_config(overrides={'actuator.model': 'ideal',
+                                   'actuator.velocity_kd': [100.0, 1000.0]}).close()   # ideal: unused
 
 
 def test_the_mit_velocity_hold_creeps_under_the_standing_load():

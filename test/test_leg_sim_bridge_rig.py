@@ -163,7 +163,7 @@ def test_velocity_and_effort_commands_drive_the_joints(rig):
 
 
 def test_load_cell_saturates_at_the_adc_range():
-    with DropRig.from_config(overrides={'adc.max_voltage': 5.0}) as small_range:
+    with DropRig.from_config(overrides={**IDEAL, 'adc.max_voltage': 5.0}) as small_range:
         samples = fall_until_contact(small_range)
         for _ in range(100):
             samples.append(small_range.step('velocity', HOLD))
@@ -204,7 +204,7 @@ def test_bad_config_names_the_key(tmp_path):
 def test_substeps_resolve_the_same_contact():
     peaks = {}
     for substeps in (1, 4):
-        with DropRig.from_config(overrides={'physics.substeps': substeps}) as r:
+        with DropRig.from_config(overrides={**IDEAL, 'physics.substeps': substeps}) as r:
             sample = r.reset()
             for _ in range(1000):
                 sample = r.step('velocity', HOLD)
@@ -220,7 +220,7 @@ def test_render_strip_headless(tmp_path):
     import matplotlib.image as mpimg
 
     from leg_sim_bridge.render import render_strip, snapshot
-    with DropRig.from_config() as r:
+    with DropRig.from_config(overrides=IDEAL) as r:
         image = snapshot(r, 64, 48)
         assert image.shape == (48, 64, 3) and image.std() > 5      # something drawn, not blank
         shown = render_strip(r, tmp_path / 'strip.png', frames=4, duration=0.2, size=64)
@@ -241,7 +241,7 @@ def test_contact_force_rises_from_zero_at_touchdown_with_the_default_pad(rig):
 
 
 def test_kelvin_voigt_pad_stays_available_and_jumps_at_first_contact():
-    with DropRig.from_config(overrides={'contact.model': 'kelvin_voigt'}) as r:
+    with DropRig.from_config(overrides={**IDEAL, 'contact.model': 'kelvin_voigt'}) as r:
         sample = r.reset()
         for _ in range(500):
             sample = r.step('velocity', HOLD)

@@ -86,18 +86,21 @@ def _check_pad_stability(leg: LegConfig, sim: SimConfig) -> None:
 
 def _check_actuator_stability(leg: LegConfig, sim: SimConfig) -> None:
     """The datasheet actuator's velocity loop is explicit in time (torque from the speed at the start
-    of each substep): keep kd dt / J < 2 for the lightest joint inertia, the free shank about the knee
-    (m l^2 / 3) plus the reflected rotor inertia, or the loop oscillates instead of tracking."""
+    of each substep, the reflected inertia from the acceleration of the one before): keep
+    kd dt <= J / 2 for the lightest joint inertia, the free shank about the knee (m l^2 / 3) plus the
+    reflected rotor inertia. Measured on the default rig at 1 kHz: kd = 40 N m s/rad tracks, 70 and
+    above oscillate in the air (the coupled two-joint leg is lighter than the shank alone).
+    """
     from leg_common.param_spec import ParameterValidationError
 
     substep = sim.time_step / (sim.substeps if sim.contact_model == HUNT_CROSSLEY else 1)
     shank = leg.shank_mass * leg.shank_length ** 2 / 3.0
     for joint, spec in zip(leg.joint_names, sim.actuators):
         inertia = shank + spec.reflected_inertia
-        if spec.velocity_kd * substep >= 2.0 * inertia:
+        if spec.velocity_kd * substep > 0.5 * inertia:
             raise ParameterValidationError(
                 f"parameter 'actuator.velocity_kd' = {spec.velocity_kd:g} ({joint}) is too stiff for "
-                f"'physics.time_step' = {sim.time_step:g} (allowed: < {2.0 * inertia / substep:.3g} "
+                f"'physics.time_step' = {sim.time_step:g} (allowed: <= {0.5 * inertia / substep:.3g} "
                 f"N m s/rad; use physics.substeps or a smaller time step)")
 
 
