@@ -41,7 +41,7 @@ leg_sim_bridge:
       # datasheet: the actuator of config/actuator.yaml with its own law (MIT velocity mode
       # tau = kd (v_des - v), clipped by the torque-speed envelope, friction, reflected rotor inertia,
       # its bus delay), applied as joint torques
-      model: ideal
+      model: datasheet
     delay:
       # Command latency in physics steps, on top of the lockstep's one step (and, with the datasheet
       # actuator, its bus_delay). One value: fixed; several: drawn per command with these weights
