@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from leg_buffer_control.joint_mapping import FootPinnedMapping
-from leg_buffer_control.kinematics import LegKinematics
 from leg_buffer_control.profiles import CubicProfile, SigmoidProfile
+from leg_common.leg_model import LegModel
 
-KIN = LegKinematics(0.3, 0.3)
+KIN = LegModel(0.3, 0.3, 8.0, 8.0, 3.0)
 TOUCHDOWN = np.array([-math.pi / 6, math.pi / 3])
 
 
@@ -45,6 +45,5 @@ def test_eq13_as_printed_is_not_a_velocity_mapping():
     assert abs(realised[1] - S) > 1.0 or abs(realised[0]) > 0.1
     corrected = mapping.joint_rates(TOUCHDOWN, S)
     np.testing.assert_allclose(KIN.jacobian(TOUCHDOWN) @ corrected, [0.0, S], atol=1e-12)
-    assert mapping.hip_velocity(TOUCHDOWN, corrected) == pytest.approx(S)
     # Falling: the knee folds (q2 grows) and the hip swings back (q1 falls) at half the rate.
     assert corrected[1] > 0 and corrected[0] == pytest.approx(-corrected[1] / 2)

@@ -141,7 +141,8 @@ def _actuator_params():
         return ParamSpec(f'actuator.{key}', 'double_array', description + ' [hip, knee]', low, high,
                          length=2, unit=unit)
     return (
-        ParamSpec('actuator.name', 'string', 'the actuator the figures are of (datasheet name)'),
+        ParamSpec('actuator.name', 'string', 'the actuator the figures are of (datasheet name)',
+                  field='actuator_name'),
         per_joint('gear_ratio', 'motor turns per joint turn', 1.0, 1000.0, ''),
         per_joint('peak_torque', 'current-limited peak torque, output side', 0.1, 10000.0, 'N m'),
         per_joint('continuous_torque', 'rated (thermal) torque, output side', 0.0, 10000.0, 'N m'),

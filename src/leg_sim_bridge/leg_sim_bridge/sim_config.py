@@ -1,15 +1,19 @@
-"""The rig's configuration (config/sim.yaml + the shared calibration/ADC of force_sensor.yaml)."""
+"""The rig's configuration (config/sim.yaml + the shared calibration/ADC of force_sensor.yaml).
+
+``SimConfig`` is the flat, frozen view the rig takes; its attribute names are the ``field`` names of
+``parameters.SIM_PARAMS`` (``sim_config`` fills it; the spec checks every value and rule first).
+"""
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from leg_common.actuator import actuator_specs_from_params
+from leg_common.actuator import ActuatorSpec
 from leg_common.config import load_config
-from leg_common.leg_config import LEG_PARAMS, LegConfig
+from leg_common.leg_config import LEG_PARAMS, LegConfig, leg_config
 from leg_common.param_spec import ParameterValidationError
 
 from .parameters import CONFIG_FILES, NODE_NAME, SIM_PARAMS
@@ -45,63 +49,60 @@ class SimConfig:
     adc_min_voltage: float
     adc_max_voltage: float
     adc_bits: int
-    terrain: str = ''
-    actuator_model: str = 'ideal'
-    actuators: tuple = ()                 # (ActuatorSpec hip, ActuatorSpec knee)
-    bus_delay: float = 0.0
-    delay_steps: tuple[int, ...] = (0,)
-    delay_weights: tuple[float, ...] = ()
-    delay_seed: int = 0
+    terrain: str                         # '' or the named ground whose values contact_* hold
+    actuator_model: str                  # ideal | datasheet
+    actuator_name: str                   # the datasheet actuator (config/actuator.yaml), per joint:
+    gear_ratio: tuple
+    peak_torque: tuple
+    continuous_torque: tuple
+    no_load_speed: tuple
+    corner_speed: tuple
+    rotor_inertia: tuple
+    coulomb_friction: tuple
+    viscous_friction: tuple
+    velocity_kd: tuple
+    bus_delay: float
+    p_max: tuple                         # MIT frame ranges (the CAN driver's; carried, not used here)
+    v_max: tuple
+    t_max: tuple
+    kp_max: tuple
+    kd_max: tuple
+    delay_steps: tuple
+    delay_weights: tuple
+    delay_seed: int
 
-    @classmethod
-    def from_params(cls, p: dict) -> 'SimConfig':
-        """From validated parameters (``resolve(SIM_PARAMS, ...)``)."""
-        if p['adc.min_voltage'] >= p['adc.max_voltage']:
-            raise ParameterValidationError(
-                f"parameter 'adc.min_voltage' = {p['adc.min_voltage']!r} must be below "
-                f"'adc.max_voltage' = {p['adc.max_voltage']!r}")
-        contact = {k: p[k] for k in ('contact.stiffness', 'contact.hunt_crossley_damping',
-                                     'contact.lateral_friction')}
-        if p['contact.terrain']:
-            # A named ground replaces the pad's values: the controller is not told (its own assumption
-            # stays in buffer_controller.yaml).
-            contact.update(terrain_contact(p['contact.terrain']).as_overrides())
-        if len(p['delay.weights']) != len(p['delay.steps']) or not sum(p['delay.weights']) > 0.0:
-            raise ParameterValidationError(
-                f"parameter 'delay.weights' = {p['delay.weights']!r} needs {len(p['delay.steps'])} "
-                f"values (one per 'delay.steps' value) with a positive sum")
-        try:
-            actuators = actuator_specs_from_params(p)
-        except ValueError as error:
-            raise ParameterValidationError(str(error)) from None
-        return cls(
-            time_step=p['physics.time_step'], substeps=p['physics.substeps'],
-            solver_iterations=p['physics.solver_iterations'], drop_height=p['drop.height'],
-            hip_block_size=tuple(p['model.hip_block_size']), thigh_width=p['model.thigh_width'],
-            shank_width=p['model.shank_width'], foot_radius=p['model.foot_radius'],
-            joint_damping=p['model.joint_damping'],
-            contact_model=p['contact.model'], contact_stiffness=contact['contact.stiffness'],
-            hunt_crossley_damping=contact['contact.hunt_crossley_damping'],
-            tangential_stiffness=p['contact.tangential_stiffness'],
-            tangential_damping=p['contact.tangential_damping'], contact_damping=p['contact.damping'],
-            lateral_friction=contact['contact.lateral_friction'], restitution=p['contact.restitution'],
-            max_torque=np.array(p['motors.max_torque'], float), seed=p['sensors.seed'],
-            load_cell_noise=p['sensors.load_cell.noise_stddev'],
-            accel_noise=p['sensors.imu.accel_noise_stddev'],
-            gyro_noise=p['sensors.imu.gyro_noise_stddev'],
-            calibration_gain=p['calibration.gain'], calibration_offset=p['calibration.offset'],
-            adc_min_voltage=p['adc.min_voltage'], adc_max_voltage=p['adc.max_voltage'],
-            adc_bits=p['adc.bits'], terrain=p['contact.terrain'],
-            actuator_model=p['actuator.model'], actuators=actuators, bus_delay=p['actuator.bus_delay'],
-            delay_steps=tuple(p['delay.steps']), delay_weights=tuple(p['delay.weights']),
-            delay_seed=p['delay.seed'])
+    @property
+    def actuators(self) -> tuple[ActuatorSpec, ...]:
+        """The datasheet actuator of each joint [hip, knee]."""
+        return tuple(ActuatorSpec(
+            name=self.actuator_name, gear_ratio=self.gear_ratio[i], peak_torque=self.peak_torque[i],
+            continuous_torque=self.continuous_torque[i], no_load_speed=self.no_load_speed[i],
+            corner_speed=self.corner_speed[i], rotor_inertia=self.rotor_inertia[i],
+            coulomb_friction=self.coulomb_friction[i], viscous_friction=self.viscous_friction[i],
+            velocity_kd=self.velocity_kd[i]) for i in range(len(self.gear_ratio)))
+
+
+def sim_config(values: Mapping[str, Any]) -> SimConfig:
+    """The rig's configuration from resolved values (extra keys ignored)."""
+    values = SIM_PARAMS.resolve(values)
+    if values['contact.terrain']:
+        # A named ground replaces the pad's values; the controller is not told (its own assumption
+        # stays in buffer_controller.yaml).
+        values = {**values, **terrain_contact(values['contact.terrain']).as_overrides()}
+    if len(values['delay.weights']) != len(values['delay.steps']) or not sum(values['delay.weights']) > 0.0:
+        raise ParameterValidationError(
+            f"parameter 'delay.weights' = {values['delay.weights']!r} needs {len(values['delay.steps'])} "
+            f"values (one per 'delay.steps' value) with a positive sum")
+    config = SIM_PARAMS.view(values, SimConfig)
+    try:
+        config.actuators
+    except ValueError as error:        # e.g. a corner speed above the no-load speed
+        raise ParameterValidationError(f'actuator: {error}') from None
+    return config
 
 
 def load_rig_config(override_files: Sequence[str | os.PathLike] = (),
                     overrides: dict | None = None) -> tuple[LegConfig, SimConfig]:
     """LegConfig and SimConfig as the leg_sim_bridge node sees them (installed config + overrides)."""
-    leg = LegConfig.from_params(load_config(LEG_PARAMS, NODE_NAME, CONFIG_FILES, override_files,
-                                            overrides))
-    sim = SimConfig.from_params(load_config(SIM_PARAMS, NODE_NAME, CONFIG_FILES, override_files,
-                                            overrides))
-    return leg, sim
+    values = load_config(LEG_PARAMS + SIM_PARAMS, NODE_NAME, CONFIG_FILES, override_files, overrides)
+    return leg_config(values), sim_config(values)
