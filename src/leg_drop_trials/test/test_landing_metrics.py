@@ -49,14 +49,17 @@ def test_no_touchdown_measures_nothing():
     assert m.airborne_time is None and m.false_trigger is None
 
 
+@pytest.mark.parametrize('model', ['ideal', 'datasheet'])
 @pytest.mark.parametrize('strategy', ['none', 'vmc', 'velocity_planning'])
-def test_the_whole_trial_peak_never_goes_below_the_com_lower_bound(strategy):
+def test_the_whole_trial_peak_never_goes_below_the_com_lower_bound(strategy, model, tmp_path):
     # The physical bound holds for the whole trial; the after-transient ratio is only secondary
-    # (for none and vmc the peak is in the transient, so it drops below 1 there).
+    # (with the ideal motor the peak of none and vmc is in the transient, so it drops below 1 there).
     from leg_drop_trials.inprocess import run_trial
-    m = analyse(run_trial(strategy, 0.1, duration=0.6))
+    overlay = tmp_path / 'actuator.yaml'
+    overlay.write_text(f'leg_sim_bridge:\n  ros__parameters:\n    actuator:\n      model: {model}\n')
+    m = analyse(run_trial(strategy, 0.1, [overlay], duration=0.6))
     assert m.ratio_to_com_bound >= 0.99
-    if strategy in ('none', 'vmc'):
+    if strategy in ('none', 'vmc') and model == 'ideal':
         assert m.ratio_to_com_bound_after_transient < 1.0
     assert m.airborne_time is not None and m.peak_tangential_force is not None
     assert m.false_trigger is False
