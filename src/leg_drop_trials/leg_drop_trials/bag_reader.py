@@ -65,6 +65,8 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
             t_log = log_time * 1e-9
             if topic in (CONTACT_WRENCH.name, FOOT_FORCE.name):
                 series.setdefault(topic, []).append((_stamp(msg.header), msg.wrench.force.z))
+                if topic == CONTACT_WRENCH.name:
+                    series.setdefault('tangential', []).append((_stamp(msg.header), msg.wrench.force.x))
             elif topic == JOINT_STATES.name:
                 try:
                     index = [list(msg.name).index(n) for n in names]
@@ -118,5 +120,6 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
         plan=make(PLAN.name), phases=sorted(phases, key=lambda p: p[0]),
         commands=commands, command_modes=[command_modes[i] for i in order],
         source=str(path), metadata=info,
-        link_masses=(leg['leg.hip_mass'], leg['leg.thigh_mass'], leg['leg.shank_mass']))
+        link_masses=(leg['leg.hip_mass'], leg['leg.thigh_mass'], leg['leg.shank_mass']),
+        contact_tangential=make('tangential'))
     return data
