@@ -332,16 +332,20 @@ class TrialSupervisor:
                        ', '.join(n.executable for n in before) + ' to start')
 
     def _wired(self) -> bool:
+        """Every node subscribed to its topics, every service up, every contract publisher seen."""
         clients = {DROP_SERVICE: self._drop, CONTROLLER_RESET_SERVICE: self._reset}
         return all(self._subscribed(n, n.listens + n.records) for n in self.nodes) and all(
-            clients[s].service_is_ready() for n in self.nodes for s in n.services if s in clients)
+            clients[s].service_is_ready() for n in self.nodes for s in n.services if s in clients) and all(
+            any(i.node_name == owner for i in self._node.get_publishers_info_by_topic(topic))
+            for topic, owner in self.expected_publishers.items())
 
     def _check_publishers(self) -> None:
-        """Each contract topic: exactly the one publisher the node table names."""
+        """Each contract topic: no publisher but the one the node table names (a node that dies is
+        caught by its exit code; one missing for a moment under load is DDS discovery, not a stranger)."""
         problems = []
         for topic, owner in self.expected_publishers.items():
             names = sorted(i.node_name for i in self._node.get_publishers_info_by_topic(topic))
-            if names != [owner]:
+            if names and names != [owner]:
                 problems.append(f'{topic}: publishers {names or "none"}, expected [{owner!r}]')
         if problems:
             raise self._failed(StrangerOnDomain(
