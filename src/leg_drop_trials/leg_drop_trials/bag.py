@@ -12,8 +12,10 @@ the .mcap through rosbags' storage-plugin interface; two additions for trials:
 """
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +39,7 @@ BAG_VERSION = 9
 CHUNK_SIZE = 2**20
 RESERVE_FILE = '.space_reserve'
 RESERVE_BYTES = CHUNK_SIZE + 2**19
+LOW_SPACE_MARGIN = 2**16
 
 
 class _McapStorage:
@@ -219,6 +222,12 @@ class TrialBag:
         """Make everything written so far recoverable after a crash; update recording.json."""
         if self.stopped_early is not None or self.closed:
             return
+        # Stop before the disk is full rather than at it: a chunk that fails half-way is lost with its
+        # messages, while with the reserve given back the pending chunk and the summary still fit.
+        free = shutil.disk_usage(self.path).free
+        if free < CHUNK_SIZE + LOW_SPACE_MARGIN:
+            raise OSError(errno.ENOSPC, f'No space left on device (only {free // 1024} kB free, less '
+                                        'than one chunk)', str(self.path))
         self._writer.storage.checkpoint()
         self.checkpointed = self.received
         progress = {
