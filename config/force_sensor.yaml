@@ -10,6 +10,8 @@
       r_squared: 0.962651      # fit statistics of Table 3, for the record
       rms_residual: 1.895106   # [N]
       max_residual: 3.525133   # [N]
+      range_min: 4.903         # [N] the calibration's loads (Table 3: 0.5 .. 3.5 kg): the driver counts
+      range_max: 34.321        # [N] samples beyond them on /diagnostics (Eq. 14 extrapolated there)
     adc:
       # The paper's cell was calibrated up to 34 N (Table 3); the rig's amplifier range must cover the
       # impact (thousands of N unbuffered), so the default range spans -0.5 .. 45 V (about -30 .. 3037 N).
@@ -18,9 +20,7 @@
       bits: 16                 # ADC resolution over [min_voltage, max_voltage]
 force_sensor_driver:
   ros__parameters:
-    source: topic              # topic (std_msgs/Float64 on voltage_topic) or can (ADC board via python-can)
-    voltage_topic: /foot_load_cell/voltage
-    force_topic: /foot_force
+    source: topic              # topic (std_msgs/Float64 on foot_load_cell/voltage) or can (ADC board via python-can)
     frame_id: foot_load_cell
     sensor_data_qos: false     # true: best-effort sensor-data QoS on voltage in / force out
     input_timeout: 0.1         # [s] no sample for longer -> diagnostics ERROR

@@ -14,6 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from leg_common.config import load_config
+from leg_common.joint_command import CommandRejected, JointCommandLimiter
 
 from .analysis import Series, TrialData
 from .trial_nodes import BUFFER_CONTROLLER, SIM_BRIDGE
@@ -65,9 +66,10 @@ def run_trial(strategy: str, drop_height: float, params_files: Sequence[str | os
 
 def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
     leg = rig.leg
+    limiter = JointCommandLimiter(leg.joint_names, leg.velocity_limit, leg.effort_limit)
     sample = rig.drop(drop_height)
     end = sample.time + duration
-    rows = {k: [] for k in ('t', 'contact', 'axial_t', 'axial', 'q', 'qd', 'tau', 'imu', 'z', 'vz',
+    rows = {k: [] for k in ('t', 'contact', 'tangential', 'axial_t', 'axial', 'q', 'qd', 'tau', 'imu', 'z', 'vz',
                             'plan_t', 'plan', 'cmd_t', 'cmd')}
     modes, phases = [], []
     last_phase = None
@@ -75,6 +77,7 @@ def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
         t = sample.time
         rows['t'].append(t)
         rows['contact'].append(sample.contact_force_world[2])
+        rows['tangential'].append(sample.contact_force_world[0])
         rows['q'].append(sample.joint_position)
         rows['qd'].append(sample.joint_velocity)
         rows['tau'].append(sample.joint_effort)
@@ -105,7 +108,11 @@ def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
         if command.planned_hip_velocity is not None:
             rows['plan_t'].append(t)
             rows['plan'].append(command.planned_hip_velocity)
-        sample = rig.step(command.mode, command.values)
+        try:   # the bridge's joint-command contract: clamp to the limits, a malformed one keeps the last
+            applied = limiter.apply(command.mode, command.values)
+        except CommandRejected:
+            applied = sample.command
+        sample = rig.step(command.mode, applied)
 
     t = np.array(rows['t'])
     return TrialData(
@@ -118,4 +125,5 @@ def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:
         plan=Series(rows['plan_t'], rows['plan']) if rows['plan'] else None, phases=phases,
         commands=Series(rows['cmd_t'], np.array(rows['cmd']).reshape(-1, 2)), command_modes=modes,
         source='in-process', metadata={'strategy': strategy, 'drop_height': drop_height},
-        link_masses=(leg.hip_mass, leg.thigh_mass, leg.shank_mass))
+        link_masses=(leg.hip_mass, leg.thigh_mass, leg.shank_mass),
+        contact_tangential=Series(t, rows['tangential']))

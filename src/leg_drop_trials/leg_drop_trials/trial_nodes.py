@@ -8,20 +8,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
-# Contract names (docs/interfaces.md).
-CLOCK = '/clock'
-VOLTAGE = '/foot_load_cell/voltage'
-FOOT_FORCE = '/foot_force'
-JOINT_STATES = '/joint_states'
-IMU = '/imu'
-VELOCITY_COMMANDS = '/leg_velocity_controller/commands'
-EFFORT_COMMANDS = '/leg_effort_controller/commands'
-PHASE = '/buffer_controller/phase'
-PLAN = '/buffer_controller/plan'
-CONTACT_WRENCH = '/sim/foot_contact_wrench'
-HIP_ODOMETRY = '/sim/hip_odometry'
-DIAGNOSTICS = '/diagnostics'
-BRIDGE_STATE = '/leg_sim_bridge/state'       # sensor_msgs/TimeReference, latched (docs/interfaces.md)
+from leg_common import interfaces
+
+# Contract names: the interface table (leg_common.interfaces, docs/interfaces.md).
+CLOCK = interfaces.CLOCK.name
+VOLTAGE = interfaces.VOLTAGE.name
+FOOT_FORCE = interfaces.FOOT_FORCE.name
+JOINT_STATES = interfaces.JOINT_STATES.name
+IMU = interfaces.IMU.name
+VELOCITY_COMMANDS = interfaces.VELOCITY_COMMANDS.name
+EFFORT_COMMANDS = interfaces.EFFORT_COMMANDS.name
+PHASE = interfaces.PHASE.name
+PLAN = interfaces.PLAN.name
+CONTACT_WRENCH = interfaces.CONTACT_WRENCH.name
+HIP_ODOMETRY = interfaces.HIP_ODOMETRY.name
+DIAGNOSTICS = interfaces.DIAGNOSTICS.name
+BRIDGE_STATE = interfaces.BRIDGE_STATE.name  # sensor_msgs/TimeReference, latched
 DROP_SERVICE = '/leg_sim_bridge/drop'
 CONTROLLER_RESET_SERVICE = '/buffer_controller/reset'
 
