@@ -102,7 +102,7 @@ class LegFoxglove(Node):
         self._latest[DESCRIPTION_TOPIC] = string_cdr(urdf)
         self._latest[TF_STATIC_TOPIC] = tf_message_cdr(self.frames.static(), 0)
 
-        self.create_subscription(ClockMessage, '/clock', self._on_clock, 10, raw=True)
+        self.create_subscription(ClockMessage, '/clock', self._on_clock, qos_profile_sensor_data, raw=True)
         for topic, type_name in topics:
             qos = LATCHED_QOS if topic in LATCHED_TOPICS else qos_profile_sensor_data
             self.create_subscription(message_class(type_name), topic,
