@@ -7,8 +7,6 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
@@ -17,20 +15,15 @@ from leg_common.testing import wait_until
 
 
 class Probe:
-    """Test-side node: publishes voltages, collects forces and diagnostics."""
+    """Test side (the shared RosProbe): publishes voltages, collects forces and diagnostics."""
 
-    def __init__(self, context):
-        self.node = Node('probe', context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.voltage = self.node.create_publisher(Float64, '/foot_load_cell/voltage', 10)
-        self.forces: list[WrenchStamped] = []
-        self.diagnostics: list[DiagnosticArray] = []
-        self.node.create_subscription(WrenchStamped, '/foot_force', self.forces.append, 100)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
-
-    def spin(self):
-        self.executor.spin_once(timeout_sec=0.01)
+    def __init__(self, ros_probe):
+        self.ros = ros_probe
+        self.node = ros_probe.node
+        self.voltage = ros_probe.publisher('/foot_load_cell/voltage', Float64)
+        self.forces: list[WrenchStamped] = ros_probe.collect('/foot_force', WrenchStamped)
+        self.diagnostics: list[DiagnosticArray] = ros_probe.collect_diagnostics(10)
+        self.spin = ros_probe.spin
 
     def connect(self, timeout=15.0):
         assert wait_until(lambda: self.voltage.get_subscription_count() > 0
@@ -58,16 +51,10 @@ class Probe:
         assert wait_until(lambda: len(self.forces) - start >= expected, timeout, self.spin)
         return [f.wrench.force.z for f in self.forces[start:]]
 
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-
 
 @pytest.fixture
-def probe(ros_context):
-    probe = Probe(ros_context)
-    yield probe
-    probe.close()
+def probe(ros_probe):
+    return Probe(ros_probe)
 
 
 def test_forces_follow_the_calibration_file_and_nan_never_passes(probe, start_node, tmp_path):
@@ -120,6 +107,32 @@ def test_tare_sets_the_zero_offset(probe, start_node):
     assert forces[-2:] == pytest.approx([0.0, 67.3999], abs=1e-6)
 
 
+def test_calibration_is_live_and_checked_by_the_spec(probe, start_node):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    start_node('force_sensor_driver')
+    probe.connect()
+    client = AsyncParameterClient(probe.node, 'force_sensor_driver')
+    assert wait_until(lambda: client.wait_for_services(timeout_sec=0.05), 20.0, probe.spin)
+
+    def set_parameters(**values):
+        future = client.set_parameters([Parameter(name.replace('__', '.'), value=value)
+                                        for name, value in values.items()])
+        assert wait_until(future.done, 10.0, probe.spin)
+        return future.result().results
+
+    assert probe.send_and_collect([1.0]) == pytest.approx([67.3999 + 4.0161])
+    results = set_parameters(calibration__gain=100.0, calibration__offset=0.0)
+    assert all(r.successful for r in results), results
+    assert probe.send_and_collect([1.0, 2.0]) == pytest.approx([100.0, 200.0])
+    (range_rule,) = set_parameters(adc__min_voltage=50.0)          # above adc.max_voltage = 45 V
+    assert not range_rule.successful and "allowed: below 'adc.max_voltage' = 45.0" in range_rule.reason
+    (structural,) = set_parameters(source='can')
+    assert not structural.successful and 'read-only' in structural.reason
+    assert probe.send_and_collect([0.5]) == pytest.approx([50.0])
+
+
 def test_silence_is_an_error_on_diagnostics(probe, start_node):
     start_node('force_sensor_driver', '--ros-args', '-p', 'input_timeout:=0.2',
                '-p', 'diagnostics_period:=0.2')
@@ -146,7 +159,7 @@ def test_bad_parameter_stops_the_node_naming_it(start_node, override, name):
     assert f"parameter '{name}'" in process.output() and 'allowed' in process.output()
 
 
-def test_can_source_on_a_virtual_bus(ros_context):
+def test_can_source_on_a_virtual_bus(ros_context, ros_probe):
     """The ADC-board source: frames on a python-can virtual bus -> /foot_force. In one process,
     because the virtual bus does not cross processes (udp_multicast would, see can_motor_driver)."""
     import can
@@ -160,8 +173,8 @@ def test_can_source_on_a_virtual_bus(ros_context):
                  Parameter('can.channel', value=channel), Parameter('can.frame_id', value=0x121),
                  Parameter('can.data_type', value='int32')]
     driver = ForceSensorDriver(context=ros_context, parameter_overrides=overrides)
-    probe = Probe(ros_context)
-    probe.executor.add_node(driver)
+    probe = Probe(ros_probe)
+    probe.ros.executor.add_node(driver)
     board = can.Bus(interface='virtual', channel=channel)
     frame = AdcFrameFormat(0x121, False, 0, 'int32', 'little', 0.001, 0.0)
     try:
@@ -177,5 +190,5 @@ def test_can_source_on_a_virtual_bus(ros_context):
     finally:
         board.shutdown()
         driver.on_shutdown()
-        probe.close()
+        probe.ros.executor.remove_node(driver)
         driver.destroy_node()

@@ -8,7 +8,6 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-import numpy as np  # noqa: E402
 
 from .analysis import Series, TrialData, TrialMetrics, aligned  # noqa: E402
 
