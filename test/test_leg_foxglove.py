@@ -11,7 +11,6 @@ import json
 import math
 import re
 import struct
-import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray

@@ -5,10 +5,9 @@ import re
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
-import pytest
 
 from leg_common.sros2 import (ENCLAVE_ROOT, PARAMETER_SERVICES, PLUMBING_TOPICS_PUBLISH,
-                              PLUMBING_TOPICS_SUBSCRIBE, enclave_args, main, policy_document)
+                              PLUMBING_TOPICS_SUBSCRIBE, enclave_args, main)
 
 DOCS = Path(__file__).resolve().parents[3] / 'docs' / 'interfaces.md'
 PLUMBING = set(PLUMBING_TOPICS_PUBLISH) | set(PLUMBING_TOPICS_SUBSCRIBE)

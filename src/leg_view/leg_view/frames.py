@@ -14,14 +14,17 @@ A joint angle q about +y turns a link hanging along -z to (-sin q, 0, -cos q): w
 x2 = -z the foot is at x1 = l1 sin q1 + l2 sin(q1 + q2), x2 = l1 cos q1 + l2 cos(q1 + q2) below
 the hip, the paper's Eq. 1.
 
-The chain is written here from LegConfig until the shared leg model (link frames) replaces it:
-``link_transforms`` is the one function to swap.
+The moving and the foot's transforms are the shared leg model's link frames
+(``leg_common.leg_model.LegGeometry.link_frames``, the URDF's chain); this module adds the rail
+between the world and the hip and the load cell's frame, and splits fixed from moving joints.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from typing import Mapping
+
+from leg_common.leg_model import FOOT_FRAME, WORLD_FRAME, LegGeometry
 
 WORLD, RAIL, HIP, THIGH, SHANK, FOOT, FOOT_LOAD_CELL = (
     'world', 'rail', 'hip', 'thigh', 'shank', 'foot', 'foot_load_cell')
@@ -43,31 +46,33 @@ def about_y(angle: float) -> tuple[float, float, float, float]:
     return (0.0, math.sin(half), 0.0, math.cos(half))
 
 
-def static_transforms(thigh_length: float, shank_length: float, foot_radius: float) -> list[FrameTransform]:
-    """The fixed joints (for /tf_static)."""
-    del thigh_length  # the thigh's length sits in the moving knee joint
-    return [
-        FrameTransform(WORLD, RAIL, (0.0, 0.0, 0.0)),
-        FrameTransform(SHANK, FOOT, (0.0, 0.0, -shank_length)),
-        FrameTransform(SHANK, FOOT_LOAD_CELL, (0.0, 0.0, -shank_length + foot_radius)),
-    ]
+def _transform(frame) -> FrameTransform:
+    """A leg-model link frame; its world -> hip becomes rail -> hip (the rail's foot is the world
+    origin, so the translation is the same)."""
+    parent = RAIL if frame.parent == WORLD_FRAME else frame.parent
+    return FrameTransform(parent, frame.child, tuple(frame.translation), tuple(frame.rotation))
 
 
-def link_transforms(thigh_length: float, hip_height: float, hip_angle: float,
+def static_transforms(geometry: LegGeometry, foot_radius: float) -> list[FrameTransform]:
+    """The fixed joints (for /tf_static): world -> rail, shank -> foot, shank -> foot_load_cell."""
+    (foot,) = [f for f in geometry.link_frames((0.0, 0.0)) if f.child == FOOT_FRAME]
+    x, y, z = foot.translation
+    return [FrameTransform(WORLD, RAIL, (0.0, 0.0, 0.0)), _transform(foot),
+            FrameTransform(SHANK, FOOT_LOAD_CELL, (x, y, z + foot_radius))]
+
+
+def link_transforms(geometry: LegGeometry, hip_height: float, hip_angle: float,
                     knee_angle: float) -> list[FrameTransform]:
-    """The moving joints (for /tf): rail -> hip -> thigh -> shank."""
-    return [
-        FrameTransform(RAIL, HIP, (0.0, 0.0, hip_height)),
-        FrameTransform(HIP, THIGH, (0.0, 0.0, 0.0), about_y(hip_angle)),
-        FrameTransform(THIGH, SHANK, (0.0, 0.0, -thigh_length), about_y(knee_angle)),
-    ]
+    """The moving joints (for /tf): rail -> hip -> thigh -> shank (the leg model's link frames)."""
+    return [_transform(f) for f in geometry.link_frames((hip_angle, knee_angle), hip_height)
+            if f.child != FOOT_FRAME]
 
 
-def hip_height_on_ground(thigh_length: float, shank_length: float, foot_radius: float,
-                         hip_angle: float, knee_angle: float) -> float:
-    """Hip height with the foot on the ground (Eq. 1): the rail's height when nothing measures it."""
-    return (thigh_length * math.cos(hip_angle) + shank_length * math.cos(hip_angle + knee_angle)
-            + foot_radius)
+def hip_height_on_ground(geometry: LegGeometry, foot_radius: float, hip_angle: float,
+                         knee_angle: float) -> float:
+    """Hip height with the foot on the ground (Eq. 1's x2 + the foot radius): the rail's height when
+    nothing measures it."""
+    return float(geometry.forward((hip_angle, knee_angle))[1]) + foot_radius
 
 
 class LegFrames:
@@ -76,6 +81,7 @@ class LegFrames:
     def __init__(self, thigh_length: float, shank_length: float, foot_radius: float,
                  joint_names: tuple[str, str] = ('hip_joint', 'knee_joint')):
         self.thigh_length, self.shank_length, self.foot_radius = thigh_length, shank_length, foot_radius
+        self.geometry = LegGeometry(thigh_length, shank_length)
         self.joint_names = tuple(joint_names)
         self.hip_height_source = 'none'
 
@@ -84,7 +90,7 @@ class LegFrames:
         return cls(leg.thigh_length, leg.shank_length, sim.foot_radius, leg.joint_names)
 
     def static(self) -> list[FrameTransform]:
-        return static_transforms(self.thigh_length, self.shank_length, self.foot_radius)
+        return static_transforms(self.geometry, self.foot_radius)
 
     def moving(self, positions: Mapping[str, float],
                odometry_height: float | None = None) -> list[FrameTransform] | None:
@@ -105,9 +111,9 @@ class LegFrames:
         elif odometry_height is not None and math.isfinite(odometry_height):
             height, self.hip_height_source = odometry_height, 'odometry'
         else:
-            height = hip_height_on_ground(self.thigh_length, self.shank_length, self.foot_radius, q1, q2)
+            height = hip_height_on_ground(self.geometry, self.foot_radius, q1, q2)
             self.hip_height_source = 'foot_on_ground'
-        return link_transforms(self.thigh_length, float(height), q1, q2)
+        return link_transforms(self.geometry, float(height), q1, q2)
 
 
 def compose(chain: list[FrameTransform], target: str, root: str = WORLD) -> tuple[tuple, tuple]:
