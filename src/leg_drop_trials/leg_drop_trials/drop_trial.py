@@ -170,7 +170,14 @@ def parse_args(argv):
                         help=f'first ROS_DOMAIN_ID to try (0..{MAX_DOMAIN_ID}); the run takes the first '
                              f'--jobs ids from there that no other run holds (default: from '
                              f'{DEFAULT_DOMAINS[0]})')
+    parser.add_argument('--scenarios', metavar='FILE',
+                        help='robustness sweep: the rigs of a scenario file (config/scenarios/robustness.yaml) '
+                             'x its strategies, in-process, on a local process pool (--jobs, default: one per '
+                             'core) or on a Dask cluster (--scheduler); results.csv, summary.json, a figure')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='with --scenarios: a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786')
     args = parser.parse_args(argv)
+    args.jobs_given = any(a == '--jobs' or a.startswith('--jobs=') for a in argv)
     try:
         args.strategy_list = [s.strip() for s in args.strategies.split(',') if s.strip()]
         args.height_list = [float(h) / 1000.0 for h in args.heights.split(',') if h.strip()]
@@ -217,6 +224,10 @@ def fail(message: str, code: int = 1):
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.scenarios:
+        from .scenarios import main_from_args
+        sys.exit(main_from_args(args.scenarios, args.output, args.params_file,
+                                args.jobs if args.jobs_given else None, args.scheduler))
     # This process and the nodes it starts: faster DDS discovery (config/dds/fastdds_discovery.xml).
     profile = discovery_profile()
     if profile:
