@@ -27,7 +27,8 @@ THIRD_PARTY = {
     'can': 'python3-can', 'msgpack': 'python3-msgpack', 'pybullet': 'python3-pybullet-pip',
     'pybullet_utils': 'python3-pybullet-pip', 'rosbags': 'python3-rosbags-pip',
     'mcap': 'mcap-ros2-support', 'mcap_ros2': 'mcap-ros2-support', 'pytest': 'python3-pytest',
-    'websockets': 'python3-websockets', 'foxglove': None,
+    'websockets': 'python3-websockets', 'scipy': 'python3-scipy', 'tqdm': 'python3-tqdm',
+    'foxglove': None, 'distributed': None,
 }
 # ROS packages whose Python module has the package's name.
 ROS = {'rclpy', 'launch', 'launch_ros', 'ament_index_python', 'builtin_interfaces', 'rcl_interfaces',

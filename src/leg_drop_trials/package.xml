@@ -29,6 +29,8 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- dask and distributed (scenario sweeps on a cluster) have no rosdep key: pip pins. -->
   <!-- rosbags (writer/reader) and mcap-ros2-support (recovery, independent reader; pulls mcap) are
        rosdep pip keys; requirements.txt pins their versions. -->
 
