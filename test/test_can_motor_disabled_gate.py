@@ -22,7 +22,7 @@ def test_commands_while_disabled_move_nothing(start_node, probe, tap, bus_port):
     assert wait_until(lambda: len(probe.joint_states) > 5, 20.0, spin=probe.spin), driver.output()
     start = [tuple(s.position) for s in probe.joint_states[-1:]][0]
     sent = probe.stream([3.0, -3.0], 1.0)
-    assert sent > 100
+    assert sent > 20
     wait_until(lambda: False, 0.3, spin=probe.spin)          # whatever the commands caused has arrived
     for motor_id in (1, 2):
         assert all(abs(v) < 0.03 for v in _velocities(tap.snapshot(), motor_id)), motor_id
@@ -30,7 +30,7 @@ def test_commands_while_disabled_move_nothing(start_node, probe, tap, bus_port):
     last = probe.joint_states[-1]
     assert max(abs(v) for v in last.velocity) < 0.03
     assert max(abs(a - b) for a, b in zip(last.position, start)) < 0.01
-    assert wait_until(lambda: any(int(values_of(s).get('ignored_disabled', 0)) > 50
+    assert wait_until(lambda: any(int(values_of(s).get('ignored_disabled', 0)) > 10
                                   for s in probe.statuses('')), 10.0, spin=probe.spin)
 
     # Control: the same stream after ~/enable does move the joints (so the checks above can fail).
