@@ -13,6 +13,8 @@ buffer_controller:
                                  #     after the last sample, inside the 20 ms the robot allows)
     recover_on_fresh_input: true # a stale-input FAULT clears when both streams are fresh again
     joint_limit_margin: 0.02     # [rad] a joint stops this far before its limit
+    plan_fallback: cubic         # cubic | fault: a touchdown the strategy cannot plan for is buffered by the
+                                 #   paper's cubic (Eq. 12), never held rigid (fault: the old FAULT + hold)
     command_lead_time: 0.001     # [s] plans are evaluated one control period ahead: a rate commanded
                                  #     at a sample acts over the next period (zero-order hold)
     contact:
@@ -21,6 +23,12 @@ buffer_controller:
       debounce_samples: 1        # samples above the threshold (1: react on the crossing sample)
       force_rate_threshold: 0.0  # [N/s] also trigger on a steeper rise; 0 disables
       force_rate_min_force: 10.0 # [N] the rate trigger needs at least this load
+      persistence_time: 0.0      # [s] the load stays above the threshold this long (0: the debounce alone)
+      confirmation: none         # none | imu | imu_or_joints: a load rise counts only if the leg feels it
+                                 #   (IMU specific force rises by imu_deceleration, or a joint rate moves)
+      confirmation_window: 0.005 # [s] an unconfirmed load rise is rejected as a glitch after this
+      imu_deceleration: 1.0      # [m/s^2] ~ 19 N on the 19 kg leg: the IMU rise a real contact gives
+      joint_rate_change: 0.05    # [rad/s] joint-rate change of the held joints that confirms (imu_or_joints)
     free_fall:
       acceleration_threshold: 3.0  # [m/s^2] |specific force| below this is free fall (1 g = 9.81)
       min_duration: 0.03           # [s]

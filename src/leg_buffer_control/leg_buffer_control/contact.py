@@ -10,55 +10,152 @@ import math
 
 
 class ContactDetector:
-    """One touchdown per arming: force threshold with hysteresis and debounce, optional rate trigger.
+    """One touchdown per arming: force threshold with hysteresis and persistence, optional rate
+    trigger, optional cross-check with the IMU deceleration or the joint motion.
 
     The detector is ready only after it has seen the foot unloaded (below ``release_threshold``),
     so a leg standing on the ground when armed does not trigger; after a touchdown it latches until
     ``reset()``, so a bounce (load falling and rising again) never triggers a second time.
     ``in_contact`` follows the load with hysteresis for monitoring.
+
+    A *candidate* is ``debounce_samples`` consecutive samples at or above the threshold that also
+    span ``persistence_time`` (or a rate trigger). With ``confirmation`` 'none' it is the touchdown.
+    With 'imu' (or 'imu_or_joints') it becomes one only if, within ``confirmation_window`` of its
+    first sample and while the load stays above the release level, the hip's specific force rose by
+    ``imu_deceleration`` over its level before the candidate (a foot that takes load decelerates
+    the leg: a_z - a_ref ≈ F / M), or (with 'imu_or_joints') a joint rate moved by
+    ``joint_rate_change`` from its value before the candidate (the impact deflects the held joints).
+    A load-cell glitch moves neither, so it is rejected (counted in ``rejected_candidates``) and the
+    detector waits for the next candidate. With a confirmation, ``touchdown_time`` is the candidate's
+    first loaded sample: the buffer's plan runs from there, so the confirmation delay is not added to
+    the plan's timing (without one it is the detecting sample, as the debounce always did).
     """
+
+    HISTORY = 0.1       # [s] of IMU and joint samples kept
+    REFERENCE = 0.01    # [s] before a candidate: the IMU's mean over it is the reference level
 
     def __init__(self, settings):
         # settings: force_threshold, release_threshold (< force_threshold), debounce_samples,
-        # force_rate_threshold (0 disables), force_rate_min_force
+        # force_rate_threshold (0 disables), force_rate_min_force, persistence_time,
+        # confirmation ('none' | 'imu' | 'imu_or_joints'), confirmation_window, imu_deceleration,
+        # joint_rate_change
         self.settings = settings
+        self.rejected_candidates = 0
         self.reset()
 
     def reset(self) -> None:
         self.ready = False
         self.touchdown_time: float | None = None
+        self.confirmed_time: float | None = None
         self.in_contact = False
         self._above = 0
+        self._above_since: float | None = None
         self._last: tuple[float, float] | None = None
+        self._candidate: float | None = None
+        self._imu: list[tuple[float, float]] = []
+        self._joints: list[tuple[float, tuple[float, float]]] = []
+        self._imu_reference: float | None = None
+        self._joint_reference: tuple[float, float] | None = None
+        self._corroborated = False
 
     @property
     def triggered(self) -> bool:
         return self.touchdown_time is not None
 
+    def _confirmation(self) -> str:
+        return getattr(self.settings, 'confirmation', 'none')
+
+    def observe_imu(self, t: float, vertical_specific_force: float) -> None:
+        """The IMU's a_z (accelerometer convention, +g at rest, ~0 in free fall)."""
+        if self._confirmation() == 'none':
+            return
+        a = float(vertical_specific_force)
+        _keep(self._imu, (t, a), t - self.HISTORY)
+        if (self._candidate is not None and self._imu_reference is not None
+                and a - self._imu_reference >= self.settings.imu_deceleration):
+            self._corroborated = True
+
+    def observe_joints(self, t: float, velocity) -> None:
+        """The measured joint rates [hip, knee] (rad/s)."""
+        if self._confirmation() != 'imu_or_joints':
+            return
+        qd = (float(velocity[0]), float(velocity[1]))
+        _keep(self._joints, (t, qd), t - self.HISTORY)
+        if self._candidate is not None and self._joint_reference is not None and max(
+                abs(qd[i] - self._joint_reference[i]) for i in range(2)) >= self.settings.joint_rate_change:
+            self._corroborated = True
+
     def update(self, t: float, force: float) -> bool:
-        """Feed one sample; True exactly on the sample that detects the touchdown."""
+        """Feed one sample; True exactly on the sample that detects (confirms) the touchdown."""
         s = self.settings
         rate = 0.0
         if self._last is not None and t > self._last[0]:
             rate = (force - self._last[1]) / (t - self._last[0])
         self._last = (t, force)
         if force >= s.force_threshold:
+            if self._above == 0:
+                self._above_since = t
             self._above += 1
             self.in_contact = True
         else:
             self._above = 0
+            self._above_since = None
             if force < s.release_threshold:
                 self.in_contact = False
                 self.ready = True
         if not self.ready or self.triggered:
             return False
-        by_level = self._above >= s.debounce_samples
+        if self._candidate is not None:
+            return self._check_candidate(t, force)
+        persistence = getattr(s, 'persistence_time', 0.0)
+        by_level = (self._above >= s.debounce_samples
+                    and t - self._above_since >= persistence - 1e-9)
         by_rate = (s.force_rate_threshold > 0.0 and rate >= s.force_rate_threshold
                    and force >= s.force_rate_min_force)
-        if by_level or by_rate:
-            self.touchdown_time = t
+        if not (by_level or by_rate):
+            return False
+        onset = self._above_since if by_level else t
+        if self._confirmation() == 'none':
+            self.touchdown_time = self.confirmed_time = t     # the detecting sample, as always
             return True
+        self._open_candidate(onset)
+        return self._check_candidate(t, force)
+
+    def _open_candidate(self, onset: float) -> None:
+        self._candidate = onset
+        self._corroborated = False
+        before = [a for (ti, a) in self._imu if onset - self.REFERENCE <= ti < onset]
+        self._imu_reference = sum(before) / len(before) if before else None
+        joints = [qd for (ti, qd) in self._joints if ti < onset]
+        self._joint_reference = joints[-1] if joints else None
+        # Samples at and after the onset already seen count as evidence.
+        for ti, a in self._imu:
+            if ti >= onset and self._imu_reference is not None and \
+                    a - self._imu_reference >= self.settings.imu_deceleration:
+                self._corroborated = True
+        if self._confirmation() == 'imu_or_joints' and self._joint_reference is not None:
+            for ti, qd in self._joints:
+                if ti >= onset and max(abs(qd[i] - self._joint_reference[i]) for i in range(2)) \
+                        >= self.settings.joint_rate_change:
+                    self._corroborated = True
+
+    def _check_candidate(self, t: float, force: float) -> bool:
+        s = self.settings
+        if self._corroborated:
+            self.touchdown_time, self.confirmed_time = self._candidate, t
+            self._candidate = None
+            return True
+        if force < s.release_threshold or t - self._candidate > s.confirmation_window + 1e-9:
+            self.rejected_candidates += 1        # a glitch: the leg did not feel it
+            self._candidate = None
+            self.ready = False                   # the next candidate needs the foot unloaded first
         return False
+
+
+def _keep(history: list, item, oldest: float) -> None:
+    history.append(item)
+    while history and history[0][0] < oldest:
+        history.pop(0)
 
 
 class FreeFallDetector:

@@ -76,9 +76,7 @@ def make_strategy(leg: LegConfig, config: Config, kinematics: LegKinematics) -> 
     if name == 'none':
         return HoldStrategy(config.none.duration)
     if name == 'velocity_planning':
-        cubic = config.velocity_planning
-        return ProfileStrategy(name, kinematics, cubic_profile(cubic.duration, cubic.end_acceleration),
-                               config.command_lead_time)
+        return _cubic_strategy(config, kinematics)
     if name == 'sigmoid':
         return ProfileStrategy(name, kinematics, sigmoid_profile(config.sigmoid.duration,
                                                                  config.sigmoid.steepness),
@@ -95,6 +93,13 @@ def make_strategy(leg: LegConfig, config: Config, kinematics: LegKinematics) -> 
         supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if vmc.gravity_compensation else 0.0
         return VirtualModelStrategy(kinematics, vmc.stiffness, vmc.damping, vmc.duration, supported)
     raise ParameterValidationError(f"parameter 'strategy' = {name!r} is not a known strategy")
+
+
+def _cubic_strategy(config: Config, kinematics: LegKinematics) -> ProfileStrategy:
+    """The paper's cubic (Eq. 12) with its configured T and a_end: a strategy and the fallback."""
+    cubic = config.velocity_planning
+    return ProfileStrategy('velocity_planning', kinematics,
+                           cubic_profile(cubic.duration, cubic.end_acceleration), config.command_lead_time)
 
 
 _ZERO = (0.0, 0.0)
@@ -121,6 +126,9 @@ class BufferController:
         self.duplicate_force = 0          # force stamp equal to the last accepted one
         self.out_of_order_force = 0       # force stamp older than the last accepted one
         self.fault_recoveries = 0
+        self.fallbacks = 0                # touchdowns buffered by the cubic because the plan failed
+        self.fallback_reason = ''
+        self.active_strategy: Strategy = self.strategy
         self._fault_recoverable = False
         self._phase_before_fault = Phase(config.start_phase)
         self.samples = {'force': 0, 'joint_state': 0, 'imu': 0}
@@ -247,6 +255,8 @@ class BufferController:
         self.samples['imu'] += 1
         self.last_imu_time = t
         phase = self._phase
+        if phase in _ACTIVE:
+            self.contact.observe_imu(t, acceleration[2])
         if phase == Phase.FALLING:
             self.speed.update(t, acceleration[2])
         elif phase == Phase.ARMED or (phase == Phase.IDLE and self.config.arm_on_free_fall):
@@ -268,6 +278,8 @@ class BufferController:
         self.samples['joint_state'] += 1
         self.last_joint_time = t
         self.position, self.velocity, self.effort = q, qd, tau
+        if self._phase in _ACTIVE:
+            self.contact.observe_joints(t, qd)
 
     def on_force(self, t: float, axial_force: float) -> ControlCommand:
         """One command for one force sample (every phase). Reacts on the triggering sample itself."""
@@ -294,7 +306,8 @@ class BufferController:
         phase = self._phase
         if phase in _ACTIVE:
             if self.contact.update(t, float(axial_force)):
-                self._start_buffering(t)
+                # The plan runs from the first loaded sample, however long the confirmation took.
+                self._start_buffering(self.contact.touchdown_time)
         else:
             self.contact.in_contact = float(axial_force) >= self.config.contact.force_threshold
         if self._phase == Phase.BUFFERING:
@@ -328,19 +341,34 @@ class BufferController:
         speed, source = self.speed.estimate(t) if self._phase == Phase.FALLING else (
             self.speed.fallback_estimate())
         self.touchdown_time, self.touchdown_speed, self.touchdown_speed_source = t, speed, source
+        self.active_strategy = self.strategy
+        self.fallback_reason = ''
         try:
             self.strategy.start(t, np.array(self.position), -speed)
         except (ValueError, SingularPoseError) as error:
-            self._fault(f'cannot plan from the touchdown pose: {error}')
-            return
+            if self.config.plan_fallback != 'cubic' or self.strategy.name == 'velocity_planning':
+                self._fault(f'cannot plan from the touchdown pose: {error}')
+                return
+            # A plan that cannot be made must still buffer: a rigid hold is the unbuffered peak.
+            # The paper's cubic (Eq. 12) needs no pad model and no stroke solve.
+            self.fallback_reason = f'{self.strategy.name}: {error}; buffering with the cubic (Eq. 12)'
+            fallback = _cubic_strategy(self.config, self.kinematics)
+            try:
+                fallback.start(t, np.array(self.position), -speed)
+            except (ValueError, SingularPoseError) as second:
+                self._fault(f'cannot plan from the touchdown pose: {error}; the cubic neither: {second}')
+                return
+            self.active_strategy = fallback
+            self.fallbacks += 1
         self._set_phase(Phase.BUFFERING)
 
     def _hold(self) -> ControlCommand:
         return ControlCommand(VELOCITY, np.zeros(2), self._phase, None)
 
     def _command(self, t: float) -> ControlCommand:
+        strategy = self.active_strategy
         try:
-            step = self.strategy.step(t, self.position, self.velocity)
+            step = strategy.step(t, self.position, self.velocity)
         except SingularPoseError as error:
             self.hold_reason = str(error)
             self._set_phase(Phase.HOLD)
@@ -349,7 +377,7 @@ class BufferController:
             self.hold_reason = 'strategy finished'
             self._set_phase(Phase.HOLD)
             return self._hold()
-        mode = self.strategy.mode
+        mode = strategy.mode
         limit = self._velocity_limit if mode == VELOCITY else self._effort_limit
         q = self.position
         values = []
@@ -378,6 +406,8 @@ class BufferController:
             'rejected_force': self.rejected['force'], 'rejected_joint_state': self.rejected['joint_state'],
             'rejected_imu': self.rejected['imu'], 'duplicate_force': self.duplicate_force,
             'out_of_order_force': self.out_of_order_force, 'fault_recoveries': self.fault_recoveries,
+            'plan_fallbacks': self.fallbacks, 'fallback_reason': self.fallback_reason,
+            'rejected_touchdowns': self.contact.rejected_candidates,
             'force_samples': self.samples['force'],
             'joint_state_samples': self.samples['joint_state'], 'imu_samples': self.samples['imu'],
         }

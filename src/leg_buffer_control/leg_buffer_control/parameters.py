@@ -16,6 +16,7 @@ CONFIG_FILES = ('leg.yaml', 'buffer_controller.yaml')
 
 STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force')
 START_PHASES = ('IDLE', 'ARMED')
+CONFIRMATIONS = ('none', 'imu', 'imu_or_joints')
 
 CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('strategy', 'string', 'buffer strategy after touchdown', choices=STRATEGIES),
@@ -27,6 +28,9 @@ CONTROLLER_PARAMS = ParameterSet((
               'a FAULT from stale input clears when both streams are fresh again (else: only ~/reset)'),
     ParamSpec('joint_limit_margin', 'double', 'stop a joint this far before its limit', 0.0, 0.5,
               unit='rad'),
+    ParamSpec('plan_fallback', 'string',
+              'when the strategy cannot plan from the touchdown: buffer with the cubic, or FAULT (hold)',
+              choices=('cubic', 'fault')),
     ParamSpec('command_lead_time', 'double', 'plans are evaluated this far ahead (one control period)',
               0.0, 0.1, unit='s'),
     ParamSpec('contact.force_threshold', 'double', 'touchdown when the axial load exceeds this',
@@ -38,6 +42,21 @@ CONTROLLER_PARAMS = ParameterSet((
               0.0, 1e9, unit='N/s', live=True),
     ParamSpec('contact.force_rate_min_force', 'double', 'rate trigger only above this load', 0.0, 1e5,
               unit='N', live=True),
+    ParamSpec('contact.persistence_time', 'double',
+              'the load must stay above the threshold this long (with debounce_samples)', 0.0, 0.1,
+              unit='s', live=True),
+    ParamSpec('contact.confirmation', 'string',
+              'cross-check a load rise with the IMU deceleration (imu) or also the joint rates',
+              choices=CONFIRMATIONS, live=True),
+    ParamSpec('contact.confirmation_window', 'double',
+              'a load rise not confirmed within this time is rejected as a glitch', 0.0005, 0.1,
+              unit='s', live=True),
+    ParamSpec('contact.imu_deceleration', 'double',
+              'rise of the IMU specific force over its pre-contact level that confirms a touchdown',
+              0.01, 100.0, unit='m/s^2', live=True),
+    ParamSpec('contact.joint_rate_change', 'double',
+              'change of a joint rate that confirms a touchdown (imu_or_joints)', 0.001, 100.0,
+              unit='rad/s', live=True),
     ParamSpec('free_fall.acceleration_threshold', 'double', '|IMU specific force| below this is free fall',
               0.01, 9.0, unit='m/s^2', live=True),
     ParamSpec('free_fall.min_duration', 'double', 'free fall must last this long to arm', 0.0, 2.0,

@@ -149,6 +149,9 @@ def parse_args(argv):
                         help=f'first ROS_DOMAIN_ID to try (0..{MAX_DOMAIN_ID}); the run takes the first '
                              f'--jobs ids from there that no other run holds (default: from '
                              f'{DEFAULT_DOMAINS[0]})')
+    parser.add_argument('--keep-going', action='store_true',
+                        help='exit 0 even when a trial\'s buffer started before the real contact '
+                             '(a false touchdown; reported either way)')
     args = parser.parse_args(argv)
     try:
         args.strategy_list = [s.strip() for s in args.strategies.split(',') if s.strip()]
@@ -260,12 +263,17 @@ def main(argv: list[str] | None = None) -> None:
         progress(None, f'stopped: {stop.reason}; {len(results)} of {len(specs)} trials finished')
         code = EXIT_SIGNAL.get(stop.signal, 1)
     try:
-        report(args, argv, specs, results, failures, wall, run_dir, progress)
+        early = report(args, argv, specs, results, failures, wall, run_dir, progress)
     except OSError as error:
         fail(f'cannot write the report into {run_dir}: {error.strerror} ({error.filename})')
     if failures:
         print('failed trials:\n' + '\n'.join(failures), file=sys.stderr)
         code = code or 1
+    if early:
+        print('FAILED (false touchdown): the buffer started before the real contact in '
+              + '; '.join(early) + ('' if not args.keep_going else ' (--keep-going: exit 0)'),
+              file=sys.stderr)
+        code = code or (0 if args.keep_going else 1)
     if stop.is_set() and stop.signal is None:
         print(f'drop_trial: the run stopped early: {stop.reason}', file=sys.stderr)
     sys.exit(code)
@@ -284,17 +292,39 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress) -> Non
             trials.append(result)
     if not trials:
         print('drop_trial: no trial completed\n' + '\n'.join(failures), file=sys.stderr)
-        return
+        return []
     metrics = [analyse(d) for d in trials]
+    early = [f'{d.strategy} {d.drop_height * 1000:g} mm ({lead * 1000:.1f} ms early)'
+             for d, m in zip(trials, metrics)
+             if (lead := buffer_lead_before_contact(d, m.touchdown_time)) is not None]
     compare_to_none(metrics)
     print(format_table(metrics), flush=True)
     intro = (f'`drop_trial {" ".join(sys.argv[1:] if argv is None else argv)}` — mode {args.mode}, '
              f'{len(trials)} of {len(specs)} trials, {wall:.1f} s wall (trials), git {git_revision()}, '
              f'params files: {", ".join(args.params_file) or "none (config/ defaults)"}.')
+    if early:
+        intro += ('\n\n**FAILED — false touchdown: the buffer started before the real contact in '
+                  + '; '.join(early) + '.** Its figures are not a buffer on the ground.')
     paths = write_report(run_dir, trials, metrics, title='Drop trials', intro=intro, extra_summary={
         'run': {'mode': args.mode, 'wall_time_s': wall, 'params_files': args.params_file,
                 'strategies': args.strategy_list, 'heights_m': args.height_list,
                 'duration_s': args.duration, 'failures': failures,
-                'finished': len(trials), 'planned': len(specs)}})
+                'finished': len(trials), 'planned': len(specs), 'false_touchdowns': early}})
     progress(None, f'report {paths["report"]}, summary {paths["summary"]} '
                    f'({time.monotonic() - progress.start:.1f} s in all)')
+    return early
+
+
+FALSE_TRIGGER_TOLERANCE = 0.0015   # [s] a load-cell sample and a contact-force sample may differ by one step
+
+
+def buffer_lead_before_contact(data, touchdown_time) -> float | None:
+    """How long before the ground-truth touchdown the controller entered BUFFERING (a false
+    touchdown: the buffer ran in the air), or None when it did not start early."""
+    started = next((t for t, name in data.phases if str(name) == 'BUFFERING'), None)
+    if started is None:
+        return None
+    if touchdown_time is None:
+        return float('inf')                 # buffered although the foot never touched
+    lead = touchdown_time - started
+    return lead if lead > FALSE_TRIGGER_TOLERANCE else None
