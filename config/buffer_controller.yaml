@@ -53,6 +53,8 @@ buffer_controller:
                                  #     overshoot, ~2 ms here); a floor of 2 ms is what the 150 N m motors follow
                                  #     on stiffer pads, where faster starts saturate the hip motor and set the
                                  #     pad ringing (bench/results/drop_trial_targets.md)
+      estimate_stiffness_samples: 0  # >0: after this many loaded samples re-plan once with the pad stiffness
+                                 #     estimated from them (pad_estimate.py); 0: trust contact_stiffness
     vmc:
       stiffness: 800.0           # [N/m] virtual vertical spring at the hip
       damping: 120.0             # [N s/m] virtual damper (peak barely depends on the gains: bench/results)

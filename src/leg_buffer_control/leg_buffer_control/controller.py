@@ -83,11 +83,12 @@ def make_strategy(leg: LegConfig, config: Config, kinematics: LegKinematics) -> 
                                config.command_lead_time)
     if name == 'min_peak_force':
         plan = config.min_peak_force
-        return ProfileStrategy(name, kinematics, min_peak_force_profile(
+        planner = min_peak_force_profile(
             kinematics, leg, plan.stroke, plan.contact_stiffness, plan.contact_damping,
             plan.end_ramp_time, plan.start_time_constant, config.joint_limit_margin,
-            plan.hunt_crossley_damping),
-            config.command_lead_time)
+            plan.hunt_crossley_damping)
+        planner.estimate_samples = plan.estimate_stiffness_samples
+        return ProfileStrategy(name, kinematics, planner, config.command_lead_time)
     if name == 'vmc':
         vmc = config.vmc
         supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if vmc.gravity_compensation else 0.0
@@ -311,6 +312,7 @@ class BufferController:
         else:
             self.contact.in_contact = float(axial_force) >= self.config.contact.force_threshold
         if self._phase == Phase.BUFFERING:
+            self.active_strategy.observe_force(t, float(axial_force))
             return self._command(t)
         return self._hold()
 

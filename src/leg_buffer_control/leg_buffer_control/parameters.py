@@ -87,6 +87,9 @@ CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('min_peak_force.start_time_constant', 'double',
               'joint spin-up time constant at touchdown (0: fastest without force overshoot)',
               0.0, 0.2, unit='s', live=True),
+    ParamSpec('min_peak_force.estimate_stiffness_samples', 'integer',
+              're-plan once with the pad stiffness estimated from this many loaded samples (0: use '
+              'contact_stiffness)', 0, 50, live=True),
     ParamSpec('vmc.stiffness', 'double', 'virtual vertical spring at the hip', 0.0, 1e6, unit='N/m', live=True),
     ParamSpec('vmc.damping', 'double', 'virtual vertical damper at the hip', 0.0, 1e5, unit='N s/m', live=True),
     ParamSpec('vmc.duration', 'double', 'time under VMC before the zero-velocity hold', 0.01, 10.0,

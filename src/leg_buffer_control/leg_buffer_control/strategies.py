@@ -15,6 +15,7 @@ import numpy as np
 from leg_common.leg_model import LegModel, UnreachableError
 
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
+from .pad_estimate import PadStiffnessEstimator
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
 
 VELOCITY, EFFORT = 'velocity', 'effort'
@@ -39,6 +40,9 @@ class Strategy:
 
     def start(self, t: float, position: np.ndarray, touchdown_velocity: float) -> None:
         raise NotImplementedError
+
+    def observe_force(self, t: float, axial_force: float) -> None:
+        """Optional: each force sample while BUFFERING, before ``step`` (pad estimation)."""
 
     def step(self, t: float, position: np.ndarray, velocity: np.ndarray) -> StrategyStep:
         raise NotImplementedError
@@ -87,8 +91,30 @@ class ProfileStrategy(Strategy):
 
     def start(self, t, position, touchdown_velocity):
         self._t0 = t
+        self._touchdown_velocity = touchdown_velocity
         self.mapping = FootPinnedMapping(self.model, position)
         self.profile = self._make_profile(touchdown_velocity, position, self.mapping)
+        estimate = getattr(self._make_profile, 'stiffness_estimator', None)
+        self.estimator = estimate(-touchdown_velocity) if estimate is not None else None
+        self.estimated_stiffness: float | None = None
+
+    def observe_force(self, t, axial_force):
+        estimator = self.estimator
+        if estimator is None or self.estimated_stiffness is not None:
+            return
+        estimator.add(t, axial_force)
+        if estimator.loaded_samples < self._make_profile.estimate_samples:
+            return
+        k = estimator.estimate()
+        if k is None:
+            return
+        # Re-plan once with the pad the leg landed on; the plan keeps its clock (time since touchdown).
+        self.estimated_stiffness = k
+        try:
+            self.profile = self._make_profile.with_stiffness(k)(
+                self._touchdown_velocity, self.mapping.touchdown_position, self.mapping)
+        except ValueError:
+            pass                         # keep the plan made with the configured pad
 
     def step(self, t, position, velocity):
         profile, mapping = self.profile, self.mapping
@@ -200,6 +226,21 @@ class MinPeakForcePlanner:
         self.end_ramp_time, self.start_time_constant = end_ramp_time, start_time_constant
         self.margin = margin
         self._prepared: tuple[np.ndarray, float, CenterOfMassModel | None] | None = None
+        self.estimate_samples = 0          # > 0: re-plan with the pad stiffness estimated from this
+                                           #      many loaded samples (pad_estimate)
+
+    def stiffness_estimator(self, touchdown_speed: float):
+        if self.estimate_samples <= 0:
+            return None
+        return PadStiffnessEstimator(touchdown_speed, self.leg.total_mass, self.leg.gravity,
+                                     self.damping_per_force)
+
+    def with_stiffness(self, stiffness: float) -> 'MinPeakForcePlanner':
+        planner = MinPeakForcePlanner(self.model, self.leg, self.stroke, stiffness, self.contact_damping,
+                                      self.end_ramp_time, self.start_time_constant, self.margin,
+                                      self.damping_per_force)
+        planner._prepared = self._prepared
+        return planner
 
     def prepare(self, position: np.ndarray) -> tuple[float, CenterOfMassModel | None]:
         leg = self.leg

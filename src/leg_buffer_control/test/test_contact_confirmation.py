@@ -75,7 +75,8 @@ def test_100x_noise_in_a_free_fall_does_not_trigger(seed):
                                   seed=seed)
     plain = ContactDetector(ContactSettings())          # the default: the level alone, no debounce
     assert run(plain, t, force, imu)
-    assert run(confirming(), t, force, imu) == []
+    detector = confirming(debounce_samples=1, persistence_time=0.0)   # the IMU check alone
+    assert run(detector, t, force, imu) == [] and detector.rejected_candidates >= 1
 
 
 @pytest.mark.parametrize('noise_factor', [1, 10, 85])
