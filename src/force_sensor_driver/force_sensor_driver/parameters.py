@@ -21,6 +21,11 @@ CALIBRATION_PARAMS = ParameterSet((
               live=True, field='calibration_gain'),
     ParamSpec('calibration.offset', 'double', 'Eq. 14 intercept', -1e6, 1e6, unit='N', live=True,
               field='calibration_offset'),
+    ParamSpec('calibration.range_min', 'double', 'smallest load of the calibration table', -1e6, 1e6,
+              unit='N', live=True, field='calibration_range_min'),
+    ParamSpec('calibration.range_max', 'double',
+              'largest load of the calibration table: beyond it Eq. 14 is extrapolated', -1e6, 1e6, unit='N',
+              live=True, field='calibration_range_max'),
     ParamSpec('adc.min_voltage', 'double', 'lowest valid reading; below is saturated', -1e3, 1e3, unit='V',
               live=True, field='adc_min_voltage'),
     ParamSpec('adc.max_voltage', 'double', 'highest valid reading; above is saturated', -1e3, 1e3, unit='V',
@@ -28,6 +33,7 @@ CALIBRATION_PARAMS = ParameterSet((
     ParamSpec('adc.bits', 'integer', 'ADC resolution over the range', 1, 32, field='adc_bits'),
 ), validators=(
     less_than('adc.min_voltage', 'adc.max_voltage'),
+    less_than('calibration.range_min', 'calibration.range_max'),
 ))
 
 # Statistics of the Table 3 fit that force_sensor_calibrate writes next to the line, for the record.
@@ -57,9 +63,8 @@ def _sample_fits(v: Mapping[str, Any]) -> str | None:
 
 
 DRIVER_PARAMS = CALIBRATION_PARAMS + FIT_PARAMS + ParameterSet((
-    ParamSpec('source', 'string', 'where voltage samples come from', choices=('topic', 'can')),
-    ParamSpec('voltage_topic', 'string', 'std_msgs/Float64 voltage input (source topic)'),
-    ParamSpec('force_topic', 'string', 'geometry_msgs/WrenchStamped output'),
+    ParamSpec('source', 'string', 'where voltage samples come from: the voltage topic or the CAN ADC board',
+              choices=('topic', 'can')),
     ParamSpec('frame_id', 'string', 'frame of the published wrench'),
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on voltage in and force out'),
     ParamSpec('input_timeout', 'double', 'no sample for longer -> diagnostics ERROR', 0.001, 60.0, unit='s'),

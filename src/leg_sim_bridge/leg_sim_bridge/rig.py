@@ -18,8 +18,6 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
 from force_sensor_driver.calibration import LinearCalibration
 from leg_common.leg_config import LegConfig
@@ -27,6 +25,7 @@ from leg_common.leg_model import LegModel
 
 from .foot_contact import NO_CONTACT, ContactForce, HuntCrossleyFoot
 from .load_cell import LoadCellModel
+from .quiet_bullet import connect, pybullet
 from .sim_config import SimConfig, load_rig_config
 from .urdf import RAIL_JOINT, build_urdf
 
@@ -84,7 +83,7 @@ class DropRig:
         self.time_step = sim.time_step
         self.time = 0.0
         self.urdf = build_urdf(leg, sim)
-        self._client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self._client = connect(gui)
         # The per-step calls bound once: BulletClient's __getattr__ costs ~5 µs per call.
         cid = self._client._client
         self._step_simulation = functools.partial(pybullet.stepSimulation, physicsClientId=cid)
@@ -236,13 +235,9 @@ class DropRig:
         self._command = command
 
     def step(self, mode: str, command) -> RigSample:
-        """Apply ``command`` ([hip, knee], rad/s or N m) and advance one physics step."""
-        hip, knee = self._check_command(command)
-        if mode == 'effort':
-            limit = self.leg.effort_limit
-            hip = min(max(hip, -limit[0]), limit[0])
-            knee = min(max(knee, -limit[1]), limit[1])
-        self._apply(mode, np.array((hip, knee)))
+        """Apply ``command`` ([hip, knee], rad/s or N m) and advance one physics step. The command has
+        been through the joint-command contract (``leg_common.joint_command``): finite, within limits."""
+        self._apply(mode, np.asarray(command, float))
         if self._own_contact:
             for substep in range(self.sim.substeps):
                 if substep:
@@ -275,17 +270,6 @@ class DropRig:
         x, z = self._foot_point
         self._external_force(self.body, SHANK_LINK, (contact.tangential, 0.0, contact.normal),
                              (x, 0.0, z), pybullet.WORLD_FRAME)
-
-    @staticmethod
-    def _check_command(command) -> tuple[float, float]:
-        try:
-            hip, knee = command
-            hip, knee = float(hip), float(knee)
-        except (TypeError, ValueError):
-            raise ValueError(f'command must be 2 numbers [hip, knee], got {command!r}') from None
-        if hip - hip != 0.0 or knee - knee != 0.0:          # NaN or inf (cheaper than isfinite x2)
-            raise ValueError(f'command must be finite, got {command!r}')
-        return hip, knee
 
     # -- sensors ------------------------------------------------------------------------------
     def _sample(self, placed_acceleration: float | None = None) -> RigSample:
@@ -346,7 +330,7 @@ class DropRig:
 
     # -- pictures and shutdown ----------------------------------------------------------------
     @property
-    def client(self) -> BulletClient:
+    def client(self):
         """The PyBullet client (rendering, debugging)."""
         return self._client
 
