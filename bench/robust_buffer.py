@@ -24,7 +24,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_support import write_results  # noqa: E402
 
 from leg_drop_trials.analysis import analyse  # noqa: E402
-from leg_drop_trials.drop_trial import buffer_lead_before_contact  # noqa: E402
 from leg_drop_trials.inprocess import run_trial  # noqa: E402
 
 PADS = {'3x softer': 33333.0, 'as told': 100000.0, '3x stiffer': 300000.0}
@@ -65,14 +64,13 @@ def main() -> None:
                     m = analyse(data)
                     after = data.contact_force.t >= m.touchdown_time
                     airborne = float(np.sum(data.contact_force.v[after] <= 0.0)) * 0.001
-                    lead = buffer_lead_before_contact(data, m.touchdown_time)
                     if variant == 'cubic':
                         cubic_peak = m.peak_force
                     rows.append({'noise': noise_name, 'pad': pad_name, 'variant': variant,
                                  'peak_N': float(m.peak_force),
                                  'x_cubic': float(m.peak_force / cubic_peak) if cubic_peak else '',
                                  'airborne_ms': airborne * 1000.0,
-                                 'false_touchdown': 'yes' if lead is not None else 'no'})
+                                 'false_touchdown': 'yes' if m.false_trigger else 'no'})
                     print(rows[-1], flush=True)
     path = write_results('robust_buffer', 'Robust buffer options on a pad the planner is not told (100 mm, in-process)',
                          ['noise', 'pad', 'variant', 'peak_N', 'x_cubic', 'airborne_ms', 'false_touchdown'],

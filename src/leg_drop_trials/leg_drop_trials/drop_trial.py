@@ -173,7 +173,14 @@ def parse_args(argv):
     parser.add_argument('--keep-going', action='store_true',
                         help='exit 0 even when a trial\'s buffer started before the real contact '
                              '(a false touchdown; reported either way)')
+    parser.add_argument('--scenarios', metavar='FILE',
+                        help='robustness sweep: the rigs of a scenario file (config/scenarios/robustness.yaml) '
+                             'x its strategies, in-process, on a local process pool (--jobs, default: one per '
+                             'core) or on a Dask cluster (--scheduler); results.csv, summary.json, a figure')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='with --scenarios: a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786')
     args = parser.parse_args(argv)
+    args.jobs_given = any(a == '--jobs' or a.startswith('--jobs=') for a in argv)
     try:
         args.strategy_list = [s.strip() for s in args.strategies.split(',') if s.strip()]
         args.height_list = [float(h) / 1000.0 for h in args.heights.split(',') if h.strip()]
@@ -220,6 +227,10 @@ def fail(message: str, code: int = 1):
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.scenarios:
+        from .scenarios import main_from_args
+        sys.exit(main_from_args(args.scenarios, args.output, args.params_file,
+                                args.jobs if args.jobs_given else None, args.scheduler))
     # This process and the nodes it starts: faster DDS discovery (config/dds/fastdds_discovery.xml).
     profile = discovery_profile()
     if profile:
@@ -315,9 +326,8 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress) -> Non
         print('drop_trial: no trial completed\n' + '\n'.join(failures), file=sys.stderr)
         return []
     metrics = [analyse(d) for d in trials]
-    early = [f'{d.strategy} {d.drop_height * 1000:g} mm ({lead * 1000:.1f} ms early)'
-             for d, m in zip(trials, metrics)
-             if (lead := buffer_lead_before_contact(d, m.touchdown_time)) is not None]
+    early = [f'{d.strategy} {d.drop_height * 1000:g} mm ({(m.trigger_lead or 0.0) * 1000:.0f} ms early)'
+             for d, m in zip(trials, metrics) if m.false_trigger]
     compare_to_none(metrics)
     print(format_table(metrics), flush=True)
     intro = (f'`drop_trial {" ".join(sys.argv[1:] if argv is None else argv)}` — mode {args.mode}, '
@@ -335,17 +345,3 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress) -> Non
                    f'({time.monotonic() - progress.start:.1f} s in all)')
     return early
 
-
-FALSE_TRIGGER_TOLERANCE = 0.0015   # [s] a load-cell sample and a contact-force sample may differ by one step
-
-
-def buffer_lead_before_contact(data, touchdown_time) -> float | None:
-    """How long before the ground-truth touchdown the controller entered BUFFERING (a false
-    touchdown: the buffer ran in the air), or None when it did not start early."""
-    started = next((t for t, name in data.phases if str(name) == 'BUFFERING'), None)
-    if started is None:
-        return None
-    if touchdown_time is None:
-        return float('inf')                 # buffered although the foot never touched
-    lead = touchdown_time - started
-    return lead if lead > FALSE_TRIGGER_TOLERANCE else None
