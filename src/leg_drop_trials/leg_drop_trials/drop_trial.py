@@ -170,6 +170,9 @@ def parse_args(argv):
                         help=f'first ROS_DOMAIN_ID to try (0..{MAX_DOMAIN_ID}); the run takes the first '
                              f'--jobs ids from there that no other run holds (default: from '
                              f'{DEFAULT_DOMAINS[0]})')
+    parser.add_argument('--keep-going', action='store_true',
+                        help='exit 0 even when a trial\'s buffer started before the real contact '
+                             '(a false touchdown; reported either way)')
     parser.add_argument('--scenarios', metavar='FILE',
                         help='robustness sweep: the rigs of a scenario file (config/scenarios/robustness.yaml) '
                              'x its strategies, in-process, on a local process pool (--jobs, default: one per '
@@ -292,12 +295,17 @@ def main(argv: list[str] | None = None) -> None:
         progress(None, f'stopped: {stop.reason}; {len(results)} of {len(specs)} trials finished')
         code = EXIT_SIGNAL.get(stop.signal, 1)
     try:
-        report(args, argv, specs, results, failures, wall, run_dir, progress)
+        early = report(args, argv, specs, results, failures, wall, run_dir, progress)
     except OSError as error:
         fail(f'cannot write the report into {run_dir}: {error.strerror} ({error.filename})')
     if failures:
         print('failed trials:\n' + '\n'.join(failures), file=sys.stderr)
         code = code or 1
+    if early:
+        print('FAILED (false touchdown): the buffer started before the real contact in '
+              + '; '.join(early) + ('' if not args.keep_going else ' (--keep-going: exit 0)'),
+              file=sys.stderr)
+        code = code or (0 if args.keep_going else 1)
     if stop.is_set() and stop.signal is None:
         print(f'drop_trial: the run stopped early: {stop.reason}', file=sys.stderr)
     sys.exit(code)
@@ -316,17 +324,24 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress) -> Non
             trials.append(result)
     if not trials:
         print('drop_trial: no trial completed\n' + '\n'.join(failures), file=sys.stderr)
-        return
+        return []
     metrics = [analyse(d) for d in trials]
+    early = [f'{d.strategy} {d.drop_height * 1000:g} mm ({(m.trigger_lead or 0.0) * 1000:.0f} ms early)'
+             for d, m in zip(trials, metrics) if m.false_trigger]
     compare_to_none(metrics)
     print(format_table(metrics), flush=True)
     intro = (f'`drop_trial {" ".join(sys.argv[1:] if argv is None else argv)}` — mode {args.mode}, '
              f'{len(trials)} of {len(specs)} trials, {wall:.1f} s wall (trials), git {git_revision()}, '
              f'params files: {", ".join(args.params_file) or "none (config/ defaults)"}.')
+    if early:
+        intro += ('\n\n**FAILED — false touchdown: the buffer started before the real contact in '
+                  + '; '.join(early) + '.** Its figures are not a buffer on the ground.')
     paths = write_report(run_dir, trials, metrics, title='Drop trials', intro=intro, extra_summary={
         'run': {'mode': args.mode, 'wall_time_s': wall, 'params_files': args.params_file,
                 'strategies': args.strategy_list, 'heights_m': args.height_list,
                 'duration_s': args.duration, 'failures': failures,
-                'finished': len(trials), 'planned': len(specs)}})
+                'finished': len(trials), 'planned': len(specs), 'false_touchdowns': early}})
     progress(None, f'report {paths["report"]}, summary {paths["summary"]} '
                    f'({time.monotonic() - progress.start:.1f} s in all)')
+    return early
+
