@@ -13,6 +13,8 @@ buffer_controller:
                                  #     after the last sample, inside the 20 ms the robot allows)
     recover_on_fresh_input: true # a stale-input FAULT clears when both streams are fresh again
     joint_limit_margin: 0.02     # [rad] a joint stops this far before its limit
+    plan_fallback: cubic         # cubic | fault: a touchdown the strategy cannot plan for is buffered by the
+                                 #   paper's cubic (Eq. 12), never held rigid (fault: the old FAULT + hold)
     command_lead_time: 0.001     # [s] plans are evaluated one control period ahead: a rate commanded
                                  #     at a sample acts over the next period (zero-order hold)
     contact:
@@ -21,6 +23,12 @@ buffer_controller:
       debounce_samples: 1        # samples above the threshold (1: react on the crossing sample)
       force_rate_threshold: 0.0  # [N/s] also trigger on a steeper rise; 0 disables
       force_rate_min_force: 10.0 # [N] the rate trigger needs at least this load
+      persistence_time: 0.0      # [s] the load stays above the threshold this long (0: the debounce alone)
+      confirmation: none         # none | imu | imu_or_joints: a load rise counts only if the leg feels it
+                                 #   (IMU specific force rises by imu_deceleration, or a joint rate moves)
+      confirmation_window: 0.005 # [s] an unconfirmed load rise is rejected as a glitch after this
+      imu_deceleration: 1.0      # [m/s^2] ~ 19 N on the 19 kg leg: the IMU rise a real contact gives
+      joint_rate_change: 0.05    # [rad/s] joint-rate change of the held joints that confirms (imu_or_joints)
     free_fall:
       acceleration_threshold: 3.0  # [m/s^2] |specific force| below this is free fall (1 g = 9.81)
       min_duration: 0.03           # [s]
@@ -37,14 +45,17 @@ buffer_controller:
     min_peak_force:
       stroke: 0.228              # [m] hip travel relative to the foot (the cubic plans 0.2325 m at 1.4 m/s);
                                  #     capped by the joint limits from the touchdown pose
-      contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes (sim.yaml contact.stiffness)
+      contact_stiffness: 100000.0  # [N/m] foot pad stiffness the plan assumes: the rubber foot on rigid
+                                 #     ground (its own assumption; the sim's terrain is not told to it)
       contact_damping: 0.0       # [N s/m] linear pad damping the plan assumes (a kelvin_voigt sim: contact.damping)
-      hunt_crossley_damping: 0.7 # [s/m] Hunt-Crossley pad damping the plan assumes (sim.yaml contact.hunt_crossley_damping)
+      hunt_crossley_damping: 0.7 # [s/m] Hunt-Crossley pad damping the plan assumes (the same rubber foot)
       end_ramp_time: 0.02        # [s] raised-cosine fall of the force to the weight at the end
       start_time_constant: 0.002 # [s] joint spin-up at touchdown (0 = delta_p / |v|, the fastest without force
                                  #     overshoot, ~2 ms here); a floor of 2 ms is what the 150 N m motors follow
                                  #     on stiffer pads, where faster starts saturate the hip motor and set the
                                  #     pad ringing (bench/results/drop_trial_targets.md)
+      estimate_stiffness_samples: 0  # >0: after this many loaded samples re-plan once with the pad stiffness
+                                 #     estimated from them (pad_estimate.py); 0: trust contact_stiffness
     vmc:
       stiffness: 800.0           # [N/m] virtual vertical spring at the hip
       damping: 120.0             # [N s/m] virtual damper (peak barely depends on the gains: bench/results)
@@ -53,10 +64,5 @@ buffer_controller:
     none:
       duration: 0.3              # [s] BUFFERING (joints held) before HOLD, to compare with the plans
     sensor_data_qos: false
-    force_topic: /foot_force
-    joint_states_topic: /joint_states
-    imu_topic: /imu
-    velocity_command_topic: /leg_velocity_controller/commands
-    effort_command_topic: /leg_effort_controller/commands
     check_period: 0.004          # [s] staleness check (also fires when /foot_force stops)
     diagnostics_period: 1.0      # [s]

@@ -30,6 +30,18 @@ CALIBRATION_PARAMS = ParameterSet((
     less_than('adc.min_voltage', 'adc.max_voltage'),
 ))
 
+# The load range the calibration table covered (force_sensor_calibrate writes it): beyond it Eq. 14 is an
+# extrapolation, which the driver's diagnostics and the trial report say. The driver's own, not the sim's.
+CALIBRATED_RANGE_PARAMS = ParameterSet((
+    ParamSpec('calibration.range_min', 'double', 'smallest load of the calibration table', -1e6, 1e6,
+              unit='N', live=True, field='calibration_range_min'),
+    ParamSpec('calibration.range_max', 'double',
+              'largest load of the calibration table: beyond it Eq. 14 is extrapolated', -1e6, 1e6, unit='N',
+              live=True, field='calibration_range_max'),
+), validators=(
+    less_than('calibration.range_min', 'calibration.range_max'),
+))
+
 # Statistics of the Table 3 fit that force_sensor_calibrate writes next to the line, for the record.
 FIT_PARAMS = ParameterSet((
     ParamSpec('calibration.gravity', 'double', 'gravity used to turn the calibration masses into N',
@@ -56,10 +68,9 @@ def _sample_fits(v: Mapping[str, Any]) -> str | None:
             f"for a {v['can.data_type']} sample in 8 data bytes)")
 
 
-DRIVER_PARAMS = CALIBRATION_PARAMS + FIT_PARAMS + ParameterSet((
-    ParamSpec('source', 'string', 'where voltage samples come from', choices=('topic', 'can')),
-    ParamSpec('voltage_topic', 'string', 'std_msgs/Float64 voltage input (source topic)'),
-    ParamSpec('force_topic', 'string', 'geometry_msgs/WrenchStamped output'),
+DRIVER_PARAMS = CALIBRATION_PARAMS + CALIBRATED_RANGE_PARAMS + FIT_PARAMS + ParameterSet((
+    ParamSpec('source', 'string', 'where voltage samples come from: the voltage topic or the CAN ADC board',
+              choices=('topic', 'can')),
     ParamSpec('frame_id', 'string', 'frame of the published wrench'),
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on voltage in and force out'),
     ParamSpec('input_timeout', 'double', 'no sample for longer -> diagnostics ERROR', 0.001, 60.0, unit='s'),

@@ -18,6 +18,7 @@ import argparse
 import datetime as _dt
 import os
 import queue
+import shutil
 import signal
 import sys
 import threading
@@ -32,8 +33,9 @@ from leg_common.processes import (MAX_DOMAIN_ID, NoFreeDomain, clean_domain_shar
 from .analysis import analyse, compare_to_none
 from .inprocess import TRIAL_DURATION, run_trial
 from .report import format_table, write_report
-from .supervisor import (LockstepLost, RunStop, TrialFailed, TrialInterrupted, TrialSpec, TrialSupervisor,
-                         is_disk_full, resolved_parameters)
+from .bag import RESERVE_BYTES
+from .supervisor import (DiskFull, LockstepLost, RunStop, TrialCancelled, TrialFailed, TrialInterrupted, TrialSpec,
+                         TrialSupervisor, is_disk_full, resolved_parameters)
 from .trial_metadata import git_revision
 
 DEFAULT_STRATEGIES = ('none', 'velocity_planning', 'vmc', 'sigmoid', 'min_peak_force')
@@ -57,6 +59,13 @@ class Progress:
             print(f'{time.monotonic() - self.start:6.1f} s {prefix} {message}', flush=True)
 
 
+def free_space(path: str) -> int:
+    try:
+        return shutil.disk_usage(path).free
+    except OSError:
+        return 0
+
+
 def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress: Progress,
                     stop: RunStop) -> tuple[dict, list[str]]:
     """Every spec through a TrialSupervisor, ``jobs`` side by side, one leased domain each."""
@@ -76,30 +85,39 @@ def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress
 
     def one(spec):
         if stop.is_set():
-            raise TrialInterrupted(stop.reason)
+            raise TrialCancelled(stop.reason)
         domain = free.get()
         try:
             progress(spec, f'starting nodes on ROS_DOMAIN_ID {domain}')
+            return supervise(spec, domain)
+        finally:
+            free.put(domain)
+
+    def supervise(spec, domain):
+        for attempt in (1, 2):       # a trial that lost lockstep (machine stalled) is run once more
             supervisor = TrialSupervisor(spec, run_dir, domain, progress, stop)
             try:
                 return supervisor.run()
             except LockstepLost as error:
                 folder = set_aside(error.bag, 'invalid')
+                if attempt == 2:
+                    raise
                 progress(spec, f'{error}: running it again (bag moved to {folder})')
-                return TrialSupervisor(spec, run_dir, domain, progress, stop).run()
             except TrialInterrupted:
                 set_aside(supervisor.bag, 'interrupted')
                 raise
             except TrialFailed as error:
                 set_aside(error.bag, 'invalid')
+                if isinstance(error, DiskFull) or free_space(run_dir) < RESERVE_BYTES:
+                    stop.set(f'no space left on the device of {run_dir} ({free_space(run_dir) // 1024} kB '
+                             'free): no further trial can be recorded')
                 raise
             except OSError as error:
                 if is_disk_full(error):
-                    stop.set(f'disk full: {error}')
-                    raise TrialFailed(f'no space left on the device: {error}') from error
+                    stop.set(f'no space left on the device of {run_dir}: {error.strerror} writing '
+                             f'{error.filename}')
+                    raise TrialFailed(f'{error.strerror} writing {error.filename}') from error
                 raise
-        finally:
-            free.put(domain)
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(one, spec): spec for spec in specs}
@@ -115,10 +133,13 @@ def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress
             for future in done:
                 spec = futures[future]
                 if future.cancelled():
+                    progress(spec, 'cancelled: the run is stopping')
                     continue
                 try:
                     results[spec.index] = future.result()
                     progress(spec, f'bag: {results[spec.index]}')
+                except TrialCancelled:
+                    progress(spec, 'cancelled: the run is stopping')
                 except TrialInterrupted:
                     progress(spec, 'interrupted: nodes stopped, bag closed (not reported)')
                 except TrialFailed as error:
@@ -149,7 +170,17 @@ def parse_args(argv):
                         help=f'first ROS_DOMAIN_ID to try (0..{MAX_DOMAIN_ID}); the run takes the first '
                              f'--jobs ids from there that no other run holds (default: from '
                              f'{DEFAULT_DOMAINS[0]})')
+    parser.add_argument('--keep-going', action='store_true',
+                        help='exit 0 even when a trial\'s buffer started before the real contact '
+                             '(a false touchdown; reported either way)')
+    parser.add_argument('--scenarios', metavar='FILE',
+                        help='robustness sweep: the rigs of a scenario file (config/scenarios/robustness.yaml) '
+                             'x its strategies, in-process, on a local process pool (--jobs, default: one per '
+                             'core) or on a Dask cluster (--scheduler); results.csv, summary.json, a figure')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='with --scenarios: a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786')
     args = parser.parse_args(argv)
+    args.jobs_given = any(a == '--jobs' or a.startswith('--jobs=') for a in argv)
     try:
         args.strategy_list = [s.strip() for s in args.strategies.split(',') if s.strip()]
         args.height_list = [float(h) / 1000.0 for h in args.heights.split(',') if h.strip()]
@@ -196,6 +227,10 @@ def fail(message: str, code: int = 1):
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.scenarios:
+        from .scenarios import main_from_args
+        sys.exit(main_from_args(args.scenarios, args.output, args.params_file,
+                                args.jobs if args.jobs_given else None, args.scheduler))
     # This process and the nodes it starts: faster DDS discovery (config/dds/fastdds_discovery.xml).
     profile = discovery_profile()
     if profile:
@@ -260,12 +295,17 @@ def main(argv: list[str] | None = None) -> None:
         progress(None, f'stopped: {stop.reason}; {len(results)} of {len(specs)} trials finished')
         code = EXIT_SIGNAL.get(stop.signal, 1)
     try:
-        report(args, argv, specs, results, failures, wall, run_dir, progress)
+        early = report(args, argv, specs, results, failures, wall, run_dir, progress)
     except OSError as error:
         fail(f'cannot write the report into {run_dir}: {error.strerror} ({error.filename})')
     if failures:
         print('failed trials:\n' + '\n'.join(failures), file=sys.stderr)
         code = code or 1
+    if early:
+        print('FAILED (false touchdown): the buffer started before the real contact in '
+              + '; '.join(early) + ('' if not args.keep_going else ' (--keep-going: exit 0)'),
+              file=sys.stderr)
+        code = code or (0 if args.keep_going else 1)
     if stop.is_set() and stop.signal is None:
         print(f'drop_trial: the run stopped early: {stop.reason}', file=sys.stderr)
     sys.exit(code)
@@ -284,17 +324,24 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress) -> Non
             trials.append(result)
     if not trials:
         print('drop_trial: no trial completed\n' + '\n'.join(failures), file=sys.stderr)
-        return
+        return []
     metrics = [analyse(d) for d in trials]
+    early = [f'{d.strategy} {d.drop_height * 1000:g} mm ({(m.trigger_lead or 0.0) * 1000:.0f} ms early)'
+             for d, m in zip(trials, metrics) if m.false_trigger]
     compare_to_none(metrics)
     print(format_table(metrics), flush=True)
     intro = (f'`drop_trial {" ".join(sys.argv[1:] if argv is None else argv)}` — mode {args.mode}, '
              f'{len(trials)} of {len(specs)} trials, {wall:.1f} s wall (trials), git {git_revision()}, '
              f'params files: {", ".join(args.params_file) or "none (config/ defaults)"}.')
+    if early:
+        intro += ('\n\n**FAILED — false touchdown: the buffer started before the real contact in '
+                  + '; '.join(early) + '.** Its figures are not a buffer on the ground.')
     paths = write_report(run_dir, trials, metrics, title='Drop trials', intro=intro, extra_summary={
         'run': {'mode': args.mode, 'wall_time_s': wall, 'params_files': args.params_file,
                 'strategies': args.strategy_list, 'heights_m': args.height_list,
                 'duration_s': args.duration, 'failures': failures,
-                'finished': len(trials), 'planned': len(specs)}})
+                'finished': len(trials), 'planned': len(specs), 'false_touchdowns': early}})
     progress(None, f'report {paths["report"]}, summary {paths["summary"]} '
                    f'({time.monotonic() - progress.start:.1f} s in all)')
+    return early
+
