@@ -36,9 +36,6 @@ can_motor_driver:
       fault_policy: hold_others  # a motor faulted / out of motor mode: hold_others (damp all) or disable_all
       enable_timeout: 0.2      # [s] ~/enable waits this long for replies inside the limits, no fault
       shutdown_damping: 0.3    # [s] SIGINT/SIGTERM: zero-velocity damping this long, then exit motor mode
-    velocity_topic: /leg_velocity_controller/commands
-    effort_topic: /leg_effort_controller/commands
-    joint_state_topic: /joint_states
     sensor_data_qos: false
     command_timeout: 0.05      # [s] no command for longer -> zero-velocity damping hold + diagnostics WARN
     watchdog_period: 0.005     # [s]

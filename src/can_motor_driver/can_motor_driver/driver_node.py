@@ -21,6 +21,7 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, StatusReport
+from leg_common.interfaces import EFFORT_COMMANDS, JOINT_STATES, VELOCITY_COMMANDS
 from leg_common.joint_command import EFFORT, VELOCITY, CommandRejected
 from leg_common.leg_config import leg_config
 from leg_common.node_main import make_main
@@ -74,11 +75,11 @@ class CanMotorDriver(Node):
             self.get_logger().warning(problem)
 
         qos = stream_qos(p['sensor_data_qos'])
-        self._joint_states = self.create_publisher(JointState, p['joint_state_topic'], qos)
+        self._joint_states = self.create_publisher(JointState, JOINT_STATES.node_name(NODE_NAME), qos)
         self.bus = BusConnection(self.bus_config, self._on_bus_frame, self._on_bus_event)
-        self.create_subscription(Float64MultiArray, p['velocity_topic'],
+        self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
                                  lambda msg, info: self._on_command(VELOCITY, msg, info), qos)
-        self.create_subscription(Float64MultiArray, p['effort_topic'],
+        self.create_subscription(Float64MultiArray, EFFORT_COMMANDS.node_name(NODE_NAME),
                                  lambda msg, info: self._on_command(EFFORT, msg, info), qos)
         self.create_service(Trigger, '~/enable', self._enable)
         self.create_service(Trigger, '~/disable', self._disable)

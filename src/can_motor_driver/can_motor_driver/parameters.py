@@ -8,7 +8,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from leg_common.leg_config import JOINT_COUNT, LEG_PARAMS, LegConfig, leg_config
-from leg_common.param_spec import ParameterValidationError, ParamSpec
+from leg_common.param_spec import ParameterSet, ParameterValidationError, ParamSpec, less_than, not_greater
 
 from .joint_map import JointLimits, JointTransform
 from .motors import LINKS, PROTOCOLS, make_link
@@ -21,7 +21,7 @@ INTERFACES = ('socketcan', 'virtual', 'udp_multicast', 'pcan', 'kvaser', 'vector
               'gs_usb', 'socketcand', 'serial')
 N = JOINT_COUNT
 
-BUS_PARAMS: tuple[ParamSpec, ...] = (
+BUS_PARAMS = ParameterSet((
     ParamSpec('bus.interface', 'string', 'python-can interface (socketcan on the robot)', choices=INTERFACES),
     ParamSpec('bus.channel', 'string', 'python-can channel (can0; udp_multicast: an IPv4 group 239.x.y.z)'),
     ParamSpec('bus.bitrate', 'integer', 'CAN bitrate (ignored by virtual/udp_multicast)', 10000, 1000000,
@@ -35,9 +35,11 @@ BUS_PARAMS: tuple[ParamSpec, ...] = (
               1000),
     ParamSpec('bus.error_window', 'double', 'bus errors (error frames, bus-off, send errors, reopens, '
               'unknown replies) warn while any happened within this window', 0.1, 3600.0, unit='s'),
-)
+), validators=(
+    not_greater('bus.reopen_period', 'bus.reopen_max_period'),
+))
 
-MOTOR_PARAMS: tuple[ParamSpec, ...] = (
+MOTOR_PARAMS = ParameterSet((
     ParamSpec('motors.protocol', 'string_array', 'protocol per joint', choices=PROTOCOLS, length=N),
     ParamSpec('motors.motor_id', 'integer_array', 'CAN id (MIT) or node id (ODrive, 0..63) per joint', 0,
               0x7FF, length=N),
@@ -69,9 +71,9 @@ MOTOR_PARAMS: tuple[ParamSpec, ...] = (
               0.01, 1000.0, length=N, unit='rad/s'),
     ParamSpec('motors.effort_limit', 'double_array', 'joint torque command limit (also joints.effort_limit)',
               0.01, 10000.0, length=N, unit='N m'),
-)
+))
 
-SAFETY_PARAMS: tuple[ParamSpec, ...] = (
+SAFETY_PARAMS = ParameterSet((
     ParamSpec('safety.firmware_timeout', 'double', 'the CAN timeout set on the motors (Damiao CAN timeout, '
               'ODrive watchdog): no reply for longer = the motor has left motor mode', 0.005, 10.0, unit='s'),
     ParamSpec('safety.braking_zone', 'double', 'soft stop: motion towards a position limit ramps down to 0 '
@@ -83,12 +85,10 @@ SAFETY_PARAMS: tuple[ParamSpec, ...] = (
               'its limits without a fault, else it refuses and leaves motor mode', 0.01, 5.0, unit='s'),
     ParamSpec('safety.shutdown_damping', 'double', 'on SIGINT/SIGTERM: zero-velocity damping this long, then '
               'exit motor mode (0: exit at once, the leg drops)', 0.0, 10.0, unit='s'),
-)
+))
 
-DRIVER_PARAMS: tuple[ParamSpec, ...] = BUS_PARAMS + MOTOR_PARAMS + SAFETY_PARAMS + (
-    ParamSpec('velocity_topic', 'string', 'velocity commands in (rad/s, joints.names order)'),
-    ParamSpec('effort_topic', 'string', 'effort commands in (N m, joints.names order)'),
-    ParamSpec('joint_state_topic', 'string', 'joint states out'),
+# Topic names come from the interface table (leg_common.interfaces), remappable; not parameters.
+_DRIVER_OWN_PARAMS = ParameterSet((
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on commands in / joint states out'),
     ParamSpec('command_timeout', 'double', 'no command for longer -> zero-velocity damping hold + WARN',
               0.005, 5.0, unit='s'),
@@ -103,9 +103,16 @@ DRIVER_PARAMS: tuple[ParamSpec, ...] = BUS_PARAMS + MOTOR_PARAMS + SAFETY_PARAMS
     ParamSpec('realtime_priority', 'integer', 'SCHED_FIFO priority of every driver thread (0 = normal '
               'scheduling; needs CAP_SYS_NICE / rtprio limits)', 0, 99),
     ParamSpec('diagnostics_period', 'double', '/diagnostics period', 0.05, 60.0, unit='s'),
-)
+))
+_DRIVER_SETS = BUS_PARAMS + MOTOR_PARAMS + SAFETY_PARAMS + _DRIVER_OWN_PARAMS
+DRIVER_PARAMS = ParameterSet(_DRIVER_SETS.params, _DRIVER_SETS.validators + (
+    # Every period the motors' CAN timeout depends on is below it (or the motors time out in normal operation).
+    less_than('keepalive_period', 'safety.firmware_timeout', 'or the motors time out in normal operation'),
+    less_than('watchdog_period', 'safety.firmware_timeout', 'or the motors time out in normal operation'),
+    less_than('bus.reopen_period', 'safety.firmware_timeout', 'or the motors time out in normal operation'),
+))
 
-EMULATOR_PARAMS: tuple[ParamSpec, ...] = (
+EMULATOR_PARAMS = ParameterSet((
     ParamSpec('emulator.inertia', 'double_array', 'rotor + load inertia (motor side)', 1e-6, 100.0,
               length=N, unit='kg m^2'),
     ParamSpec('emulator.damping', 'double_array', 'viscous friction (motor side)', 0.0, 100.0, length=N,
@@ -121,7 +128,7 @@ EMULATOR_PARAMS: tuple[ParamSpec, ...] = (
               0.0005, 1.0, unit='s'),
     ParamSpec('emulator.heartbeat_period', 'double', 'ODrive cyclic heartbeat', 0.001, 10.0, unit='s'),
     ParamSpec('emulator.temperature', 'double', 'reported temperature', -40.0, 200.0, unit='degC'),
-)
+))
 
 
 @dataclass(frozen=True)
@@ -155,16 +162,10 @@ class SafetyConfig:
 
 
 def safety_config(p: dict) -> SafetyConfig:
-    """With the cross-parameter checks: every period the motors' CAN timeout depends on is below it."""
+    """From resolved values (the rules between the periods and the CAN timeout are DRIVER_PARAMS' own)."""
     config = SafetyConfig(p['command_timeout'], p['keepalive_period'], p['reply_timeout'], p['watchdog_period'],
                           p['safety.firmware_timeout'], p['safety.braking_zone'], p['safety.fault_policy'],
                           p['safety.enable_timeout'], p['safety.shutdown_damping'], p['bus.error_window'])
-    for name, value in (('keepalive_period', config.keepalive_period), ('watchdog_period', config.tick_period),
-                        ('bus.reopen_period', p['bus.reopen_period'])):
-        if value >= config.firmware_timeout:
-            raise ParameterValidationError(
-                f"parameter '{name}' = {value} is invalid: not below safety.firmware_timeout "
-                f'{config.firmware_timeout} (allowed: below it, or the motors time out in normal operation)')
     return config
 
 
@@ -252,21 +253,15 @@ class EmulatorConfig:
     odrive_feedback_period: float
     heartbeat_period: float
     temperature: float
-    start_position: tuple[float, ...] = (0.0,) * N
+    start_position: tuple[float, ...]
 
-    @classmethod
-    def from_params(cls, p: dict) -> 'EmulatorConfig':
-        return cls(tuple(p['emulator.inertia']), tuple(p['emulator.damping']),
-                   tuple(p['emulator.torque_limit']), p['emulator.firmware_timeout'], p['emulator.step'],
-                   p['emulator.odrive_feedback_period'], p['emulator.heartbeat_period'],
-                   p['emulator.temperature'], tuple(p['emulator.start_position']))
 
 
 ALL_DRIVER_PARAMS = LEG_PARAMS + DRIVER_PARAMS
 
 
 def load_driver(override_files=(), overrides: dict | None = None,
-                specs: tuple[ParamSpec, ...] = ALL_DRIVER_PARAMS) -> tuple[dict, BusConfig, tuple[MotorSpec, ...]]:
+                specs: ParameterSet = ALL_DRIVER_PARAMS) -> tuple[dict, BusConfig, tuple[MotorSpec, ...]]:
     """Driver values as the node sees them (installed config/*.yaml, then params files, then overrides)."""
     from leg_common.config import load_config
 
@@ -277,5 +272,9 @@ def load_driver(override_files=(), overrides: dict | None = None,
 def load_emulator(override_files=(), overrides: dict | None = None) -> EmulatorConfig:
     from leg_common.config import load_config
 
-    return EmulatorConfig.from_params(load_config(EMULATOR_PARAMS, EMULATOR_NAME, CONFIG_FILES,
-                                                  override_files, overrides))
+    return emulator_config(load_config(EMULATOR_PARAMS, EMULATOR_NAME, CONFIG_FILES, override_files, overrides))
+
+
+def emulator_config(values: dict) -> EmulatorConfig:
+    """The emulator's frozen config from resolved values (fields by the spec's names)."""
+    return EMULATOR_PARAMS.view(EMULATOR_PARAMS.resolve(values), EmulatorConfig)

@@ -47,9 +47,9 @@ def test_mixed_reply_formats_on_one_master_id_are_fine_when_distinguishable():
 def test_periods_below_the_firmware_timeout():
     p = load_driver()[0]
     assert safety_config(p).firmware_timeout == 0.1
-    for name in ('bus.reopen_period', 'keepalive_period'):
-        with pytest.raises(ParameterValidationError, match=f"'{name}'.*below safety.firmware_timeout"):
-            safety_config({**p, name: 0.1})
+    for name in ('bus.reopen_period', 'keepalive_period', 'watchdog_period'):
+        with pytest.raises(ParameterValidationError, match=f"'{name}'.*below 'safety.firmware_timeout'"):
+            load_driver(overrides={name: 0.1})
 
 
 def test_bus_interface_choices():
