@@ -18,7 +18,7 @@
       bits: 16                 # ADC resolution over [min_voltage, max_voltage]
 force_sensor_driver:
   ros__parameters:
-    source: topic              # topic (std_msgs/Float64 on voltage_topic) or can (ADC board via python-can)
+    source: topic              # topic (geometry_msgs/Vector3Stamped on voltage_topic, volts in vector.z) or can (ADC board via python-can)
     voltage_topic: /foot_load_cell/voltage
     force_topic: /foot_force
     frame_id: foot_load_cell

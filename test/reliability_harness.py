@@ -96,7 +96,8 @@ class FaultTrial:
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64, Float64MultiArray, String
+        from geometry_msgs.msg import Vector3Stamped
+        from std_msgs.msg import Float64MultiArray, String
         from std_srvs.srv import Trigger
 
         from leg_common.qos import LATCHED_QOS, stream_qos
@@ -107,7 +108,7 @@ class FaultTrial:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = node = rclpy.create_node('fault_probe', context=self.context)
         qos = stream_qos()
-        self._voltage_out = node.create_publisher(Float64, '/foot_load_cell/voltage', qos)
+        self._voltage_out = node.create_publisher(Vector3Stamped, '/foot_load_cell/voltage', qos)
         self._force_out = node.create_publisher(WrenchStamped, '/foot_force', qos)
         record = self.record
 
@@ -147,7 +148,7 @@ class FaultTrial:
 
         node.create_subscription(Clock, '/clock', on_clock,
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        node.create_subscription(Float64, RAW_VOLTAGE, on_voltage, qos)
+        node.create_subscription(Vector3Stamped, RAW_VOLTAGE, on_voltage, qos)
         node.create_subscription(WrenchStamped, RAW_FORCE, on_raw_force, qos)
         node.create_subscription(WrenchStamped, '/foot_force', on_force, qos)
         node.create_subscription(Float64MultiArray, '/leg_velocity_controller/commands',
@@ -281,5 +282,5 @@ class FaultTrial:
 
 
 def _replace_voltage(message, value):
-    from std_msgs.msg import Float64
-    return Float64(data=float(value))
+    from geometry_msgs.msg import Vector3, Vector3Stamped
+    return Vector3Stamped(header=message.header, vector=Vector3(z=float(value)))

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 import yaml
@@ -9,7 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from std_msgs.msg import Float64
+from geometry_msgs.msg import Vector3Stamped
 from std_srvs.srv import Trigger
 
 from force_sensor_driver.calibrate_cli import main as calibrate_main
@@ -23,7 +24,8 @@ class Probe:
         self.node = Node('probe', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.voltage = self.node.create_publisher(Float64, '/foot_load_cell/voltage', 10)
+        self.voltage = self.node.create_publisher(Vector3Stamped, '/foot_load_cell/voltage', 10)
+        self.sent_stamps: list[int] = []        # [ns] the stamp of every voltage published
         self.forces: list[WrenchStamped] = []
         self.diagnostics: list[DiagnosticArray] = []
         self.node.create_subscription(WrenchStamped, '/foot_force', self.forces.append, 100)
@@ -46,8 +48,13 @@ class Probe:
         wait_until(lambda: False, quiet, self.spin)
         self.forces.clear()
 
-    def publish(self, volts):
-        self.voltage.publish(Float64(data=volts))
+    def publish(self, volts, stamp_ns: int | None = None):
+        message = Vector3Stamped()
+        ns = time.time_ns() if stamp_ns is None else stamp_ns
+        message.header.stamp.sec, message.header.stamp.nanosec = divmod(ns, 10**9)
+        message.vector.z = volts
+        self.sent_stamps.append(ns)
+        self.voltage.publish(message)
 
     def send_and_collect(self, volts_list, timeout=10.0):
         start = len(self.forces)
@@ -96,6 +103,23 @@ def test_forces_follow_the_calibration_file_and_nan_never_passes(probe, start_no
                     return True
         return False
     assert wait_until(reports_rejections, 5.0, probe.spin)
+
+
+def stamp_ns(message) -> int:
+    return message.header.stamp.sec * 10**9 + message.header.stamp.nanosec
+
+
+def test_each_force_carries_the_stamp_of_its_voltage_sample(probe, start_node):
+    """The source's stamp is copied: samples 1 us apart (closer than any clock the driver could read
+    between two callbacks) and a stamp from long ago keep exactly their times, in order."""
+    start_node('force_sensor_driver', '--ros-args')
+    probe.connect()
+    base = 1_000_000_000_123
+    stamps = [base + 1000 * k for k in range(20)] + [5_000]
+    for k, ns in enumerate(stamps):
+        probe.publish(0.1 * k, ns)
+    assert wait_until(lambda: len(probe.forces) >= len(stamps), 10.0, probe.spin)
+    assert [stamp_ns(f) for f in probe.forces] == stamps
 
 
 def test_tare_sets_the_zero_offset(probe, start_node):
@@ -163,9 +187,13 @@ def test_can_source_on_a_virtual_bus(ros_context):
         assert wait_until(lambda: driver.count_subscribers('/foot_force') > 0, 10.0, probe.spin)
         board.send(can.Message(arbitration_id=0x7FF, data=frame.encode(9.0), is_extended_id=False))
         board.send(can.Message(arbitration_id=0x121, data=b'\x01', is_extended_id=False))  # too short
+        before = driver.get_clock().now().nanoseconds
         for volts in (1.0, 2.0):
             board.send(can.Message(arbitration_id=0x121, data=frame.encode(volts), is_extended_id=False))
+            time.sleep(0.05)      # frames 50 ms apart: each stamped when it arrived, not when drained
         assert wait_until(lambda: len(probe.forces) >= 2, 10.0, probe.spin)
+        first, second = (stamp_ns(f) for f in probe.forces[:2])
+        assert before <= first and second - first >= 40_000_000, (before, first, second)
         assert [f.wrench.force.z for f in probe.forces] == pytest.approx(
             [67.3999 + 4.0161, 2 * 67.3999 + 4.0161], abs=1e-6)
         assert driver._can_source.malformed_frames == 1

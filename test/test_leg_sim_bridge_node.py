@@ -25,7 +25,8 @@ class Peer:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
-        from std_msgs.msg import Float64, Float64MultiArray
+        from geometry_msgs.msg import Vector3Stamped
+        from std_msgs.msg import Float64MultiArray
         from std_srvs.srv import Trigger
 
         self.node = rclpy.create_node('bridge_test_peer', context=context)
@@ -35,7 +36,7 @@ class Peer:
         self.received = {name: [] for name in
                          ('clock', 'joints', 'imu', 'voltage', 'wrench', 'odometry', 'diagnostics')}
         for name, topic, kind in (('clock', '/clock', Clock), ('joints', '/joint_states', JointState),
-                                  ('imu', '/imu', Imu), ('voltage', '/foot_load_cell/voltage', Float64),
+                                  ('imu', '/imu', Imu), ('voltage', '/foot_load_cell/voltage', Vector3Stamped),
                                   ('wrench', '/sim/foot_contact_wrench', WrenchStamped),
                                   ('odometry', '/sim/hip_odometry', Odometry),
                                   ('diagnostics', '/diagnostics', DiagnosticArray)):
@@ -112,6 +113,7 @@ def test_publishes_every_stream_in_order_and_stands_still(start_node, peer):
     imu = peer.received['imu'][-1]
     assert imu.header.frame_id == 'hip'
     assert imu.linear_acceleration.z == pytest.approx(9.81, abs=0.1)
+    assert peer.received['voltage'][-1].header.frame_id == 'foot_load_cell'
     wrench = peer.received['wrench'][-1]
     assert wrench.header.frame_id == 'world'
     assert wrench.wrench.force.z == pytest.approx(186.4, rel=0.01)
@@ -120,7 +122,7 @@ def test_publishes_every_stream_in_order_and_stands_still(start_node, peer):
     assert odometry.pose.pose.position.z == pytest.approx(by_stamp[stamp_ns(odometry)].position[2])
     # every step's sensors carry the step's sim time, also sent on /clock for that step
     clocks = {c.clock.sec * 10**9 + c.clock.nanosec for c in peer.received['clock']}
-    for name in ('joints', 'imu', 'wrench', 'odometry'):
+    for name in ('joints', 'imu', 'voltage', 'wrench', 'odometry'):
         stamps = [stamp_ns(m) for m in peer.received[name]]
         assert all(b > a for a, b in zip(stamps, stamps[1:])), name
         assert set(stamps[:-5]) <= clocks, name

@@ -42,14 +42,15 @@ class TopicWatch:
         from nav_msgs.msg import Odometry
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, JointState
-        from std_msgs.msg import Float64, Float64MultiArray, String
+        from geometry_msgs.msg import Vector3Stamped
+        from std_msgs.msg import Float64MultiArray, String
 
         self.node = rclpy.create_node('bad_params_watch', context=context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.counts = {}
         topics = {'/clock': Clock, '/joint_states': JointState, '/imu': Imu,
-                  '/foot_load_cell/voltage': Float64, '/foot_force': WrenchStamped,
+                  '/foot_load_cell/voltage': Vector3Stamped, '/foot_force': WrenchStamped,
                   '/leg_velocity_controller/commands': Float64MultiArray,
                   '/leg_effort_controller/commands': Float64MultiArray,
                   '/buffer_controller/plan': TwistStamped, '/diagnostics': DiagnosticArray,

@@ -47,7 +47,9 @@ def set_realtime_priority(priority: int) -> str | None:
 
 
 class CanMotorDriver(Node):
-    def __init__(self):
+    def __init__(self, command_subscriptions: bool = True):
+        """``command_subscriptions=False``: commands come from ``apply_command`` calls in the same
+        process (leg_buffer_stack), not from the command topics."""
         super().__init__(NODE_NAME)
         # Two busy threads (executor, bus reader): hand the GIL over after 0.5 ms, not the default 5 ms,
         # so a command never waits for a whole switch interval.
@@ -75,10 +77,11 @@ class CanMotorDriver(Node):
         qos = stream_qos(p['sensor_data_qos'])
         self._joint_states = self.create_publisher(JointState, p['joint_state_topic'], qos)
         self.bus = BusConnection(self.bus_config, self._on_bus_frame, self._on_bus_event)
-        self.create_subscription(Float64MultiArray, p['velocity_topic'],
-                                 lambda msg, info: self._on_command(VELOCITY, msg, info), qos)
-        self.create_subscription(Float64MultiArray, p['effort_topic'],
-                                 lambda msg, info: self._on_command(EFFORT, msg, info), qos)
+        if command_subscriptions:
+            self.create_subscription(Float64MultiArray, p['velocity_topic'],
+                                     lambda msg, info: self._on_command(VELOCITY, msg, info), qos)
+            self.create_subscription(Float64MultiArray, p['effort_topic'],
+                                     lambda msg, info: self._on_command(EFFORT, msg, info), qos)
         self.create_service(Trigger, '~/enable', self._enable)
         self.create_service(Trigger, '~/disable', self._disable)
         self.create_service(Trigger, '~/set_zero', self._set_zero)
@@ -120,19 +123,23 @@ class CanMotorDriver(Node):
 
     # ---- commands -------------------------------------------------------------------------------
     def _on_command(self, kind: str, msg: Float64MultiArray, info) -> None:
+        received = info.get('received_timestamp', 0) if isinstance(info, dict) else 0
+        self.apply_command(kind, msg.data, received)
+
+    def apply_command(self, kind: str, values, received_ns: int = 0) -> None:
+        """One [hip, knee] command -> its frames on the bus (``received_ns``: wall time it arrived)."""
         entered = time.perf_counter_ns()
         try:
             with self._lock:
-                frames = self.core.command(kind, msg.data, time.monotonic())
+                frames = self.core.command(kind, values, time.monotonic())
         except CommandRejected as error:
             self.get_logger().warning(f'rejected: {error}', throttle_duration_sec=1.0)
             return
         self._send(frames)
         if frames:
             self._processing_ns.append(time.perf_counter_ns() - entered)
-            received = info.get('received_timestamp', 0) if isinstance(info, dict) else 0
-            if received:
-                self._latency_ns.append(time.time_ns() - received)
+            if received_ns:
+                self._latency_ns.append(time.time_ns() - received_ns)
 
     def _watchdog(self) -> None:
         while self._bus_events:

@@ -1,15 +1,23 @@
-"""``force_sensor_driver``: load-cell voltage -> /foot_force (geometry_msgs/WrenchStamped, force.z = F_r)."""
+"""``force_sensor_driver``: load-cell voltage -> /foot_force (geometry_msgs/WrenchStamped, force.z = F_r).
+
+Every /foot_force carries the stamp of the sample it converts, taken where the sample was measured: the
+voltage message's header (``geometry_msgs/Vector3Stamped``, the axial channel in ``vector.z``; the sim
+bridge stamps it with its step's sim time) or, for the CAN ADC source, the node clock at the frame's
+receipt. The driver never derives a stamp from its own clock for a stamped sample, so two samples can
+never share one (under ``use_sim_time`` the node clock follows /clock, which may lag a step behind).
+"""
 from __future__ import annotations
 
 import struct
 import time
+from typing import Callable
 
-from geometry_msgs.msg import WrenchStamped
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
-from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
@@ -18,7 +26,6 @@ from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
-from leg_common.sim_clock import MonotonicStamper
 
 from .calibration import LinearCalibration
 from .can_adc import DATA_TYPES, MAX_EXTENDED_ID, MAX_STANDARD_ID, AdcFrameFormat
@@ -56,6 +63,10 @@ def make_frame_format(p: dict) -> AdcFrameFormat:
                           p['can.data_type'], p['can.byte_order'], p['can.scale'], p['can.voltage_offset'])
 
 
+def stamp_from_ns(nanoseconds: int) -> Time:
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
 class ForceSensorDriver(Node):
     def __init__(self, **node_options):
         super().__init__(NODE_NAME, **node_options)
@@ -63,7 +74,9 @@ class ForceSensorDriver(Node):
         self.core = make_core(p)
         frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
         self._frame_id = p['frame_id']
-        self._stamper = MonotonicStamper(self)   # sim time without racing /clock
+        self._unstamped = 0      # samples whose source gave no time: stamped on receipt instead
+        # Called with each /foot_force before it is published (leg_buffer_stack: the controller in-process).
+        self.force_sink: Callable[[WrenchStamped], None] | None = None
         self._publisher = self.create_publisher(WrenchStamped, p['force_topic'],
                                                 stream_qos(p['sensor_data_qos']))
         self._rate = RateMeter(window=1.0)
@@ -72,7 +85,7 @@ class ForceSensorDriver(Node):
         self._tare_future: Future | None = None
         self._can_source = None
         if p['source'] == 'topic':
-            self.create_subscription(Float64, p['voltage_topic'], self._on_voltage_message,
+            self.create_subscription(Vector3Stamped, p['voltage_topic'], self._on_voltage_message,
                                      stream_qos(p['sensor_data_qos']))
         else:
             self._can_source = self._open_can(p, frame_format)
@@ -96,17 +109,19 @@ class ForceSensorDriver(Node):
                 f"parameter 'can.interface' = {p['can.interface']!r} / 'can.channel' = "
                 f"{p['can.channel']!r}: cannot open the bus: {error}") from None
         guard = self.create_guard_condition(self._drain_can)
-        return CanVoltageSource(bus, frame_format, guard.trigger)
+        clock = self.get_clock()
+        return CanVoltageSource(bus, frame_format, guard.trigger, lambda: clock.now().nanoseconds)
 
     # --- samples ---
-    def _on_voltage_message(self, message: Float64) -> None:
-        self.process_sample(message.data)
+    def _on_voltage_message(self, message: Vector3Stamped) -> None:
+        self.process_sample(message.vector.z, message.header.stamp)
 
     def _drain_can(self) -> None:
-        for volts in self._can_source.drain():
-            self.process_sample(volts)
+        for volts, received_ns in self._can_source.drain():
+            self.process_sample(volts, stamp_from_ns(received_ns))
 
-    def process_sample(self, volts: float) -> None:
+    def process_sample(self, volts: float, stamp: Time) -> None:
+        """One sample measured at ``stamp`` (its source's time) -> one /foot_force with that stamp."""
         now = time.monotonic()
         self._rate.tick(now)
         self._freshness.mark(now)
@@ -116,9 +131,15 @@ class ForceSensorDriver(Node):
                                       f'({self.core.rejected} so far)', throttle_duration_sec=1.0)
             return
         message = WrenchStamped()
-        message.header.stamp = self._stamper.now().to_msg()
+        if stamp.sec == 0 and stamp.nanosec == 0:
+            # A source that does not stamp (a hand-written publisher): the receipt time is the best left.
+            self._unstamped += 1
+            stamp = self.get_clock().now().to_msg()
+        message.header.stamp = stamp
         message.header.frame_id = self._frame_id
         message.wrench.force.z = reading.force
+        if self.force_sink is not None:
+            self.force_sink(message)
         self._publisher.publish(message)
         if self._tare_future is not None and self.core.tare_result is not None:
             self._tare_future.set_result(self.core.tare_result)
@@ -156,7 +177,8 @@ class ForceSensorDriver(Node):
         now = time.monotonic()
         values = {'input_rate_hz': self._rate.rate(now), 'samples': self._rate.total,
                   'rejected_non_finite': self.core.rejected, 'saturated': self.core.saturated,
-                  'zero_offset_n': self.core.zero_offset, 'source': self.params['source']}
+                  'zero_offset_n': self.core.zero_offset, 'source': self.params['source'],
+                  'unstamped_samples': self._unstamped}
         if self._can_source is not None:
             values.update(bus_errors=self._can_source.bus_errors,
                           malformed_frames=self._can_source.malformed_frames)

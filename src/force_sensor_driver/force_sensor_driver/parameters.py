@@ -18,7 +18,7 @@ CALIBRATION_PARAMS = (
 
 DRIVER_PARAMS = CALIBRATION_PARAMS + (
     ParamSpec('source', 'string', 'where voltage samples come from', choices=('topic', 'can')),
-    ParamSpec('voltage_topic', 'string', 'std_msgs/Float64 voltage input (source topic)'),
+    ParamSpec('voltage_topic', 'string', 'geometry_msgs/Vector3Stamped voltage input, axial channel in vector.z (source topic)'),
     ParamSpec('force_topic', 'string', 'geometry_msgs/WrenchStamped output'),
     ParamSpec('frame_id', 'string', 'frame of the published wrench'),
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on voltage in and force out'),

@@ -9,6 +9,7 @@ header.stamp (sim time under use_sim_time).
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: F401  (message package dependency)
 from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -23,6 +24,7 @@ from leg_common.leg_config import LegConfig
 from leg_common.node_main import make_main
 from leg_common.qos import LATCHED_QOS, stream_qos
 from leg_common.ros_params import declare_parameters
+from leg_common.take import take_pending
 
 from .controller import BufferController, ControlCommand, ControllerConfig, Phase
 from .parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
@@ -34,7 +36,9 @@ def stamp_seconds(stamp) -> float:
 
 
 class BufferControllerNode(Node):
-    def __init__(self):
+    def __init__(self, force_subscription: bool = True):
+        """``force_subscription=False``: the force samples come from ``on_force_message`` calls in the
+        same process (leg_buffer_stack), not from /foot_force."""
         super().__init__(NODE_NAME)
         self.params = p = declare_parameters(self, BUFFER_CONTROLLER_PARAMS, CONFIG_FILES)
         self.leg = LegConfig.from_params(p)
@@ -49,9 +53,13 @@ class BufferControllerNode(Node):
         self._plan_publisher = self.create_publisher(TwistStamped, '~/plan', stream_qos())
         # Joint states and IMU first: when a step's samples are ready together, the executor serves
         # subscriptions in creation order, so the force callback sees this step's pose.
-        self.create_subscription(JointState, p['joint_states_topic'], self._on_joint_state, qos)
-        self.create_subscription(Imu, p['imu_topic'], self._on_imu, qos)
-        self.create_subscription(WrenchStamped, p['force_topic'], self._on_force, qos)
+        self._input_subscriptions = (
+            self.create_subscription(JointState, p['joint_states_topic'], self._on_joint_state, qos),
+            self.create_subscription(Imu, p['imu_topic'], self._on_imu, qos))
+        if force_subscription:
+            self.create_subscription(WrenchStamped, p['force_topic'], self.on_force_message, qos)
+        # Called with each command before it is published (leg_buffer_stack: a motor driver in-process).
+        self.command_sink: Callable[[ControlCommand], None] | None = None
         self.create_service(Trigger, '~/arm', self._on_arm)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(p['check_period'], self._check_inputs)
@@ -73,7 +81,14 @@ class BufferControllerNode(Node):
         t = stamp_seconds(header.stamp)
         return t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_force(self, message: WrenchStamped) -> None:
+    def take_pending_inputs(self) -> None:
+        """Serve the joint states and IMU samples DDS already holds, oldest first (leg_buffer_stack calls
+        this before a force sample it got in-process, so the sample sees the pose of its own step)."""
+        for subscription in self._input_subscriptions:
+            for message, _ in take_pending(subscription):
+                subscription.callback(message)
+
+    def on_force_message(self, message: WrenchStamped) -> None:
         t = self._stamp(message.header)
         self._force_rate.tick(t)
         before = self.core.rejected['force']
@@ -125,6 +140,8 @@ class BufferControllerNode(Node):
 
     # -- outputs ---------------------------------------------------------------------------------
     def _publish(self, command: ControlCommand, stamp) -> None:
+        if self.command_sink is not None:
+            self.command_sink(command)
         message = self._command_message
         message.data = [float(command.values[0]), float(command.values[1])]
         if command.mode == VELOCITY:

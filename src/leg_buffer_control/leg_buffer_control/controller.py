@@ -214,6 +214,8 @@ class BufferController:
 
     def _set_phase(self, phase: Phase) -> None:
         if phase != self._phase:
+            if self._phase == Phase.BUFFERING and phase == Phase.HOLD:
+                self._drop_finished = True
             self._phase = phase
             self.transitions += 1
 
@@ -225,6 +227,11 @@ class BufferController:
         self.touchdown_speed = None
         self.touchdown_speed_source = ''
         self.hold_reason = ''
+        # Force samples rejected from here (reset/arm, before a drop) to the end of BUFFERING: a drop
+        # with any is not a valid trial (the detector or the plan missed a sample of it).
+        self.drop_rejected_force = 0
+        self.drop_rejected_last_time: float | None = None
+        self._drop_finished = False
 
     def arm(self) -> tuple[bool, str]:
         """IDLE or HOLD -> ARMED: trigger on the next touchdown. Refused in FAULT (reset first)."""
@@ -313,6 +320,9 @@ class BufferController:
                 self.out_of_order_force += 1
         if not valid:
             self.rejected['force'] += 1
+            if not self._drop_finished:
+                self.drop_rejected_force += 1
+                self.drop_rejected_last_time = t
             # A bad sample is skipped, never acted on: keep following the plan, else hold.
             return self._command(t) if self._phase == Phase.BUFFERING else self._hold()
         self.samples['force'] += 1
@@ -409,6 +419,8 @@ class BufferController:
             'rejected_force': self.rejected['force'], 'rejected_joint_state': self.rejected['joint_state'],
             'rejected_imu': self.rejected['imu'], 'duplicate_force': self.duplicate_force,
             'out_of_order_force': self.out_of_order_force, 'fault_recoveries': self.fault_recoveries,
+            'drop_rejected_force': self.drop_rejected_force,
+            'drop_rejected_last_time': self.drop_rejected_last_time,
             'force_samples': self.samples['force'],
             'joint_state_samples': self.samples['joint_state'], 'imu_samples': self.samples['imu'],
         }

@@ -8,7 +8,7 @@ def take_pending(subscription, raw: bool = False) -> Iterator[tuple]:
     """Yield every (message, info) the subscription holds now; stops quietly once it is destroyed.
 
     For a node that must act on data already delivered before its callbacks would run: a recorder
-    draining at shutdown, a stamp that needs the newest /clock (leg_common.sim_clock).
+    draining at shutdown, a composed controller serving the pose before an in-process force sample.
     """
     while True:
         try:

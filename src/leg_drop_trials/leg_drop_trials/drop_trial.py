@@ -55,6 +55,8 @@ class TrialSpec:
     drop_height: float             # [m]
     params_files: tuple[str, ...]
     duration: float
+    timing: str = 'lockstep'       # lockstep | realtime (the bridge on the wall clock)
+    loop: str = 'nodes'            # nodes (driver + controller processes) | stack (leg_buffer_stack)
 
     @property
     def label(self) -> str:
@@ -118,6 +120,8 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
     from leg_common.testing import NodeProcess, ros_env
 
     name = trial_name(spec.strategy, spec.drop_height)
+    if spec.timing != 'lockstep':
+        name += f'_{spec.timing}'
     bag = os.path.join(run_dir, name)
     logs = os.path.join(run_dir, 'logs', name)
     os.makedirs(logs, exist_ok=True)
@@ -127,12 +131,16 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
     env = ros_env(domain_id, os.path.join(logs, 'ros'))
     files = [arg for path in spec.params_files for arg in ('--params-file', path)]
     height = repr(float(spec.drop_height))
+    realtime = spec.timing == 'realtime'
     commands = {
         'leg_sim_bridge': ['leg_sim_bridge', '--ros-args', *files, '-p', f'drop.height:={height}',
-                           '-p', f'lockstep.resync_quiet:={RESYNC_QUIET!r}', '-p', 'diagnostics_period:=0.2'],
+                           '-p', f'lockstep.resync_quiet:={RESYNC_QUIET!r}', '-p', 'diagnostics_period:=0.2',
+                           '-p', f'mode:={spec.timing}'],
         'force_sensor_driver': ['force_sensor_driver', '--ros-args', *files, '-p', 'use_sim_time:=true'],
         'buffer_controller': ['buffer_controller', '--ros-args', *files, '-p', 'use_sim_time:=true',
                               '-p', f'strategy:={spec.strategy}', '-p', f'touchdown.drop_height:={height}'],
+        'leg_buffer_stack': ['leg_buffer_stack', '--ros-args', *files, '-p', 'use_sim_time:=true',
+                             '-p', f'strategy:={spec.strategy}', '-p', f'touchdown.drop_height:={height}'],
         'trial_recorder': ['trial_recorder', '--ros-args', '-p', 'use_sim_time:=true',
                            '-p', f'bag_path:={bag}', '-p', f'trial.strategy:={spec.strategy}',
                            '-p', f'trial.drop_height:={height}', '-p', f'trial.metadata_file:={metadata_file}'],
@@ -147,7 +155,8 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
         # until the loop answers, and every free-run sample still queued in the driver/controller after
         # it re-enters lockstep would leave one more command in flight for the rest of the run (commands
         # applied steps late): keep that phase short and give it a generous quiet period to drain.
-        for key in ('trial_recorder', 'force_sensor_driver', 'buffer_controller'):
+        loop_keys = ('leg_buffer_stack',) if spec.loop == 'stack' else ('force_sensor_driver', 'buffer_controller')
+        for key in ('trial_recorder', *loop_keys):
             processes[key] = NodeProcess(commands[key], env, os.path.join(logs, f'{key}.log'))
         node = rclpy.create_node(f'drop_trial_{spec.index}', context=context)
         executor = SingleThreadedExecutor(context=context)
@@ -194,16 +203,17 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
             return response.message
 
         started = time.monotonic()
-        wait(lambda: _listening(node), READY_TIMEOUT, 'the driver, controller and recorder to start')
+        wait(lambda: _listening(node, spec.loop), READY_TIMEOUT, 'the driver, controller and recorder to start')
         processes['leg_sim_bridge'] = NodeProcess(commands['leg_sim_bridge'], env,
                                                   os.path.join(logs, 'leg_sim_bridge.log'))
-        wait(lambda: _wired(node) and drop.service_is_ready() and reset.service_is_ready(),
+        wait(lambda: _wired(node, spec.loop) and drop.service_is_ready() and reset.service_is_ready(),
              READY_TIMEOUT, 'the nodes to connect')
         progress(spec, f'nodes connected ({time.monotonic() - started:.1f} s)')
         wait(lambda: clock['t'] is not None, 30.0, '/clock')
 
         def in_lockstep(after_reports: int):
-            return lambda: bridge['reports'] > after_reports and bridge['state'] == 'lockstep'
+            state = 'realtime' if realtime else 'lockstep'
+            return lambda: bridge['reports'] > after_reports and bridge['state'] == state
         # The bridge free-runs until the loop answers, then waits for quiet: drop only in lockstep.
         wait(in_lockstep(0), READY_TIMEOUT, 'the sim bridge to run in lockstep')
         call(reset, 'buffer_controller reset')
@@ -245,16 +255,22 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
     return bag
 
 
-def _listening(node) -> bool:
+def _loop_subscriptions(loop: str):
+    """In leg_buffer_stack the controller takes /foot_force in-process, not from DDS."""
+    return tuple(s for s in LOOP_SUBSCRIPTIONS if not (loop == 'stack' and s[0] == '/foot_force'))
+
+
+def _listening(node, loop: str = 'nodes') -> bool:
     """Driver, controller and recorder are up with their subscriptions (before the bridge starts)."""
-    for topic, subscriber in LOOP_SUBSCRIPTIONS[:4] + (('/clock', 'trial_recorder'),):
+    wanted = tuple(s for s in _loop_subscriptions(loop) if s[1] != 'leg_sim_bridge')
+    for topic, subscriber in wanted + (('/clock', 'trial_recorder'),):
         if not any(i.node_name == subscriber for i in node.get_subscriptions_info_by_topic(topic)):
             return False
     return True
 
 
-def _wired(node) -> bool:
-    for topic, subscriber in LOOP_SUBSCRIPTIONS:
+def _wired(node, loop: str = 'nodes') -> bool:
+    for topic, subscriber in _loop_subscriptions(loop):
         if not any(i.node_name == subscriber for i in node.get_subscriptions_info_by_topic(topic)):
             return False
     for topic in RECORDED:
@@ -294,6 +310,12 @@ def parse_args(argv):
                              'for sweeps')
     parser.add_argument('--duration', type=float, default=TRIAL_DURATION,
                         help=f'sim time recorded after the release [s] (default {TRIAL_DURATION:g})')
+    parser.add_argument('--timing', choices=('lockstep', 'realtime'), default='lockstep',
+                        help='lockstep: the physics waits for every command (deterministic); realtime: '
+                             'the physics runs on the wall clock and the loop keeps up as it can')
+    parser.add_argument('--loop', choices=('nodes', 'stack'), default='nodes',
+                        help='nodes: force_sensor_driver and buffer_controller as two processes; stack: '
+                             'both in one leg_buffer_stack process')
     parser.add_argument('--jobs', type=int, default=3, help='trials run side by side (nodes mode)')
     parser.add_argument('--output', default='trials', help='parent folder of the run folder (default trials/)')
     parser.add_argument('--domain-base', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '42')),
@@ -327,7 +349,8 @@ def main(argv: list[str] | None = None) -> None:
     profile = discovery_profile()
     if profile:
         os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', profile)
-    specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration) for i, (h, s) in enumerate(
+    specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration, args.timing, args.loop)
+             for i, (h, s) in enumerate(
         (h, s) for h in args.height_list for s in args.strategy_list)]
     progress = Progress(len(specs))
     try:   # every value validated before anything starts: a bad one names the parameter

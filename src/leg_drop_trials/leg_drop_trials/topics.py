@@ -4,7 +4,7 @@ from __future__ import annotations
 # topic -> ROS 2 type string; the recorder records these unless its ``topics`` parameter says otherwise.
 DEFAULT_TOPICS: dict[str, str] = {
     '/clock': 'rosgraph_msgs/msg/Clock',
-    '/foot_load_cell/voltage': 'std_msgs/msg/Float64',
+    '/foot_load_cell/voltage': 'geometry_msgs/msg/Vector3Stamped',
     '/foot_force': 'geometry_msgs/msg/WrenchStamped',
     '/joint_states': 'sensor_msgs/msg/JointState',
     '/imu': 'sensor_msgs/msg/Imu',

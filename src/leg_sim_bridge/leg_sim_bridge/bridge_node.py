@@ -15,8 +15,7 @@ import time
 from collections import deque
 
 import numpy as np
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -24,9 +23,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from leg_common.cdr_template import STAMP_FIELDS, CdrTemplate
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, RateMeter, StatusReport
 from leg_common.leg_config import LEG_PARAMS, LegConfig
@@ -43,6 +43,7 @@ from .urdf import RAIL_JOINT
 
 VELOCITY_TOPIC = '/leg_velocity_controller/commands'
 EFFORT_TOPIC = '/leg_effort_controller/commands'
+LOAD_CELL_FRAME = 'foot_load_cell'     # the voltage's frame: the cell's axis is z (as /foot_force)
 # /clock: reliable keep-last 10 (matches rclpy's best-effort TimeSource subscription too). Depth 1
 # let a reliable reader that lagged by one step under load (a recorder, a test) lose a clock tick.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -88,11 +89,6 @@ def set_realtime_priority(priority: int, pacer_thread: int | None = None) -> str
     return None
 
 
-def stamp(sim_time: float) -> Time:
-    nanoseconds = int(round(sim_time * 1e9))
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
 class LegSimBridge(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
@@ -120,7 +116,7 @@ class LegSimBridge(Node):
         self._clock_pub = self.create_publisher(ClockMessage, '/clock', CLOCK_QOS)
         self._joint_pub = self.create_publisher(JointState, '/joint_states', qos)
         self._imu_pub = self.create_publisher(Imu, '/imu', qos)
-        self._voltage_pub = self.create_publisher(Float64, '/foot_load_cell/voltage', qos)
+        self._voltage_pub = self.create_publisher(Vector3Stamped, '/foot_load_cell/voltage', qos)
         self._wrench_pub = self.create_publisher(WrenchStamped, '/sim/foot_contact_wrench', qos)
         self._odometry_pub = self.create_publisher(Odometry, '/sim/hip_odometry', qos)
         self._prepare_messages()
@@ -182,45 +178,51 @@ class LegSimBridge(Node):
                                                         accel_var]
         self._imu_msg.angular_velocity_covariance = [gyro_var, 0., 0., 0., gyro_var, 0., 0., 0.,
                                                      gyro_var]
-        self._voltage_msg = Float64()
+        # The load cell's axial channel in vector.z, stamped with its step (docs/interfaces.md).
+        self._voltage_msg = Vector3Stamped()
+        self._voltage_msg.header.frame_id = LOAD_CELL_FRAME
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = self._world_frame
         self._odometry_msg = Odometry()
         self._odometry_msg.header.frame_id = self._world_frame
         self._odometry_msg.child_frame_id = self._imu_frame
         self._odometry_msg.pose.pose.orientation.w = 1.0
+        # Per step only stamps and values change: publish pre-serialised CDR (leg_common.cdr_template;
+        # rclpy's message conversion cost more than the physics step).
+        joint_fields = tuple((f'{a}[{i}]', 'float64') for a in ('position', 'velocity', 'effort')
+                             for i in range(3))
+        self._joint_msg.position = self._joint_msg.velocity = self._joint_msg.effort = [0.0] * 3
+        xyz = ('x', 'y', 'z')
+        self._templates = {
+            'clock': CdrTemplate(self._clock_msg, (('clock.sec', 'int32'), ('clock.nanosec', 'uint32'))),
+            'joints': CdrTemplate(self._joint_msg, STAMP_FIELDS + joint_fields),
+            'imu': CdrTemplate(self._imu_msg, STAMP_FIELDS + tuple(
+                (f'{v}.{a}', 'float64') for v in ('linear_acceleration', 'angular_velocity') for a in xyz)),
+            'voltage': CdrTemplate(self._voltage_msg, STAMP_FIELDS + (('vector.z', 'float64'),)),
+            'wrench': CdrTemplate(self._wrench_msg, STAMP_FIELDS + tuple(
+                (f'wrench.force.{a}', 'float64') for a in xyz)),
+            'odometry': CdrTemplate(self._odometry_msg, STAMP_FIELDS + (
+                ('pose.pose.position.z', 'float64'), ('twist.twist.linear.z', 'float64'))),
+        }
 
     def _publish(self, s: RigSample) -> None:
-        t = stamp(s.time)
-        self._clock_msg.clock = t
-        self._clock_pub.publish(self._clock_msg)
-        joints = self._joint_msg
-        joints.header.stamp = t
-        joints.position = [float(s.joint_position[0]), float(s.joint_position[1]), s.rail_height]
-        joints.velocity = [float(s.joint_velocity[0]), float(s.joint_velocity[1]), s.rail_velocity]
-        joints.effort = [float(s.joint_effort[0]), float(s.joint_effort[1]), 0.0]
-        self._joint_pub.publish(joints)
-        imu = self._imu_msg
-        imu.header.stamp = t
+        nanoseconds = int(round(s.time * 1e9))
+        sec, nanosec = nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000
+        templates = self._templates
+        self._clock_pub.publish(templates['clock'].fill(sec, nanosec))
+        q, qd, tau = s.joint_position, s.joint_velocity, s.joint_effort
+        self._joint_pub.publish(templates['joints'].fill(
+            sec, nanosec, float(q[0]), float(q[1]), s.rail_height, float(qd[0]), float(qd[1]),
+            s.rail_velocity, float(tau[0]), float(tau[1]), 0.0))
         a, w = s.imu_linear_acceleration, s.imu_angular_velocity
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = \
-            float(a[0]), float(a[1]), float(a[2])
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = \
-            float(w[0]), float(w[1]), float(w[2])
-        self._imu_pub.publish(imu)
-        self._voltage_msg.data = s.load_cell_voltage
-        self._voltage_pub.publish(self._voltage_msg)
-        wrench = self._wrench_msg
-        wrench.header.stamp = t
+        self._imu_pub.publish(templates['imu'].fill(
+            sec, nanosec, float(a[0]), float(a[1]), float(a[2]), float(w[0]), float(w[1]), float(w[2])))
+        self._voltage_pub.publish(templates['voltage'].fill(sec, nanosec, s.load_cell_voltage))
         f = s.contact_force_world
-        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = \
-            float(f[0]), float(f[1]), float(f[2])
-        self._wrench_pub.publish(wrench)
-        odometry = self._odometry_msg
-        odometry.header.stamp = t
-        odometry.pose.pose.position.z = s.rail_height
-        odometry.twist.twist.linear.z = s.rail_velocity
-        self._odometry_pub.publish(odometry)
+        self._wrench_pub.publish(templates['wrench'].fill(sec, nanosec, float(f[0]), float(f[1]),
+                                                          float(f[2])))
+        self._odometry_pub.publish(templates['odometry'].fill(sec, nanosec, s.rail_height,
+                                                              s.rail_velocity))
         if s.load_cell_saturated:
             self._saturated += 1
 

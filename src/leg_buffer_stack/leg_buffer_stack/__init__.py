@@ -1,0 +1,1 @@
+"""leg_buffer_stack: the hot loop in one process (see stack.py)."""
