@@ -28,3 +28,4 @@ trial_recorder:
     discovery_period: 0.1      # [s]
     sensor_data_qos: false     # true: best-effort subscriptions
     diagnostics_period: 1.0    # [s]
+    realtime_priority: 0       # SCHED_FIFO priority (0 = normal); drop_trial --timing realtime sets one

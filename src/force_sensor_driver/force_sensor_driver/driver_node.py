@@ -73,8 +73,9 @@ class ForceSensorDriver(Node):
         self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES)
         self.core = make_core(p)
         frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
-        self._frame_id = p['frame_id']
-        self._unstamped = 0      # samples whose source gave no time: stamped on receipt instead
+        self._message = WrenchStamped()
+        self._message.header.frame_id = p['frame_id']
+        self._unstamped = 0      # samples with a zero stamp (the controller then uses its own clock)
         # Called with each /foot_force before it is published (leg_buffer_stack: the controller in-process).
         self.force_sink: Callable[[WrenchStamped], None] | None = None
         self._publisher = self.create_publisher(WrenchStamped, p['force_topic'],
@@ -84,8 +85,10 @@ class ForceSensorDriver(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._tare_future: Future | None = None
         self._can_source = None
+        self.can_guard = None
+        self.voltage_subscription = None
         if p['source'] == 'topic':
-            self.create_subscription(Vector3Stamped, p['voltage_topic'], self._on_voltage_message,
+            self.voltage_subscription = self.create_subscription(Vector3Stamped, p['voltage_topic'], self._on_voltage_message,
                                      stream_qos(p['sensor_data_qos']))
         else:
             self._can_source = self._open_can(p, frame_format)
@@ -108,7 +111,7 @@ class ForceSensorDriver(Node):
             raise ParameterValidationError(
                 f"parameter 'can.interface' = {p['can.interface']!r} / 'can.channel' = "
                 f"{p['can.channel']!r}: cannot open the bus: {error}") from None
-        guard = self.create_guard_condition(self._drain_can)
+        self.can_guard = guard = self.create_guard_condition(self._drain_can)
         clock = self.get_clock()
         return CanVoltageSource(bus, frame_format, guard.trigger, lambda: clock.now().nanoseconds)
 
@@ -130,13 +133,10 @@ class ForceSensorDriver(Node):
             self.get_logger().warning(f'rejected non-finite load-cell sample {volts!r} '
                                       f'({self.core.rejected} so far)', throttle_duration_sec=1.0)
             return
-        message = WrenchStamped()
+        message = self._message       # one message, refilled: publish() serialises it at once
         if stamp.sec == 0 and stamp.nanosec == 0:
-            # A source that does not stamp (a hand-written publisher): the receipt time is the best left.
-            self._unstamped += 1
-            stamp = self.get_clock().now().to_msg()
+            self._unstamped += 1     # a source that does not stamp (or sim time 0), counted; passed on
         message.header.stamp = stamp
-        message.header.frame_id = self._frame_id
         message.wrench.force.z = reading.force
         if self.force_sink is not None:
             self.force_sink(message)

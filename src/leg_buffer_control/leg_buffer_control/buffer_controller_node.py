@@ -53,7 +53,7 @@ class BufferControllerNode(Node):
         self._plan_publisher = self.create_publisher(TwistStamped, '~/plan', stream_qos())
         # Joint states and IMU first: when a step's samples are ready together, the executor serves
         # subscriptions in creation order, so the force callback sees this step's pose.
-        self._input_subscriptions = (
+        self.input_subscriptions = (
             self.create_subscription(JointState, p['joint_states_topic'], self._on_joint_state, qos),
             self.create_subscription(Imu, p['imu_topic'], self._on_imu, qos))
         if force_subscription:
@@ -62,7 +62,7 @@ class BufferControllerNode(Node):
         self.command_sink: Callable[[ControlCommand], None] | None = None
         self.create_service(Trigger, '~/arm', self._on_arm)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_timer(p['check_period'], self._check_inputs)
+        self.create_timer(p['check_period'], self.check_inputs)
         self._force_rate = RateMeter(window=1.0)
         self._commands = 0
         self._missing_joints = 0
@@ -84,7 +84,7 @@ class BufferControllerNode(Node):
     def take_pending_inputs(self) -> None:
         """Serve the joint states and IMU samples DDS already holds, oldest first (leg_buffer_stack calls
         this before a force sample it got in-process, so the sample sees the pose of its own step)."""
-        for subscription in self._input_subscriptions:
+        for subscription in self.input_subscriptions:
             for message, _ in take_pending(subscription):
                 subscription.callback(message)
 
@@ -126,7 +126,7 @@ class BufferControllerNode(Node):
         a = message.linear_acceleration
         self.core.on_imu(self._stamp(message.header), (a.x, a.y, a.z))
 
-    def _check_inputs(self) -> None:
+    def check_inputs(self) -> None:
         command = self.core.check_inputs(self.get_clock().now().nanoseconds * 1e-9)
         if command is not None:
             # Throttled: on an overloaded machine a 10 ms input_timeout can flip FAULT <-> running

@@ -13,8 +13,19 @@ The hot path is direct calls, no DDS hop inside the loop::
         -> then, for observers: /foot_force, ~/plan, ~/phase
 
 In the sim the command topic is the loop's output to the bridge; on the robot it is published for
-observers only, after the frames went out. Real-time options (``realtime.py``) are applied after
-start-up, when every thread exists. ``/diagnostics`` reports the sample-to-command time and the
+observers only, after the frames went out.
+
+The loop is not rclpy's executor: with three nodes (each with its parameter services, timers and
+service servers) one ``spin_once`` rebuilds a wait set of ~40 entities in Python per callback, and at
+four callbacks per 1 kHz step that alone took a core. ``spin`` waits on the hot entities only (/clock,
+joint states, IMU, the voltage subscription or the CAN source's guard condition), takes everything
+they hold in that order as raw CDR, decodes only the fields the callbacks read (``leg_common.cdr_view``:
+building rclpy's Python messages was the next largest cost) and runs the nodes' own callbacks, then the
+controller's stale-input check (its timer's job, here after every wake-up); every ``SERVICE_PERIOD``
+(one executor turn costs about a millisecond here) it gives the
+executor a non-blocking turn for the rest (timers, services, diagnostics). One thread, so the cores
+never see two callbacks at once. Real-time options (``leg_common.realtime``) are applied after start-up,
+when every thread exists. ``/diagnostics`` reports the sample-to-command time and the
 collections that ran while the leg was falling or buffering.
 """
 from __future__ import annotations
@@ -26,6 +37,7 @@ import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, StatusReport
@@ -36,9 +48,12 @@ from leg_common.ros_params import declare_parameters
 from leg_common.stop_signals import install_stop_signals
 
 from .parameters import CONFIG_FILES, NODE_NAME, STACK_PARAMS
-from .realtime import CollectorGate, LatencyRing, lock_memory, set_affinity, set_fifo_priority
+from leg_common.realtime import CollectorGate, LatencyRing, lock_memory, set_affinity, set_fifo_priority
+
 
 CRITICAL_PHASES = ('FALLING', 'BUFFERING')
+SERVICE_PERIOD = 0.02       # [s] the executor's turn for services, diagnostics and the nodes' timers
+HOT_WAIT = 0.001            # [s] longest wait on the hot entities before checking the executor's turn
 
 
 class LegBufferStack:
@@ -48,7 +63,10 @@ class LegBufferStack:
         from force_sensor_driver.driver_node import ForceSensorDriver
         from leg_buffer_control.buffer_controller_node import BufferControllerNode
 
-        self.node = Node(NODE_NAME)
+        # Only the controller runs on the node clock (sim time: its staleness check); the driver copies
+        # its samples' stamps and this node reports on the steady clock: no /clock subscription for them.
+        wall = [Parameter('use_sim_time', value=False)]
+        self.node = Node(NODE_NAME, parameter_overrides=wall)
         self.params = p = declare_parameters(self.node, STACK_PARAMS, CONFIG_FILES)
         self.nodes: list[Node] = []
         try:
@@ -56,7 +74,7 @@ class LegBufferStack:
             # the driver's voltage one when a step's samples are ready together.
             self.controller = BufferControllerNode(force_subscription=False)
             self.nodes.append(self.controller)
-            self.driver = ForceSensorDriver()
+            self.driver = ForceSensorDriver(parameter_overrides=wall)
             self.nodes.append(self.driver)
             self.motor = None
             if p['motor_driver']:
@@ -101,6 +119,61 @@ class LegBufferStack:
             self.node.get_logger().warning(f'{option} not applied: {problem}')
 
     # -- the hot path ----------------------------------------------------------------------------
+    def hot_entities(self):
+        """(subscriptions, guard conditions) of the loop, in the order a step's samples are served."""
+        clock = getattr(self.controller._time_source, '_clock_sub', None)
+        subscriptions = [s for s in (clock, *self.controller.input_subscriptions,
+                                     self.driver.voltage_subscription) if s is not None]
+        guards = [g for g in (self.driver.can_guard,) if g is not None]
+        return subscriptions, guards
+
+    def spin(self, executor) -> None:
+        from rclpy._rclpy_pybind11 import WaitSet
+
+        from leg_common import cdr_view
+        from leg_common.take import take_pending
+
+        subscriptions, guards = self.hot_entities()
+        decoders = []
+        for subscription in subscriptions:
+            kind = subscription.msg_type
+            name = f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
+            decoders.append(cdr_view.DECODERS[name])
+        context = self.node.context
+        wait_set = WaitSet(len(subscriptions), len(guards), 0, 0, 0, 0, context.handle)
+        handles = [s.handle for s in subscriptions] + [g.handle for g in guards]
+        for handle in handles:          # held for the loop's life: nothing is destroyed under the wait
+            handle.__enter__()
+        try:
+            next_turn = 0.0
+            timeout = int(HOT_WAIT * 1e9)
+            check_inputs = self.controller.check_inputs
+            while context.ok():
+                wait_set.clear_entities()
+                for subscription in subscriptions:
+                    wait_set.add_subscription(subscription.handle)
+                for guard in guards:
+                    wait_set.add_guard_condition(guard.handle)
+                wait_set.wait(timeout)
+                ready = wait_set.get_ready_entities('subscription')
+                for subscription, decode in zip(subscriptions, decoders):
+                    if subscription.handle.pointer in ready:
+                        for data, _ in take_pending(subscription, raw=True):
+                            subscription.callback(decode(data))
+                check_inputs()
+                if guards:
+                    triggered = wait_set.get_ready_entities('guard_condition')
+                    for guard in guards:
+                        if guard.handle.pointer in triggered:
+                            guard.callback()
+                now = time.monotonic()
+                if now >= next_turn:
+                    next_turn = now + SERVICE_PERIOD
+                    executor.spin_once(timeout_sec=0.0)
+        finally:
+            for handle in handles:
+                handle.__exit__(None, None, None)
+
     def _on_force(self, message) -> None:
         self._entered = time.perf_counter_ns()
         controller = self.controller
@@ -158,7 +231,7 @@ def run(args: list[str] | None = None) -> int:
             executor.add_node(node)
         stack.apply_realtime_options()
         try:
-            executor.spin()
+            stack.spin(executor)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except RCLError:

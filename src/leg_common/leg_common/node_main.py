@@ -41,7 +41,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            executor.spin()
+            spin = getattr(node, 'spin', None)     # a node with a loop of its own (realtime pacing)
+            spin(executor) if spin is not None else executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except RCLError:

@@ -57,10 +57,12 @@ class TrialSpec:
     duration: float
     timing: str = 'lockstep'       # lockstep | realtime (the bridge on the wall clock)
     loop: str = 'nodes'            # nodes (driver + controller processes) | stack (leg_buffer_stack)
+    realtime_priority: int = 0     # SCHED_FIFO of the bridge and the stack (recorder: 20 below); 0 = off
+    repeat: int = 0                # repetition of the same trial (--repeat)
 
     @property
     def label(self) -> str:
-        return f'{self.strategy} {self.drop_height * 1000:.0f} mm'
+        return f'{self.strategy} {self.drop_height * 1000:.0f} mm' + (f' #{self.repeat + 1}' if self.repeat else '')
 
 
 class TrialFailed(RuntimeError):
@@ -106,6 +108,17 @@ def resolved_parameters(strategy: str, drop_height: float, params_files) -> dict
     }
 
 
+def timing_parameters(spec: TrialSpec) -> dict:
+    """How the trial was clocked (for the bag's metadata: loop_timing reads it back)."""
+    from leg_common.config import load_config
+    from leg_sim_bridge.parameters import BRIDGE_PARAMS
+    from leg_sim_bridge.parameters import CONFIG_FILES as SIM_FILES
+
+    bridge = load_config(BRIDGE_PARAMS, 'leg_sim_bridge', SIM_FILES, spec.params_files)
+    return {'timing': spec.timing, 'loop': spec.loop, 'realtime_priority': spec.realtime_priority,
+            'realtime_factor': bridge['realtime_factor']}
+
+
 # --- one trial through the full node set ---------------------------------------------------------
 def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Progress) -> str:
     """Run one trial through the four node processes; returns the bag folder."""
@@ -122,28 +135,35 @@ def run_node_trial(spec: TrialSpec, run_dir: str, domain_id: int, progress: Prog
     name = trial_name(spec.strategy, spec.drop_height)
     if spec.timing != 'lockstep':
         name += f'_{spec.timing}'
+    if spec.repeat:
+        name += f'_r{spec.repeat + 1}'
     bag = os.path.join(run_dir, name)
     logs = os.path.join(run_dir, 'logs', name)
     os.makedirs(logs, exist_ok=True)
     metadata_file = os.path.join(logs, 'trial_parameters.json')
     with open(metadata_file, 'w', encoding='utf-8') as stream:
-        json.dump(resolved_parameters(spec.strategy, spec.drop_height, spec.params_files), stream, indent=1)
+        json.dump({**resolved_parameters(spec.strategy, spec.drop_height, spec.params_files),
+                   **timing_parameters(spec)}, stream, indent=1)
     env = ros_env(domain_id, os.path.join(logs, 'ros'))
     files = [arg for path in spec.params_files for arg in ('--params-file', path)]
     height = repr(float(spec.drop_height))
     realtime = spec.timing == 'realtime'
+    priority = spec.realtime_priority
+    recorder_priority = max(1, priority - 20) if priority else 0
     commands = {
         'leg_sim_bridge': ['leg_sim_bridge', '--ros-args', *files, '-p', f'drop.height:={height}',
                            '-p', f'lockstep.resync_quiet:={RESYNC_QUIET!r}', '-p', 'diagnostics_period:=0.2',
-                           '-p', f'mode:={spec.timing}'],
+                           '-p', f'mode:={spec.timing}', '-p', f'realtime_priority:={priority}'],
         'force_sensor_driver': ['force_sensor_driver', '--ros-args', *files, '-p', 'use_sim_time:=true'],
         'buffer_controller': ['buffer_controller', '--ros-args', *files, '-p', 'use_sim_time:=true',
                               '-p', f'strategy:={spec.strategy}', '-p', f'touchdown.drop_height:={height}'],
         'leg_buffer_stack': ['leg_buffer_stack', '--ros-args', *files, '-p', 'use_sim_time:=true',
+                             '-p', f'realtime_priority:={priority}',
                              '-p', f'strategy:={spec.strategy}', '-p', f'touchdown.drop_height:={height}'],
         'trial_recorder': ['trial_recorder', '--ros-args', '-p', 'use_sim_time:=true',
                            '-p', f'bag_path:={bag}', '-p', f'trial.strategy:={spec.strategy}',
-                           '-p', f'trial.drop_height:={height}', '-p', f'trial.metadata_file:={metadata_file}'],
+                           '-p', f'trial.drop_height:={height}', '-p', f'trial.metadata_file:={metadata_file}',
+                           '-p', f'realtime_priority:={recorder_priority}'],
     }
     processes: dict[str, NodeProcess] = {}
     context = rclpy.Context()
@@ -316,6 +336,11 @@ def parse_args(argv):
     parser.add_argument('--loop', choices=('nodes', 'stack'), default='nodes',
                         help='nodes: force_sensor_driver and buffer_controller as two processes; stack: '
                              'both in one leg_buffer_stack process')
+    parser.add_argument('--realtime-priority', type=int, default=None,
+                        help='SCHED_FIFO priority of the bridge and leg_buffer_stack (the recorder 20 below); '
+                             'default 50 with --timing realtime, 0 (normal scheduling) in lockstep')
+    parser.add_argument('--repeat', type=int, default=1,
+                        help='run every trial this many times; the report gives median and spread')
     parser.add_argument('--jobs', type=int, default=3, help='trials run side by side (nodes mode)')
     parser.add_argument('--output', default='trials', help='parent folder of the run folder (default trials/)')
     parser.add_argument('--domain-base', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '42')),
@@ -333,6 +358,14 @@ def parse_args(argv):
     if not 0.1 <= args.duration <= 30.0:
         parser.error('--duration must be within 0.1..30 s')
     args.jobs = max(1, args.jobs)
+    if not 1 <= args.repeat <= 1000:
+        parser.error('--repeat must be within 1..1000')
+    if args.realtime_priority is None:
+        args.realtime_priority = 50 if args.timing == 'realtime' else 0
+    if not 0 <= args.realtime_priority <= 97:
+        parser.error('--realtime-priority must be within 0..97')
+    if args.timing == 'realtime':
+        args.jobs = 1        # realtime trials side by side would share the cores: one at a time
     for path in args.params_file:
         if not os.path.isfile(path):
             parser.error(f'--params-file {path}: no such file')
@@ -349,9 +382,10 @@ def main(argv: list[str] | None = None) -> None:
     profile = discovery_profile()
     if profile:
         os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', profile)
-    specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration, args.timing, args.loop)
-             for i, (h, s) in enumerate(
-        (h, s) for h in args.height_list for s in args.strategy_list)]
+    specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration, args.timing, args.loop,
+                       args.realtime_priority, r)
+             for i, (r, h, s) in enumerate(
+        (r, h, s) for r in range(args.repeat) for h in args.height_list for s in args.strategy_list)]
     progress = Progress(len(specs))
     try:   # every value validated before anything starts: a bad one names the parameter
         from leg_buffer_control.parameters import STRATEGIES
@@ -439,6 +473,23 @@ def main(argv: list[str] | None = None) -> None:
         'run': {'mode': args.mode, 'wall_time_s': wall, 'params_files': args.params_file,
                 'strategies': args.strategy_list, 'heights_m': args.height_list,
                 'duration_s': args.duration, 'failures': failures}})
+    bags = [(spec, results[spec.index]) for spec in specs if isinstance(results.get(spec.index), str)]
+    if bags:
+        from .loop_timing import append_loop_section, format_loop_table, loop_figures, repeat_summary
+        figures = [(spec, loop_figures(bag)) for spec, bag in bags]
+        rows = [(spec.label, f) for spec, f in figures]
+        by_bag = {d.source: m for d, m in zip(trials, metrics)}
+        repeats = repeat_summary([(spec.strategy, getattr(by_bag.get(bag), 'peak_force', None), f)
+                                  for (spec, bag), (_, f) in zip(bags, figures)])
+        print(format_loop_table(rows), flush=True)
+        append_loop_section(paths['report'], rows, repeats if args.repeat > 1 or args.timing == 'realtime'
+                            else None)
+        with open(paths['summary'], encoding='utf-8') as stream:
+            document = json.load(stream)
+        document['loop'] = [{'trial': label, **f.as_dict()} for label, f in rows]
+        document['repeats'] = repeats
+        with open(paths['summary'], 'w', encoding='utf-8') as stream:
+            json.dump(document, stream, indent=1)
     progress(None, f'report {paths["report"]}, summary {paths["summary"]} '
                    f'({time.monotonic() - progress.start:.1f} s in all)')
     if failures:

@@ -22,4 +22,6 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
               10.0, unit='s'),
     ParamSpec('sensor_data_qos', 'bool', 'subscribe best effort (matches best-effort publishers too)'),
     ParamSpec('diagnostics_period', 'double', 'diagnostics publish period', 0.1, 60.0, unit='s'),
+    ParamSpec('realtime_priority', 'integer', 'SCHED_FIFO priority of every recorder thread (0 = normal; '
+              'realtime trials: below the loop, above the rest of the machine)', 0, 98),
 )

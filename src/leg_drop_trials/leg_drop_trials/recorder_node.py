@@ -25,6 +25,7 @@ from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
 from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import LATCHED_QOS
+from leg_common.realtime import set_fifo_priority
 from leg_common.ros_params import declare_parameters
 from leg_common.stop_signals import install_stop_signals
 from leg_common.take import take_pending
@@ -105,6 +106,7 @@ class TrialRecorder(Node):
         self._rate = RateMeter(1.0)
         self._errors = 0
         self._closed = False
+        self._draining = False
         if self._sim_time and '/clock' not in self._wanted:
             self._wanted_clock_only = True
             self._wanted['/clock'] = 'rosgraph_msgs/msg/Clock'
@@ -122,6 +124,12 @@ class TrialRecorder(Node):
         self.create_timer(self._checkpoint_period, self._checkpoint, clock=steady)
         install_stop_signals(self)   # SIGINT/SIGTERM stop the spin between callbacks: nothing lost
         DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
+        if p['realtime_priority']:
+            # A realtime trial: the loop outranks the recorder, the recorder outranks everything else
+            # (it must take every message before the writers' keep-last histories overwrite it).
+            problem = set_fifo_priority(p['realtime_priority'])
+            if problem:
+                self.get_logger().warning(f"realtime_priority {p['realtime_priority']} not applied: {problem}")
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
 
     # --- stopping ------------------------------------------------------------------------------
@@ -165,6 +173,15 @@ class TrialRecorder(Node):
     def _callback_for(self, topic: str, record: bool):
         def callback(data, info):
             self._on_message(topic, data, info, record)
+            if not self._draining:
+                # One executor wake-up takes everything DDS holds for every topic: an rclpy executor turn
+                # costs far more than a message (about 2 ms on this loaded machine against ~20 us), and
+                # a recorder woken once per message could not take 8,000 messages/s.
+                self._draining = True
+                try:
+                    self._drain()
+                finally:
+                    self._draining = False
         return callback
 
     # --- writing -------------------------------------------------------------------------------

@@ -40,4 +40,10 @@ def main(argv: list[str] | None = None) -> None:
     folder = args.output or os.path.join('trials', f'report_{stamp}')
     paths = write_report(folder, trials, metrics, title='Trial report',
                          intro='Bags: ' + ', '.join(f'`{b}`' for b in args.bags))
+    from .loop_timing import append_loop_section, format_loop_table, loop_figures, repeat_summary
+    figures = [loop_figures(bag) for bag in args.bags]
+    rows = [(os.path.basename(os.path.normpath(bag)), f) for bag, f in zip(args.bags, figures)]
+    print(format_loop_table(rows), flush=True)
+    repeats = repeat_summary([(m.strategy, m.peak_force, f) for m, f in zip(metrics, figures)])
+    append_loop_section(paths['report'], rows, repeats)
     print(f'report: {paths["report"]}\nsummary: {paths["summary"]}', flush=True)

@@ -49,8 +49,8 @@ LOAD_CELL_FRAME = 'foot_load_cell'     # the voltage's frame: the cell's axis is
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 JITTER_WINDOW = 10000        # step latencies kept for the jitter statistics (10 s at 1 kHz)
-# Realtime: hand the GIL to the pacing thread within 0.1 ms (Python's default is 5 ms).
-REALTIME_SWITCH_INTERVAL = 0.0001
+# Realtime: the executor's turn for services, timers and diagnostics between steps.
+REALTIME_EXECUTOR_TURN = 0.2    # [s wall]
 
 
 class LockstepTiming:
@@ -120,10 +120,11 @@ class LegSimBridge(Node):
         self._wrench_pub = self.create_publisher(WrenchStamped, '/sim/foot_contact_wrench', qos)
         self._odometry_pub = self.create_publisher(Odometry, '/sim/hip_odometry', qos)
         self._prepare_messages()
-        self.create_subscription(Float64MultiArray, VELOCITY_TOPIC,
-                                 lambda m: self._on_command('velocity', m), qos)
-        self.create_subscription(Float64MultiArray, EFFORT_TOPIC,
-                                 lambda m: self._on_command('effort', m), qos)
+        self._command_subscriptions = (
+            ('velocity', self.create_subscription(Float64MultiArray, VELOCITY_TOPIC,
+                                                  lambda m: self._on_command('velocity', m), qos)),
+            ('effort', self.create_subscription(Float64MultiArray, EFFORT_TOPIC,
+                                                lambda m: self._on_command('effort', m), qos)))
         self.create_service(Trigger, '~/drop', self._on_drop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
@@ -142,10 +143,8 @@ class LegSimBridge(Node):
             self._check_timer = self.create_timer(check, self._on_check, clock=self._steady)
         self._running = True
         self._pacing = threading.Event()
-        if self.mode != LOCKSTEP:
-            sys.setswitchinterval(REALTIME_SWITCH_INTERVAL)
-            self._pacer.start(time.monotonic())
-            self._pacing.set()
+        # Realtime: paced by ``spin`` in the executor's own thread (no second Python thread, no GIL
+        # hand-over); the pacing thread below only serves lockstep's free-run.
         # Wall-clock pacing in a thread of its own: an rclpy timer shares the executor with the
         # subscriptions and wakes up to ~1 ms late under load; sleeping to an absolute deadline
         # keeps the step jitter to the scheduler's.
@@ -307,6 +306,39 @@ class LegSimBridge(Node):
                     if self.context.ok():
                         raise
                     return          # shut down (SIGINT/SIGTERM) between two steps
+                self._pacer.took()
+
+    def spin(self, executor) -> None:
+        """``leg_common.node_main`` runs this instead of ``executor.spin()``. Realtime: sleep to each
+        step's deadline, take the commands DDS holds (the newest wins), step and publish; the executor
+        gets a non-blocking turn every ``REALTIME_EXECUTOR_TURN`` for services, timers and diagnostics
+        (one turn builds a wait set of every publisher's and subscription's event handlers: about 2 ms
+        on this loaded 2-core machine, more than a step; waking it for each 1 kHz command cost a core)."""
+        if self.mode == LOCKSTEP:
+            executor.spin()
+            return
+        from leg_common.take import take_pending
+
+        self._pacer.start(time.monotonic())
+        next_turn = 0.0
+        while self.context.ok() and self._running:
+            now = time.monotonic()
+            if now >= next_turn:
+                next_turn = now + REALTIME_EXECUTOR_TURN
+                executor.spin_once(timeout_sec=0.0)
+                now = time.monotonic()
+            remaining = self._pacer.scheduled() - now
+            if remaining > 0.0:
+                time.sleep(remaining)
+            with self._lock:
+                for mode, subscription in self._command_subscriptions:
+                    for message, _ in take_pending(subscription):
+                        self._take_command(mode, message)
+                now = time.monotonic()
+                if self._pacer.due(now) == 0:
+                    continue
+                self._latencies.append(now - self._pacer.scheduled())
+                self._advance()
                 self._pacer.took()
 
     # -- services -----------------------------------------------------------------------------

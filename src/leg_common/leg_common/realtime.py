@@ -1,6 +1,7 @@
 """Real-time hygiene for one Python process (no rclpy): scheduling, memory, CPU and the collector.
 
-Each is an option of ``leg_buffer_stack`` whose effect is measured in bench/stack_realtime.py:
+Each is an option of ``leg_buffer_stack`` (and the priority of ``trial_recorder``), measured in
+bench/stack_realtime.py:
 
 * ``set_fifo_priority`` - SCHED_FIFO for every thread of the process (executor, DDS, bus reader), so
   ordinary load cannot delay the loop; needs CAP_SYS_NICE (root here);

@@ -1,0 +1,220 @@
+"""How the loop kept up in a trial, from its bag (rosbags, no rclpy): the figures of a realtime trial.
+
+In a realtime trial the physics does not wait, so the result depends on how fast the loop answered:
+
+* ``engage_ms`` / ``engage_steps``: touchdown (first ground-truth contact) -> the first buffer command
+  (the first non-zero command after it), in sim time, which the realtime bridge keeps on the wall clock
+  (x ``realtime_factor``); a command's bag time is the step during which it was sent (the recorder's
+  /clock map), so the resolution is one step;
+* ``late_samples`` / ``force_lateness_p99_ms``: /foot_force samples sent more than one step after the
+  step they measure (bag time - header stamp);
+* ``faults``: FAULT phases entered after the release (a stale input, an impossible one);
+* ``rejected_force``: force samples the controller rejected from its reset to the end of BUFFERING
+  (``drop_rejected_force`` on its diagnostics): such a trial missed a sample of the drop;
+* ``step_jitter_*``, ``step_rate_hz``: the bridge's own report (its last before the end).
+
+``rig_kept_pace`` is the validity bound of a realtime trial: the bridge's p99 step lateness at most
+``JITTER_BOUND_MS`` and its step rate at least ``RATE_BOUND`` of the nominal rate. A trial outside it
+measured the machine, not the loop, and is reported invalid; a late controller is never a reason.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+JITTER_BOUND_MS = 2.0        # [ms] the bridge's p99 step lateness: two steps at 1 kHz
+RATE_BOUND = 0.95            # fraction of the nominal step rate the bridge must have kept
+LATE_AFTER_STEPS = 1.5       # a sample sent later than this many steps after its stamp is late
+
+
+@dataclass
+class LoopFigures:
+    bag: str
+    timing: str = 'lockstep'
+    touchdown_time: float | None = None
+    engage_ms: float | None = None
+    engage_steps: int | None = None
+    samples: int = 0
+    late_samples: int = 0
+    force_lateness_p50_ms: float | None = None
+    force_lateness_p99_ms: float | None = None
+    faults: int = 0
+    rejected_force: int | None = None
+    step_jitter_p50_ms: float | None = None
+    step_jitter_p99_ms: float | None = None
+    step_jitter_max_ms: float | None = None
+    step_rate_hz: float | None = None
+    nominal_rate_hz: float | None = None
+    rig_kept_pace: bool = True
+    notes: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _number(text: str):
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        return None
+    return value if math.isfinite(value) else None
+
+
+def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigures:
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    from .analysis import touchdown
+    from .bag_reader import bag_custom_data, read_trial_bag
+    from .trial_metadata import decode_custom_data
+
+    path = Path(bag)
+    figures = LoopFigures(bag=str(path))
+    info = decode_custom_data(bag_custom_data(path))
+    parameters = info.get('parameters') or {}
+    sim = parameters.get('sim') or {}
+    figures.timing = str(parameters.get('timing', 'lockstep'))
+    time_step = float(sim.get('physics.time_step', time_step))
+    figures.nominal_rate_hz = float(parameters.get('realtime_factor', 1.0)) / time_step
+    td, _ = touchdown(read_trial_bag(path))
+    figures.touchdown_time = td
+    store = get_typestore(Stores.ROS2_JAZZY)
+    lateness, first_command, falling_at = [], None, None
+    phases, bridge, controller = [], None, None
+    with Reader(path) as reader:
+        wanted = [c for c in reader.connections if c.topic in (
+            '/foot_force', '/leg_velocity_controller/commands', '/leg_effort_controller/commands',
+            '/buffer_controller/phase', '/diagnostics')]
+        for connection, log_time, raw in reader.messages(connections=wanted):
+            t_log = log_time * 1e-9
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            if connection.topic == '/foot_force':
+                lateness.append(t_log - _seconds(msg.header.stamp))
+            elif connection.topic == '/buffer_controller/phase':
+                phases.append((t_log, msg.data))
+            elif connection.topic == '/diagnostics':
+                for status in msg.status:
+                    values = {kv.key: kv.value for kv in status.values}
+                    if status.name.endswith('physics') and 'step_rate' in values:
+                        bridge = values
+                    elif status.name.endswith('controller') and 'drop_rejected_force' in values:
+                        controller = values
+            elif td is not None and first_command is None and t_log >= td - 1e-9 and \
+                    any(abs(v) > 0.0 for v in msg.data):
+                first_command = t_log
+    for t, phase in phases:
+        if phase == 'FALLING' and falling_at is None:
+            falling_at = t
+    start = falling_at if falling_at is not None else (td - 0.2 if td is not None else -math.inf)
+    figures.faults = sum(1 for t, phase in phases if phase == 'FAULT' and t >= start)
+    if lateness:
+        late = np.asarray(lateness) * 1000.0
+        figures.samples = int(late.size)
+        figures.late_samples = int(np.sum(late > LATE_AFTER_STEPS * time_step * 1000.0))
+        figures.force_lateness_p50_ms = float(np.percentile(late, 50))
+        figures.force_lateness_p99_ms = float(np.percentile(late, 99))
+    if td is not None and first_command is not None:
+        figures.engage_ms = (first_command - td) * 1000.0
+        figures.engage_steps = int(round((first_command - td) / time_step))
+    elif td is not None:
+        figures.notes.append('no buffer command after the touchdown')
+    if controller is not None:
+        rejected = _number(controller.get('drop_rejected_force'))
+        figures.rejected_force = None if rejected is None else int(rejected)
+    if bridge is not None:
+        figures.step_jitter_p50_ms = _number(bridge.get('step_jitter_p50_ms'))
+        figures.step_jitter_p99_ms = _number(bridge.get('step_jitter_p99_ms'))
+        figures.step_jitter_max_ms = _number(bridge.get('step_jitter_max_ms'))
+        figures.step_rate_hz = _number(bridge.get('step_rate'))
+    if figures.timing == 'realtime':
+        if bridge is None:
+            figures.rig_kept_pace = False
+            figures.notes.append('no bridge report in the bag: pace unknown')
+        else:
+            if figures.step_jitter_p99_ms is not None and figures.step_jitter_p99_ms > JITTER_BOUND_MS:
+                figures.rig_kept_pace = False
+                figures.notes.append(f'bridge step lateness p99 {figures.step_jitter_p99_ms:.2f} ms '
+                                     f'> {JITTER_BOUND_MS:g} ms')
+            if figures.step_rate_hz is not None and figures.step_rate_hz < RATE_BOUND * figures.nominal_rate_hz:
+                figures.rig_kept_pace = False
+                figures.notes.append(f'bridge stepped at {figures.step_rate_hz:.0f} Hz < '
+                                     f'{RATE_BOUND:.0%} of {figures.nominal_rate_hz:.0f} Hz')
+    return figures
+
+
+def _cell(value, form: str = '{:.2f}') -> str:
+    return '-' if value is None else form.format(value)
+
+
+def format_loop_table(rows: list[tuple[str, LoopFigures]]) -> str:
+    """Markdown table, one row per (label, figures)."""
+    lines = ['| trial | timing | touchdown -> buffer [ms] | [steps] | late /foot_force | lateness p99 [ms] | '
+             'FAULTs | rejected | bridge jitter p50 / p99 / max [ms] | bridge rate [Hz] | valid |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
+    for label, f in rows:
+        lines.append(
+            f'| {label} | {f.timing} | {_cell(f.engage_ms, "{:.1f}")} | {_cell(f.engage_steps, "{}")} | '
+            f'{f.late_samples} of {f.samples} | {_cell(f.force_lateness_p99_ms)} | {f.faults} | '
+            f'{_cell(f.rejected_force, "{}")} | {_cell(f.step_jitter_p50_ms)} / {_cell(f.step_jitter_p99_ms)} / '
+            f'{_cell(f.step_jitter_max_ms)} | {_cell(f.step_rate_hz, "{:.0f}")} | '
+            f'{"yes" if f.rig_kept_pace else "no: " + "; ".join(f.notes)} |')
+    return '\n'.join(lines)
+
+
+ENGAGE_TARGET_MS = 2.0       # the benchmark's target: buffer engaged within 2 ms of touchdown
+
+
+def repeat_summary(rows: list[tuple[str, float | None, LoopFigures]]) -> list[dict]:
+    """Per strategy over its repeats (strategy, peak force [N], figures): median and spread of the valid ones."""
+    by_strategy: dict[str, list] = {}
+    for strategy, peak, figures in rows:
+        by_strategy.setdefault(strategy, []).append((peak, figures))
+    out = []
+    for strategy, items in by_strategy.items():
+        valid = [(p, f) for p, f in items if f.rig_kept_pace and p is not None]
+        peaks = np.array([p for p, _ in valid], float)
+        engage = np.array([f.engage_ms for _, f in valid if f.engage_ms is not None], float)
+        out.append({
+            'strategy': strategy, 'trials': len(items), 'valid': len(valid),
+            'peak_median_n': float(np.median(peaks)) if peaks.size else None,
+            'peak_min_n': float(peaks.min()) if peaks.size else None,
+            'peak_max_n': float(peaks.max()) if peaks.size else None,
+            'engage_median_ms': float(np.median(engage)) if engage.size else None,
+            'engage_max_ms': float(engage.max()) if engage.size else None,
+            'engaged_within_target': int(np.sum(engage <= ENGAGE_TARGET_MS + 1e-9)),
+            'faults': int(sum(f.faults for _, f in valid)),
+            'rejected_force': int(sum(f.rejected_force or 0 for _, f in valid)),
+        })
+    return out
+
+
+def format_repeat_table(summary: list[dict]) -> str:
+    lines = ['| strategy | valid / trials | peak median [N] | peak spread [N] | engage median / max [ms] | '
+             f'engaged <= {ENGAGE_TARGET_MS:g} ms | FAULTs | rejected samples |',
+             '|---|---|---|---|---|---|---|---|']
+    for s in summary:
+        spread = '-' if s['peak_min_n'] is None else f"{s['peak_min_n']:.1f} .. {s['peak_max_n']:.1f}"
+        lines.append(f"| {s['strategy']} | {s['valid']} / {s['trials']} | {_cell(s['peak_median_n'], '{:.1f}')} | "
+                     f"{spread} | {_cell(s['engage_median_ms'], '{:.1f}')} / {_cell(s['engage_max_ms'], '{:.1f}')} | "
+                     f"{s['engaged_within_target']} of {s['valid']} | {s['faults']} | {s['rejected_force']} |")
+    return '\n'.join(lines)
+
+
+def append_loop_section(report_path: str, rows: list[tuple[str, LoopFigures]], repeats: list[dict] | None = None
+                        ) -> None:
+    lines = ['', '## Loop timing', '', 'How the loop kept up (`leg_drop_trials.loop_timing`: bag times are the '
+             'step during which a message was sent; a realtime trial is valid while the bridge kept pace: '
+             f'p99 step lateness <= {JITTER_BOUND_MS:g} ms and >= {RATE_BOUND:.0%} of its step rate).', '',
+             format_loop_table(rows), '']
+    if repeats:
+        lines += ['## Repeats (valid trials)', '', format_repeat_table(repeats), '']
+    with open(report_path, 'a', encoding='utf-8') as stream:
+        stream.write('\n'.join(lines))
