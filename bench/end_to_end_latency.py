@@ -109,7 +109,8 @@ def run_nodes(names: list[str], executor_kind: str) -> None:
 def make_echo():
     """Voltage in -> Float64MultiArray out, no work: what two hops of rclpy + DDS cost by themselves."""
     from rclpy.node import Node
-    from std_msgs.msg import Float64, Float64MultiArray
+    from geometry_msgs.msg import Vector3Stamped
+    from std_msgs.msg import Float64MultiArray
 
     from leg_common.qos import stream_qos
     node = Node('echo')
@@ -117,9 +118,9 @@ def make_echo():
     out = Float64MultiArray()
 
     def on_voltage(message):
-        out.data = [0.0, 0.0, GAIN * message.data + OFFSET]     # tagged like the controller's
+        out.data = [0.0, 0.0, GAIN * message.vector.z + OFFSET]     # tagged like the controller's
         publisher.publish(out)
-    node.create_subscription(Float64, '/foot_load_cell/voltage', on_voltage, stream_qos())
+    node.create_subscription(Vector3Stamped, '/foot_load_cell/voltage', on_voltage, stream_qos())
     return node
 
 
@@ -130,7 +131,8 @@ def run_bridge(seconds: float, sensor_data: bool, out_path: str, inline: list[st
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from std_msgs.msg import Float64, Float64MultiArray
+    from geometry_msgs.msg import Vector3Stamped
+    from std_msgs.msg import Float64MultiArray
 
     from leg_common.qos import stream_qos
     from leg_common.testing import wait_until
@@ -138,7 +140,7 @@ def run_bridge(seconds: float, sensor_data: bool, out_path: str, inline: list[st
     rclpy.init(args=sys.argv)
     sys.setswitchinterval(0.0001)         # as the bridge does: hand the GIL to the pacer quickly
     node = rclpy.create_node('latency_bridge')
-    publisher = node.create_publisher(Float64, '/foot_load_cell/voltage', stream_qos(sensor_data))
+    publisher = node.create_publisher(Vector3Stamped, '/foot_load_cell/voltage', stream_qos(sensor_data))
     received_at: list[int] = []
     received_tag: list[float] = []
 
@@ -160,7 +162,7 @@ def run_bridge(seconds: float, sensor_data: bool, out_path: str, inline: list[st
     done = threading.Event()
 
     def pace():
-        message = Float64()
+        message = Vector3Stamped()
         period = int(1e9 / RATE)
         start = time.perf_counter_ns() + 500_000_000
         for k in range(count):
@@ -170,7 +172,8 @@ def run_bridge(seconds: float, sensor_data: bool, out_path: str, inline: list[st
                 time.sleep((remaining - 200_000) / 1e9)
             while time.perf_counter_ns() < target:
                 pass
-            message.data = voltage_of(k)
+            message.vector.z = voltage_of(k)
+            message.header.stamp.sec, message.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
             sent[k] = time.perf_counter_ns()
             publisher.publish(message)
         time.sleep(1.0)
@@ -217,7 +220,7 @@ def busy_loops(n: int):
 
 def measure(label: str, work: str, seconds: float, domain: int, *, sensor_data=False, executor='single',
             layout='separate', netns: Namespaces | None = None, load=0, echo=False, params=()) -> dict:
-    from leg_common.testing import NodeProcess, clean_shared_memory, ros_env
+    from leg_common.processes import NodeProcess, clean_shared_memory, ros_env
 
     env = ros_env(domain, os.path.join(work, 'ros'))
     ros_args = ['--ros-args', '-p', f'sensor_data_qos:={str(sensor_data).lower()}']
@@ -313,11 +316,11 @@ def serialisation_costs() -> dict:
 def node_work_costs() -> dict:
     """The driver's and the controller's own per-sample work, in this process (no DDS)."""
     from leg_common.config import load_config
-    from leg_common.leg_config import LegConfig
+    from leg_common.leg_config import leg_config
     from force_sensor_driver.calibration import LinearCalibration
     from force_sensor_driver.sensor_core import ForceSensorCore
-    from leg_buffer_control.controller import BufferController, ControllerConfig
-    from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME
+    from leg_buffer_control.controller import BufferController
+    from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
     core = ForceSensorCore(LinearCalibration(67.3999, 4.0161), -0.5, 45.0)
     n = 20000
     t0 = time.perf_counter()
@@ -325,7 +328,7 @@ def node_work_costs() -> dict:
         core.process(1.0 + k * 1e-6)
     t1 = time.perf_counter()
     p = load_config(BUFFER_CONTROLLER_PARAMS, NODE_NAME, CONFIG_FILES)
-    controller = BufferController(LegConfig.from_params(p), ControllerConfig.from_params(p))
+    controller = BufferController(leg_config(p), controller_config(p))
     for k in range(n):
         controller.on_joint_state(k * 1e-3, (-0.52, 1.05), (0.0, 0.0), (0.0, 0.0))
     t2 = time.perf_counter()

@@ -28,10 +28,11 @@ import rclpy  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402
 
 from leg_common.qos import stream_qos  # noqa: E402
-from leg_common.testing import NodeProcess, next_domain_id, ros_env, wait_until  # noqa: E402
+from leg_common.processes import NodeProcess, ros_env  # noqa: E402
+from leg_common.testing import next_domain_id, wait_until  # noqa: E402
 
 GAIN, OFFSET = 67.3999, 4.0161
 STEP_V = 1e-4
@@ -41,7 +42,8 @@ def sender(rate: float, count: int, sensor_data: bool, out_path: str) -> None:
     """Child process: wait for the driver, then publish ``count`` paced samples; save send times."""
     rclpy.init()
     node = Node('latency_sender')
-    publisher = node.create_publisher(Float64, '/foot_load_cell/voltage', stream_qos(sensor_data))
+    publisher = node.create_publisher(Vector3Stamped, '/foot_load_cell/voltage', stream_qos(sensor_data))
+    message = Vector3Stamped()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     # Start only when the driver listens and the receiver's /foot_force subscription is in the graph.
@@ -59,7 +61,9 @@ def sender(rate: float, count: int, sensor_data: bool, out_path: str) -> None:
         while time.perf_counter_ns() < target:
             pass
         sent[k] = time.perf_counter_ns()
-        publisher.publish(Float64(data=(k + 1) * STEP_V))
+        message.header.stamp.sec, message.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+        message.vector.z = (k + 1) * STEP_V
+        publisher.publish(message)
     np.save(out_path, sent)
     time.sleep(0.5)
     node.destroy_node()

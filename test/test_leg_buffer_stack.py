@@ -8,7 +8,6 @@ commands the controller core gave while the trace was recorded.
 """
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest

@@ -8,7 +8,6 @@ never share one (under ``use_sim_time`` the node clock follows /clock, which may
 """
 from __future__ import annotations
 
-import struct
 import time
 from typing import Callable
 
@@ -17,6 +16,7 @@ from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
@@ -27,38 +27,15 @@ from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
 
-from .calibration import LinearCalibration
-from .can_adc import DATA_TYPES, MAX_EXTENDED_ID, MAX_STANDARD_ID, AdcFrameFormat
+from .can_adc import AdcFrameFormat
 from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
-from .sensor_core import ForceSensorCore
+from .sensor_core import make_sensor_core
 
 TARE_TIMEOUT_MARGIN = 2.0   # s beyond input_timeout * tare_samples before a tare gives up
 
 
-def make_core(p: dict) -> ForceSensorCore:
-    """The sensor core from validated parameters (shared with the in-process trial path)."""
-    if not p['adc.min_voltage'] < p['adc.max_voltage']:
-        raise ParameterValidationError(
-            f"parameter 'adc.min_voltage' = {p['adc.min_voltage']} is invalid "
-            f"(allowed: below adc.max_voltage = {p['adc.max_voltage']})")
-    return ForceSensorCore(LinearCalibration(p['calibration.gain'], p['calibration.offset']),
-                           p['adc.min_voltage'], p['adc.max_voltage'], p.get('zero_offset', 0.0))
-
-
 def make_frame_format(p: dict) -> AdcFrameFormat:
-    """The ADC frame layout; each inconsistency is reported against the parameter that causes it."""
-    if p['can.scale'] == 0.0:
-        raise ParameterValidationError("parameter 'can.scale' = 0.0 is invalid (allowed: non-zero)")
-    limit = MAX_EXTENDED_ID if p['can.extended_id'] else MAX_STANDARD_ID
-    if p['can.frame_id'] > limit:
-        raise ParameterValidationError(
-            f"parameter 'can.frame_id' = 0x{p['can.frame_id']:X} is invalid (allowed: 0..0x{limit:X} "
-            f"for {'extended' if p['can.extended_id'] else 'standard 11-bit'} ids; see can.extended_id)")
-    size = struct.calcsize(DATA_TYPES[p['can.data_type']])
-    if p['can.byte_offset'] > 8 - size:
-        raise ParameterValidationError(
-            f"parameter 'can.byte_offset' = {p['can.byte_offset']} is invalid (allowed: 0..{8 - size} "
-            f"for a {p['can.data_type']} sample in 8 data bytes)")
+    """The ADC frame layout (its consistency rules are in the parameter spec)."""
     return AdcFrameFormat(p['can.frame_id'], p['can.extended_id'], p['can.byte_offset'],
                           p['can.data_type'], p['can.byte_order'], p['can.scale'], p['can.voltage_offset'])
 
@@ -70,9 +47,10 @@ def stamp_from_ns(nanoseconds: int) -> Time:
 class ForceSensorDriver(Node):
     def __init__(self, **node_options):
         super().__init__(NODE_NAME, **node_options)
-        self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES)
-        self.core = make_core(p)
-        frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
+        self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES,
+                                             on_change=self._on_parameters_set)
+        self.core = make_sensor_core(p)
+        frame_format = make_frame_format(p)
         self._message = WrenchStamped()
         self._message.header.frame_id = p['frame_id']
         self._unstamped = 0      # samples with a zero stamp (the controller then uses its own clock)
@@ -88,8 +66,8 @@ class ForceSensorDriver(Node):
         self.can_guard = None
         self.voltage_subscription = None
         if p['source'] == 'topic':
-            self.voltage_subscription = self.create_subscription(Vector3Stamped, p['voltage_topic'], self._on_voltage_message,
-                                     stream_qos(p['sensor_data_qos']))
+            self.voltage_subscription = self.create_subscription(
+                Vector3Stamped, p['voltage_topic'], self._on_voltage_message, stream_qos(p['sensor_data_qos']))
         else:
             self._can_source = self._open_can(p, frame_format)
         # The tare service awaits samples from the voltage callback: it must not sit in the default
@@ -100,6 +78,11 @@ class ForceSensorDriver(Node):
         self.get_logger().info(
             f"source={p['source']} F = {self.core.calibration.gain:.4f} V + "
             f"{self.core.calibration.offset:.4f} N, publishing {p['force_topic']}")
+
+    def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
+        # Samples are independent: a new line, range or offset applies from the next one. A tare
+        # in progress keeps averaging raw forces, which the zero offset does not touch.
+        self.core.reconfigure(values)
 
     def _open_can(self, p: dict, frame_format: AdcFrameFormat):
         import can
@@ -169,6 +152,8 @@ class ForceSensorDriver(Node):
         else:
             response.success = True
             response.message = f'zero offset {result.zero_offset:.4f} N (mean of {result.samples} samples)'
+            # The parameter follows, so a later run-time set of the calibration keeps the tare.
+            self.set_parameters([Parameter('zero_offset', Parameter.Type.DOUBLE, result.zero_offset)])
             self.get_logger().info(response.message)
         return response
 

@@ -1,9 +1,12 @@
-"""Parameters of the trial_recorder node (values in config/trial_recorder.yaml), without rclpy."""
+"""Parameters of the trial_recorder node (values in config/trial_recorder.yaml), without rclpy.
+
+All read-only: the bag's name, topics and metadata are fixed when the recording starts.
+"""
 from __future__ import annotations
 
-from leg_common.param_spec import ParamSpec
+from leg_common.param_spec import ParameterSet, ParamSpec
 
-RECORDER_PARAMS: tuple[ParamSpec, ...] = (
+RECORDER_PARAMS = ParameterSet((
     ParamSpec('topics', 'string_array',
               "topics to record: '/topic' (type from the contract or the graph) or '/topic pkg/msg/Type'"),
     ParamSpec('output_dir', 'string', 'folder that receives one bag folder per trial'),
@@ -24,4 +27,4 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('diagnostics_period', 'double', 'diagnostics publish period', 0.1, 60.0, unit='s'),
     ParamSpec('realtime_priority', 'integer', 'SCHED_FIFO priority of every recorder thread (0 = normal; '
               'realtime trials: below the loop, above the rest of the machine)', 0, 98),
-)
+))

@@ -132,7 +132,6 @@ class TrialRecorder(Node):
                 self.get_logger().warning(f"realtime_priority {p['realtime_priority']} not applied: {problem}")
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
 
-    # --- stopping ------------------------------------------------------------------------------
     # --- subscriptions -------------------------------------------------------------------------
     def _discover(self) -> None:
         for topic, type_name in self._wanted.items():

@@ -1,0 +1,32 @@
+"""drop_trial --timing realtime: the physics on the wall clock, the loop (leg_buffer_stack) keeping up
+as it can. Functional, not a timing test (the strict figures are bench/drop_trial_realtime.py's): the
+buffer engaged after the touchdown and the cubic's peak is below 0.6 x the unbuffered one; the report
+carries the loop figures of every trial."""
+from __future__ import annotations
+
+import json
+import subprocess
+
+
+def test_realtime_trial_buffers_the_landing(tmp_path):
+    from leg_common.processes import clean_shared_memory, ros_env
+    from leg_common.testing import next_domain_id
+
+    domain = next_domain_id()
+    env = ros_env(domain, tmp_path / 'ros_log')
+    result = subprocess.run(
+        ['drop_trial', '--strategies', 'none,velocity_planning', '--timing', 'realtime', '--loop', 'stack',
+         '--domain-base', str(domain), '--output', str(tmp_path)], env=env, capture_output=True, text=True,
+        timeout=400)
+    clean_shared_memory()
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    run, = tmp_path.glob('*_drop_trial')
+    summary = json.loads((run / 'summary.json').read_text())
+    peaks = {t['strategy']: t['peak_force'] for t in summary['trials']}
+    loop = {entry['trial'].split()[0]: entry for entry in summary['loop']}
+    assert all(entry['timing'] == 'realtime' for entry in loop.values())
+    cubic = loop['velocity_planning']
+    assert cubic['engage_ms'] is not None and cubic['engage_ms'] >= 0.0, cubic
+    assert peaks['velocity_planning'] < 0.6 * peaks['none'], (peaks, cubic)
+    report = (run / 'report.md').read_text()
+    assert '## Loop timing' in report and 'touchdown -> buffer' in report
