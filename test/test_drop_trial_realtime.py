@@ -1,7 +1,9 @@
 """drop_trial --timing realtime: the physics on the wall clock, the loop (leg_buffer_stack) keeping up
 as it can. Functional, not a timing test (the strict figures are bench/drop_trial_realtime.py's): the
 buffer engaged after the touchdown and the cubic's peak is below 0.6 x the unbuffered one; the report
-carries the loop figures of every trial."""
+carries the loop figures of every trial. The wall clock paces the physics at a quarter of real time
+(``realtime_factor: 0.25``): CI machines are shared, and this test checks the realtime path (no lockstep,
+the physics never waits for the loop), not the machine's speed."""
 from __future__ import annotations
 
 import json
@@ -14,9 +16,11 @@ def test_realtime_trial_buffers_the_landing(tmp_path):
 
     domain = next_domain_id()
     env = ros_env(domain, tmp_path / 'ros_log')
+    params = tmp_path / 'quarter_speed.yaml'
+    params.write_text('leg_sim_bridge:\n  ros__parameters:\n    realtime_factor: 0.25\n')
     result = subprocess.run(
         ['drop_trial', '--strategies', 'none,velocity_planning', '--timing', 'realtime', '--loop', 'stack',
-         '--domain-base', str(domain), '--output', str(tmp_path)], env=env, capture_output=True, text=True,
+         '--domain-base', str(domain), '--output', str(tmp_path), '--params-file', str(params)], env=env, capture_output=True, text=True,
         timeout=400)
     clean_shared_memory()
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]

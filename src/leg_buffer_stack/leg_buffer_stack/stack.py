@@ -130,8 +130,10 @@ class LegBufferStack:
     def spin(self, executor) -> None:
         from rclpy._rclpy_pybind11 import WaitSet
 
+        from contextlib import ExitStack
+
         from leg_common import cdr_view
-        from leg_common.take import take_pending
+        from leg_common.take import kept_from_executor, take_pending
 
         subscriptions, guards = self.hot_entities()
         decoders = []
@@ -144,6 +146,11 @@ class LegBufferStack:
         handles = [s.handle for s in subscriptions] + [g.handle for g in guards]
         for handle in handles:          # held for the loop's life: nothing is destroyed under the wait
             handle.__enter__()
+        hidden = ExitStack()
+        for node in self.nodes:
+            hidden.enter_context(kept_from_executor(
+                node, [s for s in subscriptions if s in node._subscriptions],
+                [g for g in guards if g in node._guards]))
         try:
             next_turn = 0.0
             timeout = int(HOT_WAIT * 1e9)
@@ -171,6 +178,7 @@ class LegBufferStack:
                     next_turn = now + SERVICE_PERIOD
                     executor.spin_once(timeout_sec=0.0)
         finally:
+            hidden.close()
             for handle in handles:
                 handle.__exit__(None, None, None)
 

@@ -1,7 +1,23 @@
 """Take what DDS already holds for a subscription, outside the executor (rclpy)."""
 from __future__ import annotations
 
+from contextlib import contextmanager
 from typing import Iterator
+
+
+@contextmanager
+def kept_from_executor(node, subscriptions=(), guards=()):
+    """Hide these entities of ``node`` from any executor for the block (their owner takes them itself:
+    a hot loop). An executor turn serves one ready entity; a 1 kHz subscription left in its view would
+    take every turn, and services would starve. Restored (so ``destroy_node`` destroys them) on exit."""
+    hidden = [(node._subscriptions, s) for s in subscriptions] + [(node._guards, g) for g in guards]
+    for entities, entity in hidden:
+        entities.remove(entity)
+    try:
+        yield
+    finally:
+        for entities, entity in hidden:
+            entities.append(entity)
 
 
 def take_pending(subscription, raw: bool = False) -> Iterator[tuple]:

@@ -349,7 +349,9 @@ class TrialSupervisor:
         problems = []
         for topic, owner in self.expected_publishers.items():
             names = sorted(i.node_name for i in self._node.get_publishers_info_by_topic(topic))
-            if names != [owner]:
+            # None (yet) is not a stranger: on a loaded machine a realtime bridge's discovery data can
+            # lag the graph; a node that died is caught by _check_alive.
+            if names and names != [owner]:
                 problems.append(f'{topic}: publishers {names or "none"}, expected [{owner!r}]')
         if problems:
             raise self._failed(StrangerOnDomain(

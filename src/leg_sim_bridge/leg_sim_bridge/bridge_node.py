@@ -356,8 +356,12 @@ class LegSimBridge(Node):
         if self.mode == LOCKSTEP:
             executor.spin()
             return
-        from leg_common.take import take_pending
+        from leg_common.take import kept_from_executor, take_pending
 
+        with kept_from_executor(self, [s for _, s in self._command_subscriptions]):
+            self._pace_realtime(executor, take_pending)
+
+    def _pace_realtime(self, executor, take_pending) -> None:
         self._pacer.start(time.monotonic())
         next_turn = 0.0
         while self.context.ok() and self._running:
