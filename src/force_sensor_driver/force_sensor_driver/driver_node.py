@@ -22,6 +22,7 @@ from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, Freshness, RateMeter, StatusReport
+from leg_common.interfaces import FOOT_FORCE, VOLTAGE
 from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
@@ -29,7 +30,7 @@ from leg_common.ros_params import declare_parameters
 
 from .can_adc import AdcFrameFormat
 from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
-from .sensor_core import make_sensor_core
+from .sensor_core import CalibratedRange, make_sensor_core
 
 TARE_TIMEOUT_MARGIN = 2.0   # s beyond input_timeout * tare_samples before a tare gives up
 
@@ -50,13 +51,18 @@ class ForceSensorDriver(Node):
         self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES,
                                              on_change=self._on_parameters_set)
         self.core = make_sensor_core(p)
-        frame_format = make_frame_format(p)
+        try:
+            self._calibrated = CalibratedRange(p['calibration.range_min'], p['calibration.range_max'])
+        except ValueError as error:
+            raise ParameterValidationError(f"parameter 'calibration.range_min': {error}") from None
+        frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
         self._message = WrenchStamped()
         self._message.header.frame_id = p['frame_id']
         self._unstamped = 0      # samples with a zero stamp (the controller then uses its own clock)
         # Called with each /foot_force before it is published (leg_buffer_stack: the controller in-process).
         self.force_sink: Callable[[WrenchStamped], None] | None = None
-        self._publisher = self.create_publisher(WrenchStamped, p['force_topic'],
+        # Names from the interface table: relative, remappable (-r foot_force:=...).
+        self._publisher = self.create_publisher(WrenchStamped, FOOT_FORCE.node_name(NODE_NAME),
                                                 stream_qos(p['sensor_data_qos']))
         self._rate = RateMeter(window=1.0)
         self._freshness = Freshness(p['input_timeout'])
@@ -67,7 +73,8 @@ class ForceSensorDriver(Node):
         self.voltage_subscription = None
         if p['source'] == 'topic':
             self.voltage_subscription = self.create_subscription(
-                Vector3Stamped, p['voltage_topic'], self._on_voltage_message, stream_qos(p['sensor_data_qos']))
+                Vector3Stamped, VOLTAGE.node_name(NODE_NAME), self._on_voltage_message,
+                stream_qos(p['sensor_data_qos']))
         else:
             self._can_source = self._open_can(p, frame_format)
         # The tare service awaits samples from the voltage callback: it must not sit in the default
@@ -77,7 +84,7 @@ class ForceSensorDriver(Node):
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
         self.get_logger().info(
             f"source={p['source']} F = {self.core.calibration.gain:.4f} V + "
-            f"{self.core.calibration.offset:.4f} N, publishing {p['force_topic']}")
+            f"{self.core.calibration.offset:.4f} N, publishing {self._publisher.topic_name}")
 
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
         # Samples are independent: a new line, range or offset applies from the next one. A tare
@@ -124,6 +131,7 @@ class ForceSensorDriver(Node):
         if self.force_sink is not None:
             self.force_sink(message)
         self._publisher.publish(message)
+        self._calibrated.check(reading.force)
         if self._tare_future is not None and self.core.tare_result is not None:
             self._tare_future.set_result(self.core.tare_result)
 
@@ -163,7 +171,10 @@ class ForceSensorDriver(Node):
         values = {'input_rate_hz': self._rate.rate(now), 'samples': self._rate.total,
                   'rejected_non_finite': self.core.rejected, 'saturated': self.core.saturated,
                   'zero_offset_n': self.core.zero_offset, 'source': self.params['source'],
-                  'unstamped_samples': self._unstamped}
+                  'unstamped_samples': self._unstamped,
+                  'calibrated_range_n': f'{self._calibrated.range_min:g}..{self._calibrated.range_max:g}',
+                  'beyond_calibrated_range': self._calibrated.beyond,
+                  'largest_force_n': -1.0 if self._calibrated.largest is None else self._calibrated.largest}
         if self._can_source is not None:
             values.update(bus_errors=self._can_source.bus_errors,
                           malformed_frames=self._can_source.malformed_frames)
@@ -174,6 +185,8 @@ class ForceSensorDriver(Node):
             message = 'no load-cell input' if age is None else f'no load-cell input for {age:.3f} s'
         elif self.core.rejected or self.core.saturated:
             level, message = WARN, f'{self.core.rejected} rejected, {self.core.saturated} saturated samples'
+        elif self._calibrated.beyond:
+            level, message = WARN, self._calibrated.warning()
         else:
             level, message = OK, 'ok'
         return [StatusReport('load cell', level, message, values)]

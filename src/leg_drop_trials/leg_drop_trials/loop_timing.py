@@ -15,7 +15,8 @@ In a realtime trial the physics does not wait, so the result depends on how fast
 
 ``rig_kept_pace`` is the validity bound of a realtime trial: the bridge's p99 step lateness at most
 ``JITTER_BOUND_MS`` and its step rate at least ``RATE_BOUND`` of the nominal rate. A trial outside it
-measured the machine, not the loop, and is reported invalid; a late controller is never a reason.
+measured the machine, not the loop, and is reported invalid; a late controller is never a reason. In
+lockstep the buffer must engage on the touchdown step itself: later means commands were in flight.
 """
 from __future__ import annotations
 
@@ -134,6 +135,11 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigure
         figures.step_jitter_p99_ms = _number(bridge.get('step_jitter_p99_ms'))
         figures.step_jitter_max_ms = _number(bridge.get('step_jitter_max_ms'))
         figures.step_rate_hz = _number(bridge.get('step_rate'))
+    if figures.timing == 'lockstep' and figures.engage_steps:
+        # Lockstep answers every sample before the next step: a buffer engaged steps after the touchdown
+        # means commands were still in flight from free-running (each applied that many steps late).
+        figures.rig_kept_pace = False
+        figures.notes.append(f'lockstep commands applied {figures.engage_steps} steps late')
     if figures.timing == 'realtime':
         if bridge is None:
             figures.rig_kept_pace = False

@@ -22,6 +22,7 @@ from std_msgs.msg import String
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
+from leg_common.interfaces import CLOCK, TRIAL_METADATA, TRIAL_RECORDER
 from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import LATCHED_QOS
@@ -35,7 +36,7 @@ from .cdr import stamp_ns
 from .clock_map import SimClockMap
 from .naming import TrialExistsError, new_trial_path, refuse_existing
 from .parameters import RECORDER_PARAMS
-from .topics import METADATA_TOPIC, METADATA_TYPE, parse_topic_entry
+from .topics import METADATA_TOPIC, METADATA_TYPE, parse_topic_entries
 from .trial_metadata import load_metadata_file, trial_custom_data
 
 
@@ -63,10 +64,10 @@ def to_bag_qos(profile) -> Qos:
 
 class TrialRecorder(Node):
     def __init__(self):
-        super().__init__('trial_recorder')
+        super().__init__(TRIAL_RECORDER)
         p = declare_parameters(self, RECORDER_PARAMS, config_files=('trial_recorder.yaml',))
         try:
-            self._wanted = dict(parse_topic_entry(entry) for entry in p['topics'])
+            self._wanted = parse_topic_entries(p['topics'])
         except ValueError as error:
             raise ParameterValidationError(f"parameter 'topics': {error}") from error
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -95,7 +96,10 @@ class TrialRecorder(Node):
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self._store = typestore_with([t for t in self._wanted.values() if t] + [METADATA_TYPE],
                                      _share_dirs())
-        self.bag = TrialBag(path, self._custom, typestore=self._store)
+        try:
+            self.bag = TrialBag(path, self._custom, typestore=self._store)
+        except OSError as error:
+            raise ParameterValidationError(f"parameter 'bag_path' = {path!r}: {error.strerror}") from error
         self._recorded_subs: dict[str, object] = {}
         self._clock_map = SimClockMap()
         self._pending: list[tuple[int, str, bytes]] = []
@@ -107,13 +111,14 @@ class TrialRecorder(Node):
         self._errors = 0
         self._closed = False
         self._draining = False
-        if self._sim_time and '/clock' not in self._wanted:
+        if self._sim_time and CLOCK.name not in self._wanted:
             self._wanted_clock_only = True
-            self._wanted['/clock'] = 'rosgraph_msgs/msg/Clock'
+            self._wanted[CLOCK.name] = CLOCK.type
         else:
             self._wanted_clock_only = False
 
-        self._metadata_publisher = self.create_publisher(String, METADATA_TOPIC, LATCHED_QOS)
+        self._metadata_publisher = self.create_publisher(
+            String, TRIAL_METADATA.node_name(TRIAL_RECORDER), LATCHED_QOS)
         self._metadata_publisher.publish(String(data=json.dumps(self._custom, sort_keys=True)))
         self._discover()
         # Discovery and checkpoints on the steady clock: under use_sim_time a ROS-time timer would not
@@ -160,7 +165,7 @@ class TrialRecorder(Node):
                              else ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                              else DurabilityPolicy.VOLATILE)
-            record = not (topic == '/clock' and self._wanted_clock_only)
+            record = not (topic == CLOCK.name and self._wanted_clock_only)
             if record:
                 self.bag.add_topic(topic, type_name, [to_bag_qos(pub.qos_profile) for pub in publishers])
             self._recorded_subs[topic] = self.create_subscription(
@@ -195,7 +200,7 @@ class TrialRecorder(Node):
         # a sim trial), so a message maps to the /clock last published before it was sent. In lockstep
         # that is exactly its step, however late the recorder takes it.
         sent = int(info.get('source_timestamp') or 0) or received
-        if topic == '/clock':
+        if topic == CLOCK.name:
             sim = stamp_ns(data)
             if sim is not None:
                 self._clock_map.add(sent, sim)
@@ -210,6 +215,8 @@ class TrialRecorder(Node):
             self._first_log_time = log_time
         try:
             self.bag.write(topic, log_time, data)
+        except OSError as error:
+            self._stop_recording(error)
         except Exception as error:  # noqa: BLE001 - one bad message must not end the recording
             self._errors += 1
             self.get_logger().error(f'dropped a message on {topic}: {error}')
@@ -240,10 +247,25 @@ class TrialRecorder(Node):
             self._take_clock()
             if time.time_ns() - self._last_clock_received > self._clock_stopped_after_ns:
                 self._write_mapped(force=True)
-        self.bag.checkpoint()
+        try:
+            self.bag.checkpoint()
+        except OSError as error:
+            self._stop_recording(error)
+
+    def _stop_recording(self, error: OSError) -> None:
+        """The disk is full (or failing): close the bag with what it has and say so (ERROR), once."""
+        if self.bag.stopped_early is not None:
+            return
+        self._errors += 1
+        try:
+            self.bag.stop_early(error)
+            outcome = f'bag closed with the {self.bag.received} messages written'
+        except OSError as again:
+            outcome = f'the bag could not be closed ({again.strerror}): trial_bag_recover salvages it'
+        self.get_logger().error(f'{error.strerror or error} writing {self.bag.path}: recording stopped, {outcome}')
 
     def _take_clock(self) -> None:
-        subscription = self._recorded_subs.get('/clock')
+        subscription = self._recorded_subs.get(CLOCK.name)
         if subscription is None:
             return
         for data, info in take_pending(subscription, raw=True):
@@ -255,6 +277,8 @@ class TrialRecorder(Node):
         level = ERROR if self._errors else (WARN if missing else OK)
         message = 'recording' if level == OK else (
             f'{self._errors} errors' if self._errors else f'no publisher yet on {", ".join(missing)}')
+        if self.bag.stopped_early is not None:
+            message = f'recording stopped: {self.bag.stopped_early}'
         return [StatusReport('bag', level, message, {
             'path': str(self.bag.path), 'messages': self.bag.received,
             'rate': self._rate.rate(time.monotonic()), 'subscribed': len(subscribed),
@@ -276,17 +300,33 @@ class TrialRecorder(Node):
             return
         drained = self._drain()
         self._write_mapped(force=True)
-        try:
-            self.bag.add_topic(METADATA_TOPIC, METADATA_TYPE, [to_bag_qos(LATCHED_QOS)])
-            metadata = self.bag.serialize(
-                self._store.types[METADATA_TYPE](data=json.dumps(self._custom, sort_keys=True)),
-                METADATA_TYPE)
-            self.bag.write(METADATA_TOPIC, self._first_log_time or 0, metadata)
-        finally:
-            self.bag.close()
+        if self.bag.closed:          # stopped early (disk full): nothing more can go in
             self._closed = True
-        print(f'[trial_recorder] closed {self.bag.path}: {self.bag.received} messages '
-              f'({drained} drained at shutdown)', flush=True)
+            _say(f'[trial_recorder] {self.bag.path}: recording had stopped early '
+                 f'({self.bag.stopped_early}); {self.bag.received} messages in the bag')
+            return
+        try:
+            try:
+                self.bag.add_topic(METADATA_TOPIC, METADATA_TYPE, [to_bag_qos(LATCHED_QOS)])
+                metadata = self.bag.serialize(
+                    self._store.types[METADATA_TYPE](data=json.dumps(self._custom, sort_keys=True)),
+                    METADATA_TYPE)
+                self.bag.write(METADATA_TOPIC, self._first_log_time or 0, metadata)
+            finally:
+                self.bag.close()
+        except OSError as error:
+            self._stop_recording(error)
+        self._closed = True
+        _say(f'[trial_recorder] closed {self.bag.path}: {self.bag.received} messages '
+             f'({drained} drained at shutdown)')
+
+
+def _say(line: str) -> None:
+    """A last line to the log, which may sit on the disk that just filled up."""
+    try:
+        print(line, flush=True)
+    except OSError:
+        pass
 
 
 def _share_dirs() -> list[str]:

@@ -46,4 +46,4 @@ def main(argv: list[str] | None = None) -> None:
     print(format_loop_table(rows), flush=True)
     repeats = repeat_summary([(m.strategy, m.peak_force, f) for m, f in zip(metrics, figures)])
     append_loop_section(paths['report'], rows, repeats)
-    print(f'report: {paths["report"]}\nsummary: {paths["summary"]}', flush=True)
+    print(f'report: {paths["report"]}\ntrials: {paths["trials_csv"]}\nsummary: {paths["summary"]}', flush=True)
