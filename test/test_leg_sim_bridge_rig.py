@@ -1,4 +1,7 @@
-"""The drop rig core (no ROS): physics, Eq. 1 geometry, sensors, determinism, configuration."""
+"""The drop rig core (no ROS): physics, Eq. 1 geometry, sensors, determinism, configuration.
+
+With PyBullet's ideal velocity motor (actuator.model: ideal), whose exact tracking these mechanics tests
+rely on; the datasheet actuator, terrains and delay are tested in test_leg_sim_bridge_realism.py."""
 from __future__ import annotations
 
 import math
@@ -14,11 +17,12 @@ from leg_sim_bridge.sim_config import load_rig_config
 from leg_sim_bridge.urdf import box_inertia
 
 HOLD = np.zeros(2)
+IDEAL = {'actuator.model': 'ideal'}
 
 
 @pytest.fixture(scope='module')
 def rig():
-    with DropRig.from_config() as rig:
+    with DropRig.from_config(overrides=IDEAL) as rig:
         yield rig
 
 
@@ -144,7 +148,7 @@ def test_same_trial_twice_is_identical(rig):
     for _ in range(50):                                # unrelated motion in between
         rig.step('effort', np.array([5.0, -3.0]))
     second = trial(rig)
-    with DropRig.from_config() as fresh:
+    with DropRig.from_config(overrides=IDEAL) as fresh:
         third = trial(fresh)
     assert np.array_equal(first, second)
     assert np.array_equal(first, third)
@@ -172,7 +176,7 @@ def test_velocity_and_effort_commands_drive_the_joints(rig):
 
 
 def test_load_cell_saturates_at_the_adc_range():
-    with DropRig.from_config(overrides={'adc.max_voltage': 5.0}) as small_range:
+    with DropRig.from_config(overrides={**IDEAL, 'adc.max_voltage': 5.0}) as small_range:
         samples = fall_until_contact(small_range)
         for _ in range(100):
             samples.append(small_range.step('velocity', HOLD))
@@ -213,7 +217,7 @@ def test_bad_config_names_the_key(tmp_path):
 def test_substeps_resolve_the_same_contact():
     peaks = {}
     for substeps in (1, 4):
-        with DropRig.from_config(overrides={'physics.substeps': substeps}) as r:
+        with DropRig.from_config(overrides={**IDEAL, 'physics.substeps': substeps}) as r:
             sample = r.reset()
             for _ in range(1000):
                 sample = r.step('velocity', HOLD)
@@ -229,7 +233,7 @@ def test_render_strip_headless(tmp_path):
     import matplotlib.image as mpimg
 
     from leg_sim_bridge.render import render_strip, snapshot
-    with DropRig.from_config() as r:
+    with DropRig.from_config(overrides=IDEAL) as r:
         image = snapshot(r, 64, 48)
         assert image.shape == (48, 64, 3) and image.std() > 5      # something drawn, not blank
         shown = render_strip(r, tmp_path / 'strip.png', frames=4, duration=0.2, size=64)
@@ -250,7 +254,7 @@ def test_contact_force_rises_from_zero_at_touchdown_with_the_default_pad(rig):
 
 
 def test_kelvin_voigt_pad_stays_available_and_jumps_at_first_contact():
-    with DropRig.from_config(overrides={'contact.model': 'kelvin_voigt'}) as r:
+    with DropRig.from_config(overrides={**IDEAL, 'contact.model': 'kelvin_voigt'}) as r:
         sample = r.reset()
         for _ in range(500):
             sample = r.step('velocity', HOLD)
