@@ -27,7 +27,7 @@ from leg_common.leg_model import LegModel
 from .command_delay import CommandDelay
 from .foot_contact import NO_CONTACT, ContactForce, HuntCrossleyFoot
 from .load_cell import LoadCellModel
-from .quiet_bullet import BulletClient, connect, pybullet
+from .quiet_bullet import connect, pybullet
 from .sim_config import SimConfig, load_rig_config
 from .urdf import RAIL_JOINT, build_urdf
 
