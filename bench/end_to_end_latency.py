@@ -107,7 +107,8 @@ def run_nodes(names: list[str], executor_kind: str) -> None:
 def make_echo():
     """Voltage in -> Float64MultiArray out, no work: what two hops of rclpy + DDS cost by themselves."""
     from rclpy.node import Node
-    from std_msgs.msg import Float64, Float64MultiArray
+    from geometry_msgs.msg import Vector3Stamped
+    from std_msgs.msg import Float64MultiArray
 
     from leg_common.qos import stream_qos
     node = Node('echo')
@@ -115,9 +116,9 @@ def make_echo():
     out = Float64MultiArray()
 
     def on_voltage(message):
-        out.data = [0.0, 0.0, GAIN * message.data + OFFSET]     # tagged like the controller's
+        out.data = [0.0, 0.0, GAIN * message.vector.z + OFFSET]     # tagged like the controller's
         publisher.publish(out)
-    node.create_subscription(Float64, '/foot_load_cell/voltage', on_voltage, stream_qos())
+    node.create_subscription(Vector3Stamped, '/foot_load_cell/voltage', on_voltage, stream_qos())
     return node
 
 
@@ -128,7 +129,8 @@ def run_bridge(seconds: float, sensor_data: bool, out_path: str, inline: list[st
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from std_msgs.msg import Float64, Float64MultiArray
+    from geometry_msgs.msg import Vector3Stamped
+    from std_msgs.msg import Float64MultiArray
 
     from leg_common.qos import stream_qos
     from leg_common.testing import wait_until
@@ -136,7 +138,7 @@ def run_bridge(seconds: float, sensor_data: bool, out_path: str, inline: list[st
     rclpy.init(args=sys.argv)
     sys.setswitchinterval(0.0001)         # as the bridge does: hand the GIL to the pacer quickly
     node = rclpy.create_node('latency_bridge')
-    publisher = node.create_publisher(Float64, '/foot_load_cell/voltage', stream_qos(sensor_data))
+    publisher = node.create_publisher(Vector3Stamped, '/foot_load_cell/voltage', stream_qos(sensor_data))
     received_at: list[int] = []
     received_tag: list[float] = []
 
@@ -158,7 +160,7 @@ def run_bridge(seconds: float, sensor_data: bool, out_path: str, inline: list[st
     done = threading.Event()
 
     def pace():
-        message = Float64()
+        message = Vector3Stamped()
         period = int(1e9 / RATE)
         start = time.perf_counter_ns() + 500_000_000
         for k in range(count):
@@ -168,7 +170,8 @@ def run_bridge(seconds: float, sensor_data: bool, out_path: str, inline: list[st
                 time.sleep((remaining - 200_000) / 1e9)
             while time.perf_counter_ns() < target:
                 pass
-            message.data = voltage_of(k)
+            message.vector.z = voltage_of(k)
+            message.header.stamp.sec, message.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
             sent[k] = time.perf_counter_ns()
             publisher.publish(message)
         time.sleep(1.0)

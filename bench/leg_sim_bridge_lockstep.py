@@ -49,7 +49,8 @@ def run_echo(role: str, stats_path: str, sensor_data: bool) -> None:
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from std_msgs.msg import Float64, Float64MultiArray
+    from geometry_msgs.msg import Vector3Stamped
+    from std_msgs.msg import Float64MultiArray
 
     from leg_common.qos import stream_qos
 
@@ -64,10 +65,11 @@ def run_echo(role: str, stats_path: str, sensor_data: bool) -> None:
 
         def on_voltage(sample):
             start = time.perf_counter()
-            message.wrench.force.z = 67.3999 * sample.data + 4.0161        # Eq. 14
+            message.header.stamp = sample.header.stamp
+            message.wrench.force.z = 67.3999 * sample.vector.z + 4.0161    # Eq. 14
             publisher.publish(message)
             busy.append(time.perf_counter() - start)
-        node.create_subscription(Float64, '/foot_load_cell/voltage', on_voltage, qos)
+        node.create_subscription(Vector3Stamped, '/foot_load_cell/voltage', on_voltage, qos)
     else:
         publisher = node.create_publisher(Float64MultiArray, '/leg_velocity_controller/commands', qos)
         command = Float64MultiArray(data=[0.0, 0.0])

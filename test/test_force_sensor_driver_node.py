@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
-from std_msgs.msg import Float64
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from std_srvs.srv import Trigger
 
 from force_sensor_driver.calibrate_cli import main as calibrate_main
@@ -20,7 +20,8 @@ class Probe:
     def __init__(self, ros_probe):
         self.ros = ros_probe
         self.node = ros_probe.node
-        self.voltage = ros_probe.publisher('/foot_load_cell/voltage', Float64)
+        self.voltage = ros_probe.publisher('/foot_load_cell/voltage', Vector3Stamped)
+        self.sent_stamps: list[int] = []        # [ns] the stamp of every voltage published
         self.forces: list[WrenchStamped] = ros_probe.collect('/foot_force', WrenchStamped)
         self.diagnostics: list[DiagnosticArray] = ros_probe.collect_diagnostics(10)
         self.spin = ros_probe.spin
@@ -39,8 +40,13 @@ class Probe:
         wait_until(lambda: False, quiet, self.spin)
         self.forces.clear()
 
-    def publish(self, volts):
-        self.voltage.publish(Float64(data=volts))
+    def publish(self, volts, stamp_ns: int | None = None):
+        message = Vector3Stamped()
+        ns = time.time_ns() if stamp_ns is None else stamp_ns
+        message.header.stamp.sec, message.header.stamp.nanosec = divmod(ns, 10**9)
+        message.vector.z = volts
+        self.sent_stamps.append(ns)
+        self.voltage.publish(message)
 
     def send_and_collect(self, volts_list, timeout=10.0):
         start = len(self.forces)
@@ -90,6 +96,23 @@ def test_forces_follow_the_calibration_file_and_nan_never_passes(probe, start_no
     assert values['beyond_calibrated_range'] == '4' and values['largest_force_n'] == '300'
 
 
+def stamp_ns(message) -> int:
+    return message.header.stamp.sec * 10**9 + message.header.stamp.nanosec
+
+
+def test_each_force_carries_the_stamp_of_its_voltage_sample(probe, start_node):
+    """The source's stamp is copied: samples 1 us apart (closer than any clock the driver could read
+    between two callbacks) and a stamp from long ago keep exactly their times, in order."""
+    start_node('force_sensor_driver', '--ros-args')
+    probe.connect()
+    base = 1_000_000_000_123
+    stamps = [base + 1000 * k for k in range(20)] + [5_000]
+    for k, ns in enumerate(stamps):
+        probe.publish(0.1 * k, ns)
+    assert wait_until(lambda: len(probe.forces) >= len(stamps), 10.0, probe.spin)
+    assert [stamp_ns(f) for f in probe.forces] == stamps
+
+
 def test_tare_sets_the_zero_offset(probe, start_node):
     start_node('force_sensor_driver', '--ros-args', '-p', 'tare_samples:=20')
     probe.connect()
@@ -133,15 +156,22 @@ def test_calibration_is_live_and_checked_by_the_spec(probe, start_node):
     assert probe.send_and_collect([0.5]) == pytest.approx([50.0])
 
 
+def _voltage_sample(volts: float) -> Vector3Stamped:
+    message = Vector3Stamped()
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+    message.vector.z = volts
+    return message
+
+
 def test_topics_follow_the_namespace(ros_probe, start_node):
     # Topic names are relative (leg_common.interfaces): a second leg is the same node in a namespace.
-    voltage = ros_probe.publisher('/leg2/foot_load_cell/voltage', Float64)
+    voltage = ros_probe.publisher('/leg2/foot_load_cell/voltage', Vector3Stamped)
     forces = ros_probe.collect('/leg2/foot_force', WrenchStamped)
     start_node('force_sensor_driver', '--ros-args', '-r', '__ns:=/leg2')
     assert ros_probe.spin_until(lambda: voltage.get_subscription_count() > 0
                                 and ros_probe.node.count_publishers('/leg2/foot_force') > 0, 20.0)
     assert ros_probe.node.count_publishers('/foot_force') == 0
-    assert ros_probe.spin_until(lambda: voltage.publish(Float64(data=1.0)) or bool(forces), 15.0)
+    assert ros_probe.spin_until(lambda: voltage.publish(_voltage_sample(1.0)) or bool(forces), 15.0)
     assert forces[-1].wrench.force.z == pytest.approx(67.3999 + 4.0161)
 
 
@@ -193,9 +223,13 @@ def test_can_source_on_a_virtual_bus(ros_context, ros_probe):
         assert wait_until(lambda: driver.count_subscribers('/foot_force') > 0, 10.0, probe.spin)
         board.send(can.Message(arbitration_id=0x7FF, data=frame.encode(9.0), is_extended_id=False))
         board.send(can.Message(arbitration_id=0x121, data=b'\x01', is_extended_id=False))  # too short
+        before = driver.get_clock().now().nanoseconds
         for volts in (1.0, 2.0):
             board.send(can.Message(arbitration_id=0x121, data=frame.encode(volts), is_extended_id=False))
+            time.sleep(0.05)      # frames 50 ms apart: each stamped when it arrived, not when drained
         assert wait_until(lambda: len(probe.forces) >= 2, 10.0, probe.spin)
+        first, second = (stamp_ns(f) for f in probe.forces[:2])
+        assert before <= first and second - first >= 40_000_000, (before, first, second)
         assert [f.wrench.force.z for f in probe.forces] == pytest.approx(
             [67.3999 + 4.0161, 2 * 67.3999 + 4.0161], abs=1e-6)
         assert driver._can_source.malformed_frames == 1

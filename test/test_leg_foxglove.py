@@ -14,7 +14,7 @@ import struct
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistStamped, WrenchStamped
+from geometry_msgs.msg import TwistStamped, Vector3, Vector3Stamped, WrenchStamped
 from mcap_ros2._dynamic import generate_dynamic
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64, Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, String
 
 from websockets.sync.client import connect
 
@@ -44,7 +44,8 @@ class Publisher:
         make = self.node.create_publisher
         sensor = qos_profile_sensor_data
         self.streams = {
-            '/foot_load_cell/voltage': (make(Float64, '/foot_load_cell/voltage', sensor), Float64(data=1.25)),
+            '/foot_load_cell/voltage': (make(Vector3Stamped, '/foot_load_cell/voltage', sensor),
+                                        Vector3Stamped(vector=Vector3(z=1.25))),
             '/foot_force': (make(WrenchStamped, '/foot_force', sensor), self._wrench()),
             '/joint_states': (make(JointState, '/joint_states', sensor), self._joints()),
             '/imu': (make(Imu, '/imu', sensor), Imu()),

@@ -1,15 +1,23 @@
-"""``force_sensor_driver``: load-cell voltage -> /foot_force (geometry_msgs/WrenchStamped, force.z = F_r)."""
+"""``force_sensor_driver``: load-cell voltage -> /foot_force (geometry_msgs/WrenchStamped, force.z = F_r).
+
+Every /foot_force carries the stamp of the sample it converts, taken where the sample was measured: the
+voltage message's header (``geometry_msgs/Vector3Stamped``, the axial channel in ``vector.z``; the sim
+bridge stamps it with its step's sim time) or, for the CAN ADC source, the node clock at the frame's
+receipt. The driver never derives a stamp from its own clock for a stamped sample, so two samples can
+never share one (under ``use_sim_time`` the node clock follows /clock, which may lag a step behind).
+"""
 from __future__ import annotations
 
 import time
+from typing import Callable
 
-from geometry_msgs.msg import WrenchStamped
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
-from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from leg_common.diagnostics import DiagnosticsPublisher
@@ -19,7 +27,6 @@ from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
-from leg_common.sim_clock import MonotonicStamper
 
 from .can_adc import AdcFrameFormat
 from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
@@ -34,6 +41,10 @@ def make_frame_format(p: dict) -> AdcFrameFormat:
                           p['can.data_type'], p['can.byte_order'], p['can.scale'], p['can.voltage_offset'])
 
 
+def stamp_from_ns(nanoseconds: int) -> Time:
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
 class ForceSensorDriver(Node):
     def __init__(self, **node_options):
         super().__init__(NODE_NAME, **node_options)
@@ -45,8 +56,11 @@ class ForceSensorDriver(Node):
         except ValueError as error:
             raise ParameterValidationError(f"parameter 'calibration.range_min': {error}") from None
         frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
-        self._frame_id = p['frame_id']
-        self._stamper = MonotonicStamper(self)   # sim time without racing /clock
+        self._message = WrenchStamped()
+        self._message.header.frame_id = p['frame_id']
+        self._unstamped = 0      # samples with a zero stamp (the controller then uses its own clock)
+        # Called with each /foot_force before it is published (leg_buffer_stack: the controller in-process).
+        self.force_sink: Callable[[WrenchStamped], None] | None = None
         # Names from the interface table: relative, remappable (-r foot_force:=...).
         self._publisher = self.create_publisher(WrenchStamped, FOOT_FORCE.node_name(NODE_NAME),
                                                 stream_qos(p['sensor_data_qos']))
@@ -55,9 +69,12 @@ class ForceSensorDriver(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._tare_future: Future | None = None
         self._can_source = None
+        self.can_guard = None
+        self.voltage_subscription = None
         if p['source'] == 'topic':
-            self.create_subscription(Float64, VOLTAGE.node_name(NODE_NAME), self._on_voltage_message,
-                                     stream_qos(p['sensor_data_qos']))
+            self.voltage_subscription = self.create_subscription(
+                Vector3Stamped, VOLTAGE.node_name(NODE_NAME), self._on_voltage_message,
+                stream_qos(p['sensor_data_qos']))
         else:
             self._can_source = self._open_can(p, frame_format)
         # The tare service awaits samples from the voltage callback: it must not sit in the default
@@ -84,18 +101,20 @@ class ForceSensorDriver(Node):
             raise ParameterValidationError(
                 f"parameter 'can.interface' = {p['can.interface']!r} / 'can.channel' = "
                 f"{p['can.channel']!r}: cannot open the bus: {error}") from None
-        guard = self.create_guard_condition(self._drain_can)
-        return CanVoltageSource(bus, frame_format, guard.trigger)
+        self.can_guard = guard = self.create_guard_condition(self._drain_can)
+        clock = self.get_clock()
+        return CanVoltageSource(bus, frame_format, guard.trigger, lambda: clock.now().nanoseconds)
 
     # --- samples ---
-    def _on_voltage_message(self, message: Float64) -> None:
-        self.process_sample(message.data)
+    def _on_voltage_message(self, message: Vector3Stamped) -> None:
+        self.process_sample(message.vector.z, message.header.stamp)
 
     def _drain_can(self) -> None:
-        for volts in self._can_source.drain():
-            self.process_sample(volts)
+        for volts, received_ns in self._can_source.drain():
+            self.process_sample(volts, stamp_from_ns(received_ns))
 
-    def process_sample(self, volts: float) -> None:
+    def process_sample(self, volts: float, stamp: Time) -> None:
+        """One sample measured at ``stamp`` (its source's time) -> one /foot_force with that stamp."""
         now = time.monotonic()
         self._rate.tick(now)
         self._freshness.mark(now)
@@ -104,10 +123,13 @@ class ForceSensorDriver(Node):
             self.get_logger().warning(f'rejected non-finite load-cell sample {volts!r} '
                                       f'({self.core.rejected} so far)', throttle_duration_sec=1.0)
             return
-        message = WrenchStamped()
-        message.header.stamp = self._stamper.now().to_msg()
-        message.header.frame_id = self._frame_id
+        message = self._message       # one message, refilled: publish() serialises it at once
+        if stamp.sec == 0 and stamp.nanosec == 0:
+            self._unstamped += 1     # a source that does not stamp (or sim time 0), counted; passed on
+        message.header.stamp = stamp
         message.wrench.force.z = reading.force
+        if self.force_sink is not None:
+            self.force_sink(message)
         self._publisher.publish(message)
         self._calibrated.check(reading.force)
         if self._tare_future is not None and self.core.tare_result is not None:
@@ -149,6 +171,7 @@ class ForceSensorDriver(Node):
         values = {'input_rate_hz': self._rate.rate(now), 'samples': self._rate.total,
                   'rejected_non_finite': self.core.rejected, 'saturated': self.core.saturated,
                   'zero_offset_n': self.core.zero_offset, 'source': self.params['source'],
+                  'unstamped_samples': self._unstamped,
                   'calibrated_range_n': f'{self._calibrated.range_min:g}..{self._calibrated.range_max:g}',
                   'beyond_calibrated_range': self._calibrated.beyond,
                   'largest_force_n': -1.0 if self._calibrated.largest is None else self._calibrated.largest}

@@ -9,6 +9,7 @@ header.stamp (sim time under use_sim_time).
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: F401  (message package dependency)
 from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -25,6 +26,7 @@ from leg_common.leg_config import leg_config
 from leg_common.node_main import make_main
 from leg_common.qos import LATCHED_QOS, stream_qos
 from leg_common.ros_params import declare_parameters
+from leg_common.take import take_pending
 
 from .controller import BufferController, ControlCommand, Phase
 from .parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
@@ -38,7 +40,9 @@ def stamp_seconds(stamp) -> float:
 class BufferControllerNode(Node):
     NODE_NAME = NODE_NAME        # the name in a start-up refusal, not the class's
 
-    def __init__(self):
+    def __init__(self, force_subscription: bool = True):
+        """``force_subscription=False``: the force samples come from ``on_force_message`` calls in the
+        same process (leg_buffer_stack), not from /foot_force."""
         super().__init__(NODE_NAME)
         self.params = p = declare_parameters(self, BUFFER_CONTROLLER_PARAMS, CONFIG_FILES,
                                              on_change=self._on_parameters_set)
@@ -55,13 +59,17 @@ class BufferControllerNode(Node):
         self._plan_publisher = self.create_publisher(TwistStamped, PLAN.node_name(NODE_NAME), stream_qos())
         # Joint states and IMU first: when a step's samples are ready together, the executor serves
         # subscriptions in creation order, so the force callback sees this step's pose.
-        self.create_subscription(JointState, JOINT_STATES.node_name(NODE_NAME), self._on_joint_state, qos)
-        self.create_subscription(Imu, IMU.node_name(NODE_NAME), self._on_imu, qos)
-        self._force_subscription = self.create_subscription(
-            WrenchStamped, FOOT_FORCE.node_name(NODE_NAME), self._on_force, qos)
+        self.input_subscriptions = (
+            self.create_subscription(JointState, JOINT_STATES.node_name(NODE_NAME), self._on_joint_state, qos),
+            self.create_subscription(Imu, IMU.node_name(NODE_NAME), self._on_imu, qos))
+        self._force_topic = self.resolve_topic_name(FOOT_FORCE.node_name(NODE_NAME))
+        if force_subscription:
+            self.create_subscription(WrenchStamped, FOOT_FORCE.node_name(NODE_NAME), self.on_force_message, qos)
+        # Called with each command before it is published (leg_buffer_stack: a motor driver in-process).
+        self.command_sink: Callable[[ControlCommand], None] | None = None
         self.create_service(Trigger, '~/arm', self._on_arm)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_timer(p['check_period'], self._check_inputs)
+        self.create_timer(p['check_period'], self.check_inputs)
         self._force_rate = RateMeter(window=1.0)
         self._commands = 0
         self._missing_joints = 0
@@ -73,7 +81,7 @@ class BufferControllerNode(Node):
         self._publish_phase()
         self.get_logger().info(
             f"strategy={p['strategy']} phase={self.core.phase.value} joints={self._joint_names}; "
-            f'one command per {self._force_subscription.topic_name} sample')
+            f'one command per {self._force_topic} sample')
 
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
         # Validated by the spec already; the core takes it at its next safe point (never mid-buffer).
@@ -88,7 +96,14 @@ class BufferControllerNode(Node):
         t = stamp_seconds(header.stamp)
         return t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_force(self, message: WrenchStamped) -> None:
+    def take_pending_inputs(self) -> None:
+        """Serve the joint states and IMU samples DDS already holds, oldest first (leg_buffer_stack calls
+        this before a force sample it got in-process, so the sample sees the pose of its own step)."""
+        for subscription in self.input_subscriptions:
+            for message, _ in take_pending(subscription):
+                subscription.callback(message)
+
+    def on_force_message(self, message: WrenchStamped) -> None:
         t = self._stamp(message.header)
         self._force_rate.tick(t)
         before = self.core.rejected['force']
@@ -126,7 +141,7 @@ class BufferControllerNode(Node):
         a = message.linear_acceleration
         self.core.on_imu(self._stamp(message.header), (a.x, a.y, a.z))
 
-    def _check_inputs(self) -> None:
+    def check_inputs(self) -> None:
         command = self.core.check_inputs(self.get_clock().now().nanoseconds * 1e-9)
         if command is not None:
             # Throttled: on an overloaded machine a 10 ms input_timeout can flip FAULT <-> running
@@ -140,6 +155,8 @@ class BufferControllerNode(Node):
 
     # -- outputs ---------------------------------------------------------------------------------
     def _publish(self, command: ControlCommand, stamp) -> None:
+        if self.command_sink is not None:
+            self.command_sink(command)
         message = self._command_message
         message.data = [float(command.values[0]), float(command.values[1])]
         if command.mode == VELOCITY:

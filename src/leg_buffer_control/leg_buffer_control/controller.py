@@ -189,6 +189,8 @@ class BufferController:
 
     def _set_phase(self, phase: Phase) -> None:
         if phase != self._phase:
+            if self._phase == Phase.BUFFERING and phase == Phase.HOLD:
+                self._drop_finished = True
             self._phase = phase
             if self.pending_config is not None:
                 self._apply_pending()
@@ -201,6 +203,11 @@ class BufferController:
         self.touchdown_speed = None
         self.touchdown_speed_source = ''
         self.hold_reason = ''
+        # Force samples rejected from here (reset/arm, before a drop) to the end of BUFFERING: a drop
+        # with any is not a valid trial (the detector or the plan missed a sample of it).
+        self.drop_rejected_force = 0
+        self.drop_rejected_last_time: float | None = None
+        self._drop_finished = False
 
     def arm(self) -> tuple[bool, str]:
         """IDLE or HOLD -> ARMED: trigger on the next touchdown. Refused in FAULT (reset first)."""
@@ -295,6 +302,9 @@ class BufferController:
                 self.out_of_order_force += 1
         if not valid:
             self.rejected['force'] += 1
+            if not self._drop_finished:
+                self.drop_rejected_force += 1
+                self.drop_rejected_last_time = t
             # A bad sample is skipped, never acted on: keep following the plan, else hold.
             return self._command(t) if self._phase == Phase.BUFFERING else self._hold()
         self.samples['force'] += 1
@@ -411,6 +421,8 @@ class BufferController:
             'out_of_order_force': self.out_of_order_force, 'fault_recoveries': self.fault_recoveries,
             'plan_fallbacks': self.fallbacks, 'fallback_reason': self.fallback_reason,
             'rejected_touchdowns': self.contact.rejected_candidates,
+            'drop_rejected_force': self.drop_rejected_force,
+            'drop_rejected_last_time': self.drop_rejected_last_time,
             'force_samples': self.samples['force'],
             'joint_state_samples': self.samples['joint_state'], 'imu_samples': self.samples['imu'],
         }

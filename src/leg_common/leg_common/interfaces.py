@@ -70,8 +70,10 @@ ABSOLUTE = ('/clock', '/diagnostics')
 _SIM_OR_ROBOT_JOINTS = 'sim bridge / can_motor_driver'
 
 VOLTAGE = Topic(
-    '/foot_load_cell/voltage', 'std_msgs/msg/Float64', 'stream', (LEG_SIM_BRIDGE,), (FORCE_SENSOR_DRIVER,),
-    'sim bridge (robot: ADC source inside the driver)', 'force_sensor_driver', 'raw amplifier output, V')
+    '/foot_load_cell/voltage', 'geometry_msgs/msg/Vector3Stamped', 'stream', (LEG_SIM_BRIDGE,), (FORCE_SENSOR_DRIVER,),
+    'sim bridge (robot: ADC source inside the driver)', 'force_sensor_driver',
+    'raw amplifier output, V, of the axial channel in `vector.z`; frame `foot_load_cell`; `header.stamp` = when '
+    'the sample was measured (sim: its step)')
 FOOT_FORCE = Topic(
     '/foot_force', 'geometry_msgs/msg/WrenchStamped', 'stream', (FORCE_SENSOR_DRIVER,),
     (BUFFER_CONTROLLER, TRIAL_RECORDER), 'force_sensor_driver', 'buffer_controller, recorder',

@@ -35,7 +35,7 @@ from .inprocess import TRIAL_DURATION, run_trial
 from .report import format_table, write_report
 from .bag import RESERVE_BYTES
 from .supervisor import (DiskFull, LockstepLost, RunStop, TrialCancelled, TrialFailed, TrialInterrupted, TrialSpec,
-                         TrialSupervisor, is_disk_full, resolved_parameters)
+                         TrialSupervisor, is_disk_full, resolved_parameters, write_json_atomically)
 from .trial_metadata import git_revision
 
 DEFAULT_STRATEGIES = ('none', 'velocity_planning', 'vmc', 'sigmoid', 'min_peak_force')
@@ -164,6 +164,18 @@ def parse_args(argv):
                              'for sweeps')
     parser.add_argument('--duration', type=float, default=TRIAL_DURATION,
                         help=f'sim time recorded after the release [s] (default {TRIAL_DURATION:g})')
+    parser.add_argument('--timing', choices=('lockstep', 'realtime'), default='lockstep',
+                        help='lockstep: the physics waits for every command (deterministic); realtime: the '
+                             'physics runs on the wall clock and the loop keeps up as it can (one trial at a '
+                             'time; the report gives the loop figures)')
+    parser.add_argument('--loop', choices=('nodes', 'stack'), default='nodes',
+                        help='nodes: force_sensor_driver and buffer_controller as two processes; stack: '
+                             'both in one leg_buffer_stack process')
+    parser.add_argument('--repeat', type=int, default=1,
+                        help='run every trial this many times; the report gives median and spread')
+    parser.add_argument('--realtime-priority', type=int, default=None,
+                        help='SCHED_FIFO priority of the bridge and leg_buffer_stack (the recorder 20 below, '
+                             'at least 1); default 50 with --timing realtime, 0 (normal scheduling) in lockstep')
     parser.add_argument('--jobs', type=int, default=3, help='trials run side by side (nodes mode), >= 1')
     parser.add_argument('--output', default='trials', help='parent folder of the run folder (default trials/)')
     parser.add_argument('--domain-base', type=int, default=None,
@@ -194,6 +206,17 @@ def parse_args(argv):
         parser.error('--duration must be within 0.1..30 s')
     if args.jobs < 1:
         parser.error(f'--jobs must be at least 1 (got {args.jobs})')
+    if not 1 <= args.repeat <= 1000:
+        parser.error(f'--repeat must be within 1..1000 (got {args.repeat})')
+    if args.realtime_priority is None:
+        args.realtime_priority = 50 if args.timing == 'realtime' else 0
+    if not 0 <= args.realtime_priority <= 97:
+        parser.error(f'--realtime-priority must be within 0..97 (got {args.realtime_priority})')
+    if args.timing == 'realtime':
+        if args.mode == 'inprocess':
+            parser.error('--timing realtime needs the node processes (--mode nodes)')
+        args.mode = 'nodes'
+        args.jobs = 1        # realtime trials side by side would share the cores: one at a time
     if args.domain_base is not None and not 0 <= args.domain_base <= MAX_DOMAIN_ID:
         parser.error(f'--domain-base must be within 0..{MAX_DOMAIN_ID} (Fast DDS ports; got {args.domain_base})')
     for path in args.params_file:
@@ -235,8 +258,10 @@ def main(argv: list[str] | None = None) -> None:
     profile = discovery_profile()
     if profile:
         os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', profile)
-    specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration) for i, (h, s) in enumerate(
-        (h, s) for h in args.height_list for s in args.strategy_list)]
+    specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration, args.timing, args.loop,
+                       args.realtime_priority, r)
+             for i, (r, h, s) in enumerate(
+        (r, h, s) for r in range(args.repeat) for h in args.height_list for s in args.strategy_list)]
     progress = Progress(len(specs))
     try:   # every value validated before anything starts: a bad one names the parameter
         from leg_buffer_control.parameters import STRATEGIES
@@ -341,7 +366,28 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress) -> Non
                 'strategies': args.strategy_list, 'heights_m': args.height_list,
                 'duration_s': args.duration, 'failures': failures,
                 'finished': len(trials), 'planned': len(specs), 'false_touchdowns': early}})
+    bags = [(spec, results[spec.index]) for spec in specs if isinstance(results.get(spec.index), str)]
+    if bags:
+        report_loop_timing(bags, trials, metrics, paths, args)
     progress(None, f'report {paths["report"]}, summary {paths["summary"]} '
                    f'({time.monotonic() - progress.start:.1f} s in all)')
     return early
 
+
+def report_loop_timing(bags, trials, metrics, paths, args) -> None:
+    """The loop figures of every bag (and, over repeats, median and spread) into report.md and summary.json."""
+    import json
+
+    from .loop_timing import append_loop_section, format_loop_table, loop_figures, repeat_summary
+    figures = [(spec, loop_figures(bag)) for spec, bag in bags]
+    rows = [(spec.label, f) for spec, f in figures]
+    by_bag = {d.source: m for d, m in zip(trials, metrics)}
+    repeats = repeat_summary([(spec.strategy, getattr(by_bag.get(bag), 'peak_force', None), f)
+                              for (spec, bag), (_, f) in zip(bags, figures)])
+    print(format_loop_table(rows), flush=True)
+    append_loop_section(paths['report'], rows, repeats if args.repeat > 1 or args.timing == 'realtime' else None)
+    with open(paths['summary'], encoding='utf-8') as stream:
+        document = json.load(stream)
+    document['loop'] = [{'trial': label, **f.as_dict()} for label, f in rows]
+    document['repeats'] = repeats
+    write_json_atomically(paths['summary'], document)

@@ -25,7 +25,7 @@ from leg_common.processes import NodeProcess, ros_env
 from .bag import PROGRESS_FILE
 from .naming import trial_name
 from .trial_nodes import (BRIDGE_STATE, CLOCK, CONTROLLER_RESET_SERVICE, DROP_SERVICE, SIM_TRIAL_NODES,
-                          TrialNode, expected_publishers)
+                          STACK_TRIAL_NODES, TrialNode, expected_publishers)
 
 READY_TIMEOUT = 60.0       # [s wall] start-up of the four processes and discovery
 SETTLE_SIM_TIME = 0.05     # [s sim] standing in lockstep after the controller reset, before the drop
@@ -33,6 +33,8 @@ STOP_TIMEOUT = {'trial_recorder': 30.0}   # [s wall] to exit after SIGINT (else 
 PUBLISHER_CHECK_PERIOD = 0.5              # [s wall]
 LOCKSTEP = 'lockstep'
 FREE_RUN = 'free_run'
+REALTIME = 'realtime'
+RECORDER_PRIORITY_BELOW = 20   # realtime trials: the recorder this far below the loop (above the rest)
 
 
 @dataclass(frozen=True)
@@ -42,10 +44,14 @@ class TrialSpec:
     drop_height: float             # [m]
     params_files: tuple[str, ...]
     duration: float
+    timing: str = LOCKSTEP         # lockstep | realtime (the bridge on the wall clock)
+    loop: str = 'nodes'            # nodes (driver + controller processes) | stack (leg_buffer_stack)
+    realtime_priority: int = 0     # SCHED_FIFO of the bridge and the stack; 0 = normal scheduling
+    repeat: int = 0                # which repetition of the same trial (--repeat)
 
     @property
     def label(self) -> str:
-        return f'{self.strategy} {self.drop_height * 1000:.0f} mm'
+        return f'{self.strategy} {self.drop_height * 1000:.0f} mm' + (f' #{self.repeat + 1}' if self.repeat else '')
 
 
 class TrialFailed(RuntimeError):
@@ -111,6 +117,17 @@ def resolved_parameters(strategy: str, drop_height: float, params_files) -> dict
     }
 
 
+def timing_parameters(spec: TrialSpec) -> dict:
+    """How the trial was clocked (in the bag's metadata: leg_drop_trials.loop_timing reads it back)."""
+    from leg_common.config import load_config
+    from leg_sim_bridge.parameters import BRIDGE_PARAMS
+    from leg_sim_bridge.parameters import CONFIG_FILES as SIM_FILES
+
+    bridge = load_config(BRIDGE_PARAMS, 'leg_sim_bridge', SIM_FILES, spec.params_files)
+    return {'timing': spec.timing, 'loop': spec.loop, 'realtime_priority': spec.realtime_priority,
+            'realtime_factor': bridge['realtime_factor']}
+
+
 def write_json_atomically(path: str, data) -> None:
     """All or nothing: a full disk leaves no truncated file behind (the error names the file)."""
     tmp = f'{path}.tmp'
@@ -137,18 +154,23 @@ class TrialSupervisor:
 
     def __init__(self, spec: TrialSpec, run_dir: str, domain_id: int,
                  progress: Callable[[TrialSpec | None, str], None], stop: RunStop | None = None,
-                 nodes: tuple[TrialNode, ...] = SIM_TRIAL_NODES):
+                 nodes: tuple[TrialNode, ...] | None = None):
         self.spec = spec
         self.domain_id = domain_id
         self.progress = progress
         self.stop = stop or RunStop()
-        self.nodes = nodes
+        self.nodes = nodes or (STACK_TRIAL_NODES if spec.loop == 'stack' else SIM_TRIAL_NODES)
+        self._stepping = REALTIME if spec.timing == REALTIME else LOCKSTEP
         name = trial_name(spec.strategy, spec.drop_height)
+        if spec.timing != LOCKSTEP:
+            name += f'_{spec.timing}'
+        if spec.repeat:
+            name += f'_r{spec.repeat + 1}'
         self.bag = os.path.join(run_dir, name)
         self.logs = os.path.join(run_dir, 'logs', name)
         self.metadata_file = os.path.join(self.logs, 'trial_parameters.json')
         self.processes: dict[str, NodeProcess] = {}
-        self.expected_publishers = expected_publishers(nodes)
+        self.expected_publishers = expected_publishers(self.nodes)
         # What the ROS side has seen (written by executor callbacks, read by the waits).
         self.sim_time: float | None = None
         self.bridge_state: str | None = None
@@ -164,7 +186,8 @@ class TrialSupervisor:
         self._check_stop()
         os.makedirs(self.logs, exist_ok=True)
         write_json_atomically(self.metadata_file,
-                              resolved_parameters(spec.strategy, spec.drop_height, spec.params_files))
+                              {**resolved_parameters(spec.strategy, spec.drop_height, spec.params_files),
+                               **timing_parameters(spec)})
         try:
             self._open_ros()
             started = time.monotonic()
@@ -243,8 +266,14 @@ class TrialSupervisor:
     # --- processes ---------------------------------------------------------------------------------
     def _start(self, entry: TrialNode) -> None:
         extra = {}
+        priority = self.spec.realtime_priority
         if entry.executable == 'trial_recorder':
-            extra = {'bag_path': self.bag, 'trial.metadata_file': self.metadata_file}
+            extra = {'bag_path': self.bag, 'trial.metadata_file': self.metadata_file,
+                     'realtime_priority': max(1, priority - RECORDER_PRIORITY_BELOW) if priority else 0}
+        elif entry.executable == 'leg_sim_bridge':
+            extra = {'mode': self.spec.timing, 'realtime_priority': priority}
+        elif entry.executable == 'leg_buffer_stack':
+            extra = {'realtime_priority': priority}
         command = entry.command(self.spec.strategy, self.spec.drop_height, self.spec.params_files, extra)
         env = ros_env(self.domain_id, os.path.join(self.logs, 'ros'))
         self.processes[entry.executable] = NodeProcess(
@@ -318,10 +347,12 @@ class TrialSupervisor:
         self.released_at = released if released > 0.0 else None
 
     def _in_lockstep(self) -> bool:
-        return self.bridge_state == LOCKSTEP
+        """Stepping as the trial wants it: lockstep (not free-running), or realtime."""
+        return self.bridge_state == self._stepping
 
     def _subscribed(self, entry: TrialNode, topics) -> bool:
-        return all(any(i.node_name == entry.executable for i in self._node.get_subscriptions_info_by_topic(t))
+        names = entry.node_names
+        return all(any(i.node_name in names for i in self._node.get_subscriptions_info_by_topic(t))
                    for t in topics)
 
     def _wait_ready(self, wave: int) -> None:
@@ -345,6 +376,8 @@ class TrialSupervisor:
         problems = []
         for topic, owner in self.expected_publishers.items():
             names = sorted(i.node_name for i in self._node.get_publishers_info_by_topic(topic))
+            # None (yet) is not a stranger: on a loaded machine a realtime bridge's discovery data can
+            # lag the graph; a node that died is caught by _check_alive.
             if names and names != [owner]:
                 problems.append(f'{topic}: publishers {names or "none"}, expected [{owner!r}]')
         if problems:

@@ -62,6 +62,14 @@ class TrialNode:
     trial: Callable[[Any, Any], dict] = _no_parameters
     supervised: dict = field(default_factory=dict)
     takes_params_files: bool = True
+    # A process that composes several nodes (leg_buffer_stack): the ROS node names it holds, and which
+    # of them publishes each topic of ``publishes`` (default: the node named like the executable).
+    members: tuple[str, ...] = ()
+    publisher_of: dict = field(default_factory=dict)
+
+    @property
+    def node_names(self) -> tuple[str, ...]:
+        return (self.executable, *self.members)
 
     def parameters(self, strategy, drop_height, extra: dict | None = None) -> dict:
         values = {'use_sim_time': True} if self.sim_time else {}
@@ -126,6 +134,19 @@ SIM_BRIDGE = TrialNode('leg_sim_bridge', 'leg_sim_bridge', wave=1, sim_time=Fals
 
 SIM_TRIAL_NODES = (RECORDER, FORCE_SENSOR_DRIVER, BUFFER_CONTROLLER, SIM_BRIDGE)
 
+# The same loop in one process (drop_trial --loop stack): the driver's and the controller's nodes inside
+# leg_buffer_stack, the force sample handed over in-process (so nobody subscribes /foot_force but the
+# recorder).
+LEG_BUFFER_STACK = TrialNode('leg_buffer_stack', 'leg_buffer_stack', wave=0, sim_time=True,
+                             listens=(VOLTAGE, JOINT_STATES, IMU),
+                             publishes=(FOOT_FORCE, VELOCITY_COMMANDS, EFFORT_COMMANDS, PHASE, PLAN),
+                             services=(CONTROLLER_RESET_SERVICE,), trial=controller_trial_parameters,
+                             members=('force_sensor_driver', 'buffer_controller'),
+                             publisher_of={FOOT_FORCE: 'force_sensor_driver', VELOCITY_COMMANDS: 'buffer_controller',
+                                           EFFORT_COMMANDS: 'buffer_controller', PHASE: 'buffer_controller',
+                                           PLAN: 'buffer_controller'})
+STACK_TRIAL_NODES = (RECORDER, LEG_BUFFER_STACK, SIM_BRIDGE)
+
 
 def _robot(node: TrialNode, **changes) -> TrialNode:
     from dataclasses import replace
@@ -156,4 +177,4 @@ def node(executable: str, nodes: Sequence[TrialNode] = SIM_TRIAL_NODES) -> Trial
 
 def expected_publishers(nodes: Sequence[TrialNode] = SIM_TRIAL_NODES) -> dict[str, str]:
     """{contract topic: the one node that publishes it}."""
-    return {topic: entry.executable for entry in nodes for topic in entry.publishes}
+    return {topic: entry.publisher_of.get(topic, entry.executable) for entry in nodes for topic in entry.publishes}

@@ -17,7 +17,7 @@ from collections import deque
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -25,9 +25,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import Imu, JointState, TimeReference
-from std_msgs.msg import Float64, Float64MultiArray, Header
+from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
+from leg_common.cdr_template import STAMP_FIELDS, CdrTemplate
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, RateMeter, StatusReport
 from leg_common.interfaces import (CLOCK, CONTACT_WRENCH, EFFORT_COMMANDS, HIP_ODOMETRY, IMU, JOINT_STATES,
@@ -44,6 +45,7 @@ from .rig import DropRig, RigSample
 from .sim_config import SimConfig, sim_config
 from .urdf import RAIL_JOINT
 
+LOAD_CELL_FRAME = 'foot_load_cell'     # the voltage's frame: the cell's axis is z (as /foot_force)
 # /clock: reliable keep-last 10 (matches rclpy's best-effort TimeSource subscription too). Depth 1
 # let a reliable reader that lagged by one step under load (a recorder, a test) lose a clock tick.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -52,8 +54,13 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JITTER_WINDOW = 10000        # step latencies kept for the jitter statistics (10 s at 1 kHz)
-# Realtime: hand the GIL to the pacing thread within 0.1 ms (Python's default is 5 ms).
-REALTIME_SWITCH_INTERVAL = 0.0001
+# Realtime: the executor's turn for services, timers and diagnostics between steps.
+REALTIME_EXECUTOR_TURN = 0.2    # [s wall]
+
+
+def stamp(sim_time: float) -> Time:
+    nanoseconds = int(round(sim_time * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
 class LockstepTiming:
@@ -92,11 +99,6 @@ def set_realtime_priority(priority: int, pacer_thread: int | None = None) -> str
     return None
 
 
-def stamp(sim_time: float) -> Time:
-    nanoseconds = int(round(sim_time * 1e9))
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
 class LegSimBridge(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
@@ -127,14 +129,15 @@ class LegSimBridge(Node):
         self._clock_pub = self.create_publisher(ClockMessage, CLOCK.node_name(NODE_NAME), CLOCK_QOS)
         self._joint_pub = self.create_publisher(JointState, JOINT_STATES.node_name(NODE_NAME), qos)
         self._imu_pub = self.create_publisher(Imu, IMU.node_name(NODE_NAME), qos)
-        self._voltage_pub = self.create_publisher(Float64, VOLTAGE.node_name(NODE_NAME), qos)
+        self._voltage_pub = self.create_publisher(Vector3Stamped, VOLTAGE.node_name(NODE_NAME), qos)
         self._wrench_pub = self.create_publisher(WrenchStamped, CONTACT_WRENCH.node_name(NODE_NAME), qos)
         self._odometry_pub = self.create_publisher(Odometry, HIP_ODOMETRY.node_name(NODE_NAME), qos)
         self._prepare_messages()
-        self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
-                                 lambda m: self._on_command('velocity', m), qos)
-        self.create_subscription(Float64MultiArray, EFFORT_COMMANDS.node_name(NODE_NAME),
-                                 lambda m: self._on_command('effort', m), qos)
+        self._command_subscriptions = (
+            ('velocity', self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
+                                                  lambda m: self._on_command('velocity', m), qos)),
+            ('effort', self.create_subscription(Float64MultiArray, EFFORT_COMMANDS.node_name(NODE_NAME),
+                                                lambda m: self._on_command('effort', m), qos)))
         self.create_service(Trigger, '~/drop', self._on_drop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
@@ -155,10 +158,8 @@ class LegSimBridge(Node):
             self._check_timer = self.create_timer(check, self._on_check, clock=self._steady)
         self._running = True
         self._pacing = threading.Event()
-        if self.mode != LOCKSTEP:
-            sys.setswitchinterval(REALTIME_SWITCH_INTERVAL)
-            self._pacer.start(time.monotonic())
-            self._pacing.set()
+        # Realtime: paced by ``spin`` in the executor's own thread (no second Python thread, no GIL
+        # hand-over); the pacing thread below only serves lockstep's free-run.
         # Wall-clock pacing in a thread of its own: an rclpy timer shares the executor with the
         # subscriptions and wakes up to ~1 ms late under load; sleeping to an absolute deadline
         # keeps the step jitter to the scheduler's.
@@ -200,6 +201,12 @@ class LegSimBridge(Node):
                                                         accel_var]
         self._imu_msg.angular_velocity_covariance = [gyro_var, 0., 0., 0., gyro_var, 0., 0., 0.,
                                                      gyro_var]
+        if hasattr(self, '_templates'):      # a live change of the noise: the constant part changed
+            self._templates['imu'] = self._imu_template()
+
+    def _imu_template(self) -> CdrTemplate:
+        return CdrTemplate(self._imu_msg, STAMP_FIELDS + tuple(
+            (f'{v}.{a}', 'float64') for v in ('linear_acceleration', 'angular_velocity') for a in 'xyz'))
 
     def _prepare_messages(self) -> None:
         self._clock_msg = ClockMessage()
@@ -209,45 +216,50 @@ class LegSimBridge(Node):
         self._imu_msg.header.frame_id = self._imu_frame
         self._imu_msg.orientation.w = 1.0         # the hip block only translates on its rail
         self._set_imu_covariance()
-        self._voltage_msg = Float64()
+        # The load cell's axial channel in vector.z, stamped with its step (docs/interfaces.md).
+        self._voltage_msg = Vector3Stamped()
+        self._voltage_msg.header.frame_id = LOAD_CELL_FRAME
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = self._world_frame
         self._odometry_msg = Odometry()
         self._odometry_msg.header.frame_id = self._world_frame
         self._odometry_msg.child_frame_id = self._imu_frame
         self._odometry_msg.pose.pose.orientation.w = 1.0
+        # Per step only stamps and values change: publish pre-serialised CDR (leg_common.cdr_template;
+        # rclpy's message conversion cost more than the physics step).
+        joint_fields = tuple((f'{a}[{i}]', 'float64') for a in ('position', 'velocity', 'effort')
+                             for i in range(3))
+        self._joint_msg.position = self._joint_msg.velocity = self._joint_msg.effort = [0.0] * 3
+        xyz = ('x', 'y', 'z')
+        self._templates = {
+            'clock': CdrTemplate(self._clock_msg, (('clock.sec', 'int32'), ('clock.nanosec', 'uint32'))),
+            'joints': CdrTemplate(self._joint_msg, STAMP_FIELDS + joint_fields),
+            'imu': self._imu_template(),
+            'voltage': CdrTemplate(self._voltage_msg, STAMP_FIELDS + (('vector.z', 'float64'),)),
+            'wrench': CdrTemplate(self._wrench_msg, STAMP_FIELDS + tuple(
+                (f'wrench.force.{a}', 'float64') for a in xyz)),
+            'odometry': CdrTemplate(self._odometry_msg, STAMP_FIELDS + (
+                ('pose.pose.position.z', 'float64'), ('twist.twist.linear.z', 'float64'))),
+        }
 
     def _publish(self, s: RigSample) -> None:
-        t = stamp(s.time)
-        self._clock_msg.clock = t
-        self._clock_pub.publish(self._clock_msg)
-        joints = self._joint_msg
-        joints.header.stamp = t
-        joints.position = [float(s.joint_position[0]), float(s.joint_position[1]), s.rail_height]
-        joints.velocity = [float(s.joint_velocity[0]), float(s.joint_velocity[1]), s.rail_velocity]
-        joints.effort = [float(s.joint_effort[0]), float(s.joint_effort[1]), 0.0]
-        self._joint_pub.publish(joints)
-        imu = self._imu_msg
-        imu.header.stamp = t
+        nanoseconds = int(round(s.time * 1e9))
+        sec, nanosec = nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000
+        templates = self._templates
+        self._clock_pub.publish(templates['clock'].fill(sec, nanosec))
+        q, qd, tau = s.joint_position, s.joint_velocity, s.joint_effort
+        self._joint_pub.publish(templates['joints'].fill(
+            sec, nanosec, float(q[0]), float(q[1]), s.rail_height, float(qd[0]), float(qd[1]),
+            s.rail_velocity, float(tau[0]), float(tau[1]), 0.0))
         a, w = s.imu_linear_acceleration, s.imu_angular_velocity
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = \
-            float(a[0]), float(a[1]), float(a[2])
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = \
-            float(w[0]), float(w[1]), float(w[2])
-        self._imu_pub.publish(imu)
-        self._voltage_msg.data = s.load_cell_voltage
-        self._voltage_pub.publish(self._voltage_msg)
-        wrench = self._wrench_msg
-        wrench.header.stamp = t
+        self._imu_pub.publish(templates['imu'].fill(
+            sec, nanosec, float(a[0]), float(a[1]), float(a[2]), float(w[0]), float(w[1]), float(w[2])))
+        self._voltage_pub.publish(templates['voltage'].fill(sec, nanosec, s.load_cell_voltage))
         f = s.contact_force_world
-        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = \
-            float(f[0]), float(f[1]), float(f[2])
-        self._wrench_pub.publish(wrench)
-        odometry = self._odometry_msg
-        odometry.header.stamp = t
-        odometry.pose.pose.position.z = s.rail_height
-        odometry.twist.twist.linear.z = s.rail_velocity
-        self._odometry_pub.publish(odometry)
+        self._wrench_pub.publish(templates['wrench'].fill(sec, nanosec, float(f[0]), float(f[1]),
+                                                          float(f[2])))
+        self._odometry_pub.publish(templates['odometry'].fill(sec, nanosec, s.rail_height,
+                                                              s.rail_velocity))
         if s.load_cell_saturated:
             self._saturated += 1
 
@@ -334,6 +346,43 @@ class LegSimBridge(Node):
                     if self.context.ok():
                         raise
                     return          # shut down (SIGINT/SIGTERM) between two steps
+                self._pacer.took()
+
+    def spin(self, executor) -> None:
+        """``leg_common.node_main`` runs this instead of ``executor.spin()``. Realtime: sleep to each
+        step's deadline, take the commands DDS holds (the newest wins), step and publish; the executor
+        gets a non-blocking turn every ``REALTIME_EXECUTOR_TURN`` for services, timers and diagnostics
+        (one turn builds a wait set of every publisher's and subscription's event handlers: about 2 ms
+        on this loaded 2-core machine, more than a step; waking it for each 1 kHz command cost a core)."""
+        if self.mode == LOCKSTEP:
+            executor.spin()
+            return
+        from leg_common.take import kept_from_executor, take_pending
+
+        with kept_from_executor(self, [s for _, s in self._command_subscriptions]):
+            self._pace_realtime(executor, take_pending)
+
+    def _pace_realtime(self, executor, take_pending) -> None:
+        self._pacer.start(time.monotonic())
+        next_turn = 0.0
+        while self.context.ok() and self._running:
+            now = time.monotonic()
+            if now >= next_turn:
+                next_turn = now + REALTIME_EXECUTOR_TURN
+                executor.spin_once(timeout_sec=0.0)
+                now = time.monotonic()
+            remaining = self._pacer.scheduled() - now
+            if remaining > 0.0:
+                time.sleep(remaining)
+            with self._lock:
+                for mode, subscription in self._command_subscriptions:
+                    for message, _ in take_pending(subscription):
+                        self._take_command(mode, message)
+                now = time.monotonic()
+                if self._pacer.due(now) == 0:
+                    continue
+                self._latencies.append(now - self._pacer.scheduled())
+                self._advance()
                 self._pacer.took()
 
     # -- services -----------------------------------------------------------------------------
