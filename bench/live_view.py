@@ -27,7 +27,8 @@ from websockets.sync.client import connect
 sys.path.insert(0, os.path.dirname(__file__))
 from bench_support import write_results  # noqa: E402
 
-from leg_common.testing import NodeProcess, next_domain_id, ros_env, wait_until  # noqa: E402
+from leg_common.processes import NodeProcess, ros_env  # noqa: E402
+from leg_common.testing import next_domain_id, wait_until  # noqa: E402
 
 BASELINE = {'none': 1756.6, 'velocity_planning': 598.3, 'vmc': 974.4, 'sigmoid': 596.2,
             'min_peak_force': 311.9}
