@@ -71,7 +71,9 @@ def main() -> int:
             row[name] = (f'{st["median"] * scale:.3f} ({st["p5"] * scale:.3f}-{st["p95"] * scale:.3f})'
                          if st else '-')
         rows.append(row)
-    verdict = 'met' if wall < TARGET_S else 'MISSED'
+    full = s['scenarios'] >= 200 and len(s['strategies']) >= 5
+    verdict = ('met' if wall < TARGET_S else 'MISSED') if full else 'not assessed: a subset of the 200 x 5'
+    load = os.getloadavg()[0]
     notes = (f'python bench/robustness_sweep.py --jobs {args.jobs}' + (' --dask' if args.dask else '')
              + (f' --count {args.count}' if args.count else ''))
     extra = {'wall_time_s': wall, 'target_s': TARGET_S, 'scenarios': s['scenarios'],
@@ -84,11 +86,12 @@ def main() -> int:
     with open(path, 'a', encoding='utf-8') as stream:
         stream.write(f'\nCells: median (5-95 %); airborne_time in ms. {s["scenarios"]} scenarios x '
                      f'{len(s["strategies"])} strategies = {s["run"]["trials"]} trials in {wall:.0f} s wall '
-                     f'({s["run"]["engine"]}; target < {TARGET_S:.0f} s: {verdict}).'
+                     f'({s["run"]["engine"]}; target < {TARGET_S:.0f} s for 200 x 5: {verdict}; load average '
+                     f'{load:.1f} at the end).'
                      + (f' Dask LocalCluster: {dask_wall:.0f} s, figures identical: {identical}.'
                         if args.dask else '') + '\n\n![robustness](robustness_sweep.png)\n')
     print(open(path, encoding='utf-8').read())
-    return 0 if wall < TARGET_S and identical in (None, True) else 1
+    return 0 if (wall < TARGET_S or not full) and identical in (None, True) else 1
 
 
 if __name__ == '__main__':
