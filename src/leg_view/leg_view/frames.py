@@ -14,14 +14,16 @@ A joint angle q about +y turns a link hanging along -z to (-sin q, 0, -cos q): w
 x2 = -z the foot is at x1 = l1 sin q1 + l2 sin(q1 + q2), x2 = l1 cos q1 + l2 cos(q1 + q2) below
 the hip, the paper's Eq. 1.
 
-The chain is written here from LegConfig until the shared leg model (link frames) replaces it:
-``link_transforms`` is the one function to swap.
+Eq. 1 itself is ``leg_common.leg_model`` (``hip_height_on_ground``); the chain below is the same as
+``LegGeometry.link_frames`` with this tree's extra rail and load-cell frames.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from typing import Mapping
+
+from leg_common.leg_model import LegGeometry
 
 WORLD, RAIL, HIP, THIGH, SHANK, FOOT, FOOT_LOAD_CELL = (
     'world', 'rail', 'hip', 'thigh', 'shank', 'foot', 'foot_load_cell')
@@ -66,8 +68,7 @@ def link_transforms(thigh_length: float, hip_height: float, hip_angle: float,
 def hip_height_on_ground(thigh_length: float, shank_length: float, foot_radius: float,
                          hip_angle: float, knee_angle: float) -> float:
     """Hip height with the foot on the ground (Eq. 1): the rail's height when nothing measures it."""
-    return (thigh_length * math.cos(hip_angle) + shank_length * math.cos(hip_angle + knee_angle)
-            + foot_radius)
+    return LegGeometry(thigh_length, shank_length).foot_point(hip_angle, knee_angle)[1] + foot_radius
 
 
 class LegFrames:
