@@ -186,7 +186,18 @@ def test_lockstep_one_step_per_command_and_same_trial_twice(start_node, peer, le
     assert bridge.stop(signal.SIGINT) == 0
 
 
-def test_bad_commands_are_rejected_and_never_reach_the_leg_over_limit_ones_clamped(start_node, peer):
+@pytest.fixture
+def lean_peer(ros_context):
+    """A peer of the three streams a realtime test reads: seven 1 kHz subscriptions are more than one
+    rclpy process takes (about 5,000 callbacks/s), and the bridge's writer history (100) then drops
+    the samples this peer fell behind on, the free fall among them."""
+    peer = Peer(ros_context, topics=('joints', 'wrench', 'diagnostics'))
+    yield peer
+    peer.close()
+
+
+def test_bad_commands_are_rejected_and_never_reach_the_leg_over_limit_ones_clamped(start_node, lean_peer):
+    peer = lean_peer
     bridge = start_bridge(start_node, 'mode:=realtime')
     assert peer.spin_until(lambda: len(peer.received['joints']) > 50), bridge.output()
     assert peer.call(peer.drop_client).success
