@@ -25,10 +25,18 @@ FOXGLOVE_PARAMS: tuple[ParamSpec, ...] = COMMON_PARAMS + (
 
 
 def parse_topics(entries) -> list[tuple[str, str]]:
-    """``['/foot_force geometry_msgs/msg/WrenchStamped', ...]`` -> [(topic, type)]."""
+    """``['/foot_force geometry_msgs/msg/WrenchStamped', ...]`` -> [(topic, type)].
+
+    ``'*'`` stands for the interface table's topics a trial records (leg_common.interfaces) and the
+    recorder's metadata; /clock is not forwarded as a channel (it is the view's time base)."""
+    from leg_common import interfaces
     from leg_common.param_spec import ParameterValidationError
     topics = []
     for entry in entries:
+        if entry.strip() == '*':
+            topics.extend((t.name, t.type) for t in interfaces.TOPICS
+                          if (t.recorded or t is interfaces.TRIAL_METADATA) and t is not interfaces.CLOCK)
+            continue
         parts = entry.split()
         pieces = parts[1].split('/') if len(parts) == 2 else []
         if len(parts) != 2 or not parts[0].startswith('/') or len(pieces) != 3 or pieces[1] != 'msg':
