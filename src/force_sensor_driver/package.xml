@@ -8,6 +8,7 @@
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
   <license file="LICENSE">Apache-2.0</license>
 
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>leg_common</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -7,7 +7,7 @@
     (on the robot) can_motor_driver composed, each sample handled in its own callback without a DDS hop,
     with SCHED_FIFO, mlockall, CPU affinity and garbage-collector control as options.</description>
   <maintainer email="maintainers@leg-buffer.invalid">Leg buffer maintainers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>leg_common</exec_depend>
