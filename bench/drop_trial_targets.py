@@ -1,4 +1,4 @@
-"""Benchmark of the drop-trial targets (issue 7), measured side by side in one run:
+"""Benchmark of the drop-trial targets, measured side by side in one run:
 
 1. the default 5-strategy ``drop_trial`` run through every node process: wall time (target < 60 s);
 2. on its bags: the paper's cubic <= 0.671 x no buffer; the new planner (min_peak_force) >= 15 % below the

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """End-to-end loop latency: load-cell sample out of the "bridge" -> /foot_force from force_sensor_driver ->
-command from buffer_controller -> command back at the "bridge" (issue 6). p50/p99/max at 1 kHz.
+command from buffer_controller -> command back at the "bridge". p50/p99/max at 1 kHz.
 
 The bridge's role is played by a stand-in process (``--role bridge``): it publishes
 /foot_load_cell/voltage paced to 1 kHz on CLOCK_MONOTONIC exactly as the realtime bridge does and

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Fault injection across the running node set (issue 6): every fault, what it did, how fast it was safe.
+"""Fault injection across the running node set: every fault, what it did, how fast it was safe.
 
 1. Load-cell / force-stream faults (leg_drop_trials.faults.SENSOR_FAULTS) 50 ms into the buffer of a
    real drop trial (test/reliability_harness.py: bridge realtime at 0.1x, all nodes on its /clock,

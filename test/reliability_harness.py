@@ -1,4 +1,4 @@
-"""A drop trial through the real node processes with a fault relay in the loop (issue 6).
+"""A drop trial through the real node processes with a fault relay in the loop.
 
 The sim bridge runs in realtime mode (it steps on the wall clock whatever the other nodes do, as a
 real leg would), slowed down by ``realtime_factor`` (default 0.1: 100 steps per wall second): at 1 kHz

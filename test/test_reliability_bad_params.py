@@ -1,5 +1,5 @@
 """A bad params file stops every node at start-up: exit code 2, the parameter named, nothing
-published on any topic of the interface contract (issue 6).
+published on any topic of the interface contract.
 
 (-p overrides per node are tested next to each node: test_buffer_controller_node.py,
 test_force_sensor_driver_node.py, test_leg_sim_bridge_node.py, test_can_motor_driver.py,

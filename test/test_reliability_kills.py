@@ -1,4 +1,4 @@
-"""Nodes killed mid-buffer during a real drop trial (issue 6): the loop reaches a safe state.
+"""Nodes killed mid-buffer during a real drop trial: the loop reaches a safe state.
 
 - force sensor driver SIGKILLed: the controller's staleness timer faults and publishes a
   zero-velocity hold; the joints stand still within the bridge's command timeout;

@@ -1,4 +1,4 @@
-"""Garbage on the load-cell input and on /foot_force during a real drop trial (issue 6).
+"""Garbage on the load-cell input and on /foot_force during a real drop trial.
 
 The node processes run as on the robot (the bridge in realtime mode), a relay in the probe injects
 one fault from ``leg_drop_trials.faults`` 50 ms into the buffer. Timing figures (how fast FAULT

@@ -1,6 +1,6 @@
 """Two hosts: the sim bridge in one network namespace, driver + controller + recorder in another,
-DDS only over the veth pair between them; the trial gives the same peak force as on one host
-(issue 6), with each of the three discovery set-ups docs/reliability.md gives for two real
+DDS only over the veth pair between them; the trial gives the same peak force as on one host,
+with each of the three discovery set-ups docs/reliability.md gives for two real
 machines. Runs scripts/two_host_trial --compare (needs root for ip netns, as scripts/test has)."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Dropouts, duplicated and out-of-order force samples (issue 6: fault injection, core level)."""
+"""Dropouts, duplicated and out-of-order force samples: fault injection, core level."""
 import os
 import sys
 

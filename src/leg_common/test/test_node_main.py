@@ -1,4 +1,4 @@
-"""run_node: a SIGTERM shutdown that lands between two executor waits is a clean exit (issue 6)."""
+"""run_node: a SIGTERM shutdown that lands between two executor waits is a clean exit."""
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node

@@ -27,7 +27,7 @@ class FaultSpec:
     description: str = ''
 
 
-# The load-cell faults of issue 6. The out-of-range burst is far beyond the ADC range (45 V): a
+# The load-cell faults the fault-injection tests use. The out-of-range burst is far beyond the ADC range (45 V): a
 # broken amplifier, not a hard landing; the driver clamps it, the controller must not spike.
 SENSOR_FAULTS: tuple[FaultSpec, ...] = (
     FaultSpec('nan', VOLTAGE, 'replace', samples=3, value=math.nan, description='3 NaN voltages'),
