@@ -106,7 +106,10 @@ def start_bridge(start_node, *params):
 def test_publishes_every_stream_in_order_and_stands_still(start_node, peer):
     # The ideal motor stands still at the start pose; the datasheet actuator's velocity hold creeps
     # (test_leg_sim_bridge_realism.py::test_the_mit_velocity_hold_creeps_under_the_standing_load).
-    bridge = start_bridge(start_node, 'actuator.model:=ideal')
+    # Free-running at a quarter of real time: this peer takes all seven streams, and at 1 kHz that is
+    # more than one rclpy process takes (about 5,000 callbacks/s); the writers' histories (/clock keeps
+    # 10) would then drop the very samples the stamp check below compares.
+    bridge = start_bridge(start_node, 'actuator.model:=ideal', 'realtime_factor:=0.25')
     assert peer.spin_until(lambda: len(peer.received['odometry']) >= 600), bridge.output()
     joints = peer.received['joints'][-1]
     assert list(joints.name) == ['hip_joint', 'knee_joint', 'rail_joint']
