@@ -6,12 +6,20 @@ rclpy's SIGTERM handler shuts the context down under the executor, which can fai
 with an RCLError (exit code 1) instead of a clean ExternalShutdownException. ``install_stop_signals``
 makes both only trigger a guard condition; its callback, run by the executor between two callbacks,
 ends the spin, and ``leg_common.node_main`` then runs the node's ``on_shutdown()``.
+
+Replacing rclpy's C signal handler also removes what woke the executor's wait: a Python handler runs
+only when the main thread is back in the interpreter, and a node with nothing due (no timer, no
+message) would wait forever. A steady 10 Hz no-op timer bounds that wait, so a stop takes <= 0.1 s.
 """
 from __future__ import annotations
 
 import signal
 
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+
+# The longest a stop waits for an idle executor to come back to the interpreter (see above).
+WAKE_PERIOD = 0.1   # [s]
 
 
 def install_stop_signals(node) -> None:
@@ -23,6 +31,7 @@ def install_stop_signals(node) -> None:
         raise ExternalShutdownException()
 
     guard = node.create_guard_condition(stop_spinning)
+    node.create_timer(WAKE_PERIOD, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def request_stop(signum, frame):
         state['signal'] = signum
