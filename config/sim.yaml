@@ -70,3 +70,8 @@ leg_sim_bridge:
     imu_frame: hip
     world_frame: world
     diagnostics_period: 1.0     # [s]
+    # The bridge's own six streams written into a bag in-process (no DDS hop to a recorder): drop_trial
+    # sets the path per trial and joins this part bag into the trial's bag. '' = publish only.
+    record:
+      bag_path: ''
+      checkpoint_period: 1.0    # [s wall] pending chunk handed to the kernel (recoverable after a kill)

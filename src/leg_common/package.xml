@@ -16,6 +16,10 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- trial_bag: rosbags (rosbag2 metadata) and mcap (the .mcap writer, pulled by mcap-ros2-support);
+       rosdep pip keys, versions pinned in requirements.txt. -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>geometry_msgs</test_depend>

@@ -103,3 +103,18 @@ def vector3_stamped(data: bytes) -> SimpleNamespace:
 
 DECODERS = {'rosgraph_msgs/msg/Clock': clock, 'sensor_msgs/msg/JointState': joint_state,
             'sensor_msgs/msg/Imu': imu, 'geometry_msgs/msg/Vector3Stamped': vector3_stamped}
+
+
+def stamp_ns(data: bytes | memoryview) -> int | None:
+    """The leading Time (header.stamp, or Clock.clock) of a CDR message in ns; None if too short.
+
+    Types whose first field is a std_msgs/Header (or /clock's Clock): their first 8 payload bytes
+    after the 4-byte encapsulation header are int32 sec, uint32 nanosec. Either byte order.
+    """
+    if len(data) < 12:
+        return None
+    little = data[1] in (0x01, 0x03)   # CDR_LE / PL_CDR_LE encapsulation ids
+    sec, nanosec = struct.unpack_from('<iI' if little else '>iI', data, 4)
+    if nanosec >= 1_000_000_000:
+        return None
+    return sec * 1_000_000_000 + nanosec

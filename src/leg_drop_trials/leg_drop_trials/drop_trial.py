@@ -171,6 +171,9 @@ def parse_args(argv):
     parser.add_argument('--loop', choices=('nodes', 'stack'), default='nodes',
                         help='nodes: force_sensor_driver and buffer_controller as two processes; stack: '
                              'both in one leg_buffer_stack process')
+    parser.add_argument('--recorder-only', action='store_true',
+                        help="the recorder takes every topic from DDS, as in a manual trial (default: the sim "
+                             "bridge writes its six 1 kHz streams and /clock into the bag in-process)")
     parser.add_argument('--repeat', type=int, default=1,
                         help='run every trial this many times; the report gives median and spread')
     parser.add_argument('--realtime-priority', type=int, default=None,
@@ -259,7 +262,7 @@ def main(argv: list[str] | None = None) -> None:
     if profile:
         os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', profile)
     specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration, args.timing, args.loop,
-                       args.realtime_priority, r)
+                       args.realtime_priority, r, bridge_writes_streams=not args.recorder_only)
              for i, (r, h, s) in enumerate(
         (r, h, s) for r in range(args.repeat) for h in args.height_list for s in args.strategy_list)]
     progress = Progress(len(specs))

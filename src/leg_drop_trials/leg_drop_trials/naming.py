@@ -5,9 +5,7 @@ import datetime as _dt
 import os
 import re
 
-
-class TrialExistsError(FileExistsError):
-    """The trial folder exists already; trials are never overwritten."""
+from leg_common.trial_bag import TrialExistsError, refuse_existing  # noqa: F401 (the names trials use)
 
 
 def trial_name(strategy: str, drop_height: float, when: _dt.datetime | None = None) -> str:
@@ -22,11 +20,6 @@ def new_trial_path(output_dir: str | os.PathLike, strategy: str, drop_height: fl
     path = os.path.join(os.fspath(output_dir), trial_name(strategy, drop_height, when))
     refuse_existing(path)
     return path
-
-
-def refuse_existing(path: str | os.PathLike) -> None:
-    if os.path.exists(path):
-        raise TrialExistsError(f'{os.fspath(path)} exists already; refusing to overwrite a trial')
 
 
 _NAME = re.compile(r'^(?P<stamp>\d{8}T\d{6}\d{3}Z)_(?P<strategy>.+)_(?P<height>\d+)mm$')

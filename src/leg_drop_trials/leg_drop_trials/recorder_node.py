@@ -16,8 +16,6 @@ import time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
-                                QosTime)
 from std_msgs.msg import String
 
 from leg_common.diagnostics import DiagnosticsPublisher
@@ -31,7 +29,7 @@ from leg_common.ros_params import declare_parameters
 from leg_common.stop_signals import install_stop_signals
 from leg_common.take import take_pending
 
-from .bag import TrialBag, typestore_with
+from .bag import TrialBag, to_bag_qos, typestore_with
 from .cdr import stamp_ns
 from .clock_map import SimClockMap
 from .naming import TrialExistsError, new_trial_path, refuse_existing
@@ -44,22 +42,6 @@ def message_class(type_name: str):
     """'geometry_msgs/msg/WrenchStamped' -> the Python message class (importlib, no rosidl_runtime_py)."""
     package, kind, name = type_name.split('/')
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
-
-
-def _qos_time(duration) -> QosTime:
-    nanoseconds = duration.nanoseconds
-    return QosTime(sec=nanoseconds // 1_000_000_000, nsec=nanoseconds % 1_000_000_000)
-
-
-def to_bag_qos(profile) -> Qos:
-    """An rclpy QoSProfile (a publisher's offered QoS) in rosbags' metadata form."""
-    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
-               reliability=QosReliability(int(profile.reliability)),
-               durability=QosDurability(int(profile.durability)),
-               deadline=_qos_time(profile.deadline), lifespan=_qos_time(profile.lifespan),
-               liveliness=QosLiveliness(int(profile.liveliness)),
-               liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
-               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
 class TrialRecorder(Node):

@@ -23,9 +23,11 @@ from typing import Callable
 from leg_common.processes import NodeProcess, ros_env
 
 from .bag import PROGRESS_FILE
+from .bag_merge import MergeError, merge_part_bags
 from .naming import trial_name
-from .trial_nodes import (BRIDGE_STATE, CLOCK, CONTROLLER_RESET_SERVICE, DROP_SERVICE, SIM_TRIAL_NODES,
-                          STACK_TRIAL_NODES, TrialNode, expected_publishers)
+from .topics import DEFAULT_TOPICS
+from .trial_nodes import (BRIDGE_STATE, BRIDGE_STREAMS, CLOCK, CONTROLLER_RESET_SERVICE, DROP_SERVICE,
+                          SIM_TRIAL_NODES, STACK_TRIAL_NODES, TrialNode, expected_publishers)
 
 READY_TIMEOUT = 60.0       # [s wall] start-up of the four processes and discovery
 SETTLE_SIM_TIME = 0.05     # [s sim] standing in lockstep after the controller reset, before the drop
@@ -48,6 +50,7 @@ class TrialSpec:
     loop: str = 'nodes'            # nodes (driver + controller processes) | stack (leg_buffer_stack)
     realtime_priority: int = 0     # SCHED_FIFO of the bridge and the stack; 0 = normal scheduling
     repeat: int = 0                # which repetition of the same trial (--repeat)
+    bridge_writes_streams: bool = True   # the bridge writes its 1 kHz streams in-process (else the recorder)
 
     @property
     def label(self) -> str:
@@ -160,6 +163,11 @@ class TrialSupervisor:
         self.progress = progress
         self.stop = stop or RunStop()
         self.nodes = nodes or (STACK_TRIAL_NODES if spec.loop == 'stack' else SIM_TRIAL_NODES)
+        if spec.bridge_writes_streams:
+            # The recorder waits for (and subscribes) only what the bridge does not write itself.
+            from dataclasses import replace
+            self.nodes = tuple(replace(n, records=tuple(t for t in n.records if t not in BRIDGE_STREAMS))
+                               if n.executable == 'trial_recorder' else n for n in self.nodes)
         self._stepping = REALTIME if spec.timing == REALTIME else LOCKSTEP
         name = trial_name(spec.strategy, spec.drop_height)
         if spec.timing != LOCKSTEP:
@@ -169,6 +177,8 @@ class TrialSupervisor:
         self.bag = os.path.join(run_dir, name)
         self.logs = os.path.join(run_dir, 'logs', name)
         self.metadata_file = os.path.join(self.logs, 'trial_parameters.json')
+        # The bridge's part bag (joined into self.bag after the trial; left here if that fails).
+        self.bridge_part = os.path.join(self.logs, 'bridge_streams') if spec.bridge_writes_streams else None
         self.processes: dict[str, NodeProcess] = {}
         self.expected_publishers = expected_publishers(self.nodes)
         # What the ROS side has seen (written by executor callbacks, read by the waits).
@@ -233,19 +243,35 @@ class TrialSupervisor:
                 os.path.join(self.bag, 'metadata.yaml'))):
             raise self._failed(TrialFailed('the recorder did not close its bag cleanly:\n'
                                            + _tail(recorder.output())))
+        if self.bridge_part is not None:
+            self._merge_bridge_part()
         return self.bag
 
-    def _check_recording(self) -> None:
-        """The recorder's recording.json: a recording that stopped early (disk full) is not a trial."""
+    def _merge_bridge_part(self) -> None:
+        bridge = self.processes.get('leg_sim_bridge')
+        if not os.path.isfile(os.path.join(self.bridge_part, 'metadata.yaml')):
+            raise self._failed(TrialFailed(
+                f'the sim bridge did not close its part bag {self.bridge_part} (exit code '
+                f'{bridge.process.returncode if bridge else None}); the trial bag lacks its streams:\n'
+                + (_tail(bridge.output()) if bridge else '')))
+        self._check_recording(self.bridge_part, 'the sim bridge')
         try:
-            with open(os.path.join(self.bag, PROGRESS_FILE), encoding='utf-8') as stream:
+            merge_part_bags(self.bag, [self.bridge_part])
+        except (MergeError, OSError) as error:
+            raise self._failed(TrialFailed(f'joining the bridge\'s streams into the bag failed: {error} '
+                                           f'(both bags are kept: {self.bag}, {self.bridge_part})'))
+
+    def _check_recording(self, bag: str | None = None, writer: str = 'the recorder') -> None:
+        """A bag's recording.json: a recording that stopped early (disk full) is not a trial."""
+        try:
+            with open(os.path.join(bag or self.bag, PROGRESS_FILE), encoding='utf-8') as stream:
                 progress = json.load(stream)
         except (OSError, ValueError):
             return
         if progress.get('stopped_early'):
             kind = DiskFull if progress.get('stopped_errno') in (errno.ENOSPC, errno.EDQUOT) else TrialFailed
             raise self._failed(kind(
-                f'the recorder stopped early: {progress["stopped_early"]}; the bag holds only the first '
+                f'{writer} stopped early: {progress["stopped_early"]}; the bag holds only the first '
                 f'{progress.get("messages_on_disk")} messages (closed, in invalid/)'))
 
     def _run_until(self, end: float, released: float) -> None:
@@ -270,8 +296,12 @@ class TrialSupervisor:
         if entry.executable == 'trial_recorder':
             extra = {'bag_path': self.bag, 'trial.metadata_file': self.metadata_file,
                      'realtime_priority': max(1, priority - RECORDER_PRIORITY_BELOW) if priority else 0}
+            if self.bridge_part is not None:
+                extra['topics'] = [t for t in DEFAULT_TOPICS if t not in BRIDGE_STREAMS]
         elif entry.executable == 'leg_sim_bridge':
             extra = {'mode': self.spec.timing, 'realtime_priority': priority}
+            if self.bridge_part is not None:
+                extra['record.bag_path'] = self.bridge_part
         elif entry.executable == 'leg_buffer_stack':
             extra = {'realtime_priority': priority}
         command = entry.command(self.spec.strategy, self.spec.drop_height, self.spec.params_files, extra)

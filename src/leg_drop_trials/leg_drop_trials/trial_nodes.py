@@ -33,6 +33,10 @@ SIM_RECORDED = (CLOCK, VOLTAGE, FOOT_FORCE, JOINT_STATES, IMU, VELOCITY_COMMANDS
 ROBOT_RECORDED = (VOLTAGE, FOOT_FORCE, JOINT_STATES, IMU, VELOCITY_COMMANDS, EFFORT_COMMANDS, PHASE, PLAN,
                   DIAGNOSTICS)
 
+# The bridge's own streams: in a supervised trial the bridge writes them into a part bag in-process
+# (``record.bag_path``) and the recorder takes only the rest from DDS (leg_drop_trials.bag_merge).
+BRIDGE_STREAMS = (CLOCK, JOINT_STATES, IMU, VOLTAGE, CONTACT_WRENCH, HIP_ODOMETRY)
+
 # drop_trial only: how the supervisor runs the bridge (not part of what defines the trial).
 RESYNC_QUIET = 0.25        # [s wall] bridge: quiet before (re-)entering lockstep (see TrialSupervisor)
 

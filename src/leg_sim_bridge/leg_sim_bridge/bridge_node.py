@@ -30,12 +30,13 @@ from std_srvs.srv import Trigger
 
 from leg_common.cdr_template import STAMP_FIELDS, CdrTemplate
 from leg_common.diagnostics import DiagnosticsPublisher
-from leg_common.health import OK, WARN, RateMeter, StatusReport
+from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
 from leg_common.interfaces import (CLOCK, CONTACT_WRENCH, EFFORT_COMMANDS, HIP_ODOMETRY, IMU, JOINT_STATES,
                                    VELOCITY_COMMANDS, VOLTAGE)
 from leg_common.joint_command import CommandRejected, JointCommandLimiter
 from leg_common.leg_config import LEG_PARAMS, leg_config
 from leg_common.node_main import make_main
+from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
 
@@ -133,6 +134,7 @@ class LegSimBridge(Node):
         self._wrench_pub = self.create_publisher(WrenchStamped, CONTACT_WRENCH.node_name(NODE_NAME), qos)
         self._odometry_pub = self.create_publisher(Odometry, HIP_ODOMETRY.node_name(NODE_NAME), qos)
         self._prepare_messages()
+        self._bag = self._open_bag(p['record.bag_path'])
         self._command_subscriptions = (
             ('velocity', self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
                                                   lambda m: self._on_command('velocity', m), qos)),
@@ -152,6 +154,8 @@ class LegSimBridge(Node):
         self._lead_steps = p['lockstep.lead_steps']
         self._publish(self.rig.reset())
         self._handshake.published(time.monotonic())
+        if self._bag is not None:
+            self.create_timer(p['record.checkpoint_period'], self._checkpoint_bag, clock=self._steady)
         if self.mode == LOCKSTEP:
             self._prime()
             check = min(p['lockstep.timeout'] / 4.0, 0.01)
@@ -246,22 +250,65 @@ class LegSimBridge(Node):
         nanoseconds = int(round(s.time * 1e9))
         sec, nanosec = nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000
         templates = self._templates
-        self._clock_pub.publish(templates['clock'].fill(sec, nanosec))
         q, qd, tau = s.joint_position, s.joint_velocity, s.joint_effort
-        self._joint_pub.publish(templates['joints'].fill(
-            sec, nanosec, float(q[0]), float(q[1]), s.rail_height, float(qd[0]), float(qd[1]),
-            s.rail_velocity, float(tau[0]), float(tau[1]), 0.0))
         a, w = s.imu_linear_acceleration, s.imu_angular_velocity
-        self._imu_pub.publish(templates['imu'].fill(
-            sec, nanosec, float(a[0]), float(a[1]), float(a[2]), float(w[0]), float(w[1]), float(w[2])))
-        self._voltage_pub.publish(templates['voltage'].fill(sec, nanosec, s.load_cell_voltage))
         f = s.contact_force_world
-        self._wrench_pub.publish(templates['wrench'].fill(sec, nanosec, float(f[0]), float(f[1]),
-                                                          float(f[2])))
-        self._odometry_pub.publish(templates['odometry'].fill(sec, nanosec, s.rail_height,
-                                                              s.rail_velocity))
+        samples = (
+            (self._clock_pub, templates['clock'].fill(sec, nanosec)),
+            (self._joint_pub, templates['joints'].fill(
+                sec, nanosec, float(q[0]), float(q[1]), s.rail_height, float(qd[0]), float(qd[1]),
+                s.rail_velocity, float(tau[0]), float(tau[1]), 0.0)),
+            (self._imu_pub, templates['imu'].fill(
+                sec, nanosec, float(a[0]), float(a[1]), float(a[2]), float(w[0]), float(w[1]), float(w[2]))),
+            (self._voltage_pub, templates['voltage'].fill(sec, nanosec, s.load_cell_voltage)),
+            (self._wrench_pub, templates['wrench'].fill(sec, nanosec, float(f[0]), float(f[1]), float(f[2]))),
+            (self._odometry_pub, templates['odometry'].fill(sec, nanosec, s.rail_height, s.rail_velocity)))
+        for publisher, data in samples:
+            publisher.publish(data)
+        if self._bag is not None and self._bag.stopped_early is None:
+            # Log time = publish time = the step's sim time: exactly what the recorder's /clock mapping
+            # gives these messages, without a DDS hop (docs/leg_drop_trials.md, "who writes the bag").
+            try:
+                for publisher, data in samples:
+                    self._bag.write(publisher.topic_name, nanoseconds, data, nanoseconds)
+            except OSError as error:
+                self._stop_bag(error)
         if s.load_cell_saturated:
             self._saturated += 1
+
+    # -- in-process recording ---------------------------------------------------------------------
+    def _open_bag(self, path: str):
+        if not path:
+            return None
+        from leg_common.trial_bag import TrialBag, TrialExistsError, to_bag_qos
+        try:
+            bag = TrialBag(path, {'recorder.writer': NODE_NAME,
+                                  'recorder.log_time': 'sim time of the step that produced the message'})
+        except (TrialExistsError, OSError) as error:
+            raise ParameterValidationError(f"parameter 'record.bag_path' = {path!r}: {error}") from error
+        for publisher, spec in ((self._clock_pub, CLOCK), (self._joint_pub, JOINT_STATES), (self._imu_pub, IMU),
+                                (self._voltage_pub, VOLTAGE), (self._wrench_pub, CONTACT_WRENCH),
+                                (self._odometry_pub, HIP_ODOMETRY)):
+            bag.add_topic(publisher.topic_name, spec.type, [to_bag_qos(publisher.qos_profile)])
+        return bag
+
+    def _checkpoint_bag(self) -> None:
+        with self._lock:
+            if self._bag is None or self._bag.closed:
+                return
+            try:
+                self._bag.checkpoint(fsync=False)     # no disk wait inside a real-time loop
+            except OSError as error:
+                self._stop_bag(error)
+
+    def _stop_bag(self, error: OSError) -> None:
+        """Disk full (or failing): the part bag closed with what it has, an ERROR, publishing goes on."""
+        try:
+            self._bag.stop_early(error)
+        except OSError:
+            pass
+        self.get_logger().error(f'{error.strerror or error} writing {self._bag.path}: in-process '
+                                f'recording stopped after {self._bag.received} messages')
 
     # -- stepping -----------------------------------------------------------------------------
     def _advance(self) -> None:
@@ -453,10 +500,16 @@ class LegSimBridge(Node):
         else:
             commands = StatusReport('commands', OK, f'{self._command_mode} commands',
                                     command_values)
+        reports = [physics, commands]
+        if self._bag is not None:
+            stopped = self._bag.stopped_early
+            reports.append(StatusReport('bag', ERROR if stopped else OK,
+                                        f'recording stopped: {stopped}' if stopped else 'recording',
+                                        {'path': str(self._bag.path), 'messages': self._bag.received}))
         load_cell = StatusReport('load cell', WARN if self._saturated else OK,
                                  f'ADC saturated {self._saturated} times' if self._saturated
                                  else 'in range', {'saturated_samples': self._saturated})
-        return [physics, commands, load_cell]
+        return [*reports, load_cell]
 
     def on_shutdown(self) -> None:
         self._running = False
@@ -467,6 +520,12 @@ class LegSimBridge(Node):
             print(f'[{NODE_NAME}] step jitter: ' + ', '.join(f'{k}={v:.3g}' for k, v in
                                                            jitter.items()), file=sys.stderr)
         self.rig.close()
+        if self._bag is not None:
+            with self._lock:
+                try:
+                    self._bag.close()
+                except OSError as error:
+                    print(f'[{NODE_NAME}] could not close {self._bag.path}: {error}', file=sys.stderr)
 
 
 main = make_main(LegSimBridge)

@@ -110,4 +110,10 @@ BRIDGE_PARAMS = ParameterSet((
     ParamSpec('imu_frame', 'string', 'frame_id of /imu'),
     ParamSpec('world_frame', 'string', 'frame_id of ground truth'),
     ParamSpec('diagnostics_period', 'double', 'diagnostics publishing period', 0.05, 60.0, unit='s'),
+    ParamSpec('record.bag_path', 'string',
+              "write the six sensor/ground-truth streams and /clock into this new rosbag2 (MCAP) bag "
+              "in-process, with their step's sim time ('' = publish only; drop_trial sets it per trial)"),
+    ParamSpec('record.checkpoint_period', 'double',
+              'hand the pending bag chunk to the kernel this often (recoverable after a kill)',
+              0.05, 60.0, unit='s'),
 ))
