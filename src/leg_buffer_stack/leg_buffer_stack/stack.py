@@ -30,20 +30,14 @@ collections that ran while the leg was falling or buffering.
 """
 from __future__ import annotations
 
-import sys
 import time
 
-import rclpy
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, StatusReport
-from leg_common.node_main import EXIT_BAD_PARAMETER
-from leg_common.param_spec import ParameterValidationError
-from leg_common.params_file import ParamsFileError
+from leg_common.node_main import make_main
 from leg_common.ros_params import declare_parameters
 from leg_common.stop_signals import install_stop_signals
 
@@ -57,7 +51,10 @@ HOT_WAIT = 0.001            # [s] longest wait on the hot entities before checki
 
 
 class LegBufferStack:
-    """The composed nodes and the glue between them (not a node itself; ``node`` is its own)."""
+    """The composed nodes and the glue between them (not a node itself; ``node`` is its own). Run by
+    ``leg_common.node_main`` as a composition: ``nodes``, ``spin``, ``on_shutdown``, ``destroy_node``."""
+
+    NODE_NAME = NODE_NAME
 
     def __init__(self):
         from force_sensor_driver.driver_node import ForceSensorDriver
@@ -82,7 +79,7 @@ class LegBufferStack:
                 self.motor = CanMotorDriver(command_subscriptions=False)
                 self.nodes.append(self.motor)
         except Exception:
-            self.destroy()
+            self.destroy_node()
             raise
         self.nodes.append(self.node)
         self._phase = self.controller.core.phase
@@ -128,7 +125,10 @@ class LegBufferStack:
         return subscriptions, guards
 
     def spin(self, executor) -> None:
+        """``leg_common.node_main`` runs this instead of ``executor.spin()``."""
         from rclpy._rclpy_pybind11 import WaitSet
+
+        self.apply_realtime_options()      # now every thread (executor, DDS) exists
 
         from contextlib import ExitStack
 
@@ -219,39 +219,10 @@ class LegBufferStack:
             if hook is not None:
                 hook()
 
-    def destroy(self) -> None:
+    def destroy_node(self) -> None:
         for node in self.nodes:
             node.destroy_node()
         self.nodes = []
 
 
-def run(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    stack = None
-    try:
-        try:
-            stack = LegBufferStack()
-        except (ParameterValidationError, ParamsFileError) as error:
-            print(f'[{NODE_NAME}] refusing to start: {error}', file=sys.stderr, flush=True)
-            return EXIT_BAD_PARAMETER
-        executor = SingleThreadedExecutor()
-        for node in stack.nodes:
-            executor.add_node(node)
-        stack.apply_realtime_options()
-        try:
-            stack.spin(executor)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        except RCLError:
-            if rclpy.ok():
-                raise
-        return 0
-    finally:
-        if stack is not None:
-            stack.on_shutdown()
-            stack.destroy()
-        rclpy.try_shutdown()
-
-
-def main(args: list[str] | None = None) -> None:
-    sys.exit(run(args if args is not None else sys.argv))
+main = make_main(LegBufferStack)

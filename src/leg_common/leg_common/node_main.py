@@ -6,6 +6,9 @@
 * SIGINT (KeyboardInterrupt) and SIGTERM (ExternalShutdownException) end the spin cleanly, between two
   callbacks (``stop_signals``), and run the node's ``on_shutdown()`` (leave motor mode, close the bag, ...), exit code 0.
 * SingleThreadedExecutor only: the MultiThreadedExecutor drops messages at kHz rates (rclpy#1223).
+* A composition (``leg_buffer_stack``: several nodes, one loop) is run the same way: the factory's object
+  lists its nodes in ``nodes``, has its own ``spin(executor)``, installs the stop signals on one of its
+  nodes, and ``destroy_node()`` destroys them all.
 """
 from __future__ import annotations
 
@@ -42,11 +45,14 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         except (ParameterValidationError, ParamsFileError) as error:
             print(f'[{name}] refusing to start: {error}', file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMETER
-        # SIGINT/SIGTERM end the spin between two callbacks: a KeyboardInterrupt raised inside rclpy's
-        # take (pybind11) surfaced as "RuntimeError: Unable to convert call argument" with a traceback.
-        install_stop_signals(node)
+        members = getattr(node, 'nodes', None)
+        if members is None:
+            # SIGINT/SIGTERM end the spin between two callbacks: a KeyboardInterrupt raised inside rclpy's
+            # take (pybind11) surfaced as "RuntimeError: Unable to convert call argument" with a traceback.
+            install_stop_signals(node)
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        for member in members or (node,):
+            executor.add_node(member)
         try:
             spin = getattr(node, 'spin', None)     # a node with a loop of its own (realtime pacing)
             spin(executor) if spin is not None else executor.spin()
