@@ -11,6 +11,9 @@ from __future__ import annotations
 import bisect
 
 
+KEEP_NS = 30 * 10**9    # [ns wall] /clock history kept: 30 s (30,000 entries at 1 kHz)
+
+
 class SimClockMap:
     def __init__(self):
         self._wall: list[int] = []
@@ -36,7 +39,17 @@ class SimClockMap:
         index = bisect.bisect_right(self._wall, wall_ns) - 1
         return self._sim[index] if index >= 0 else None
 
-    def trim(self, keep: int = 64) -> None:
-        """Forget old entries (messages are mapped soon after they arrive)."""
-        if len(self._wall) > 4 * keep:
-            del self._wall[:-keep], self._sim[:-keep]
+    def trim(self, keep_ns: int = KEEP_NS) -> None:
+        """Forget entries older than ``keep_ns`` before the newest. A span, not a count: a recorder that
+        takes one topic later than /clock (a loaded realtime trial: 60 ms and more) still maps it to its
+        own step; with the last 64 entries kept such a message fell before the history and was stamped
+        with the newest /clock instead (seconds off)."""
+        if not self._wall or self._wall[-1] - self._wall[0] <= 2 * keep_ns:
+            return
+        first = bisect.bisect_left(self._wall, self._wall[-1] - keep_ns)
+        del self._wall[:first], self._sim[:first]
+
+    @property
+    def oldest_sim(self) -> int | None:
+        """The sim time of the oldest /clock kept (the start of sim time until trim has cut it)."""
+        return self._sim[0] if self._sim else None

@@ -209,9 +209,9 @@ class TrialRecorder(Node):
         for wall, topic, data in self._pending:
             if force or self._clock_map.covers(wall):
                 sim = self._clock_map.sim_time(wall)
-                if sim is None:   # before the first /clock: the start of sim time
-                    sim = self._clock_map.sim_time(self._clock_map.latest_wall) if \
-                        self._clock_map.latest_wall is not None else 0
+                if sim is None:   # sent before the first /clock: the start of sim time
+                    oldest = self._clock_map.oldest_sim
+                    sim = oldest if oldest is not None else 0
                 self._write(topic, sim, data)
             else:
                 keep.append((wall, topic, data))

@@ -66,6 +66,19 @@ def test_clock_map():
     clock.add(2000, 6)
     assert clock.sim_time(1500) == 5 and clock.sim_time(2000) == 6 and clock.sim_time(999) is None
     assert clock.covers(1999) and not clock.covers(2000)
+    assert clock.oldest_sim == 5
+
+
+def test_clock_map_keeps_a_span_not_a_count():
+    """A message taken 100 ms after its /clock (a loaded recorder) still maps to its own step."""
+    clock = SimClockMap()
+    for k in range(5000):                     # 5 s of 1 kHz clocks
+        clock.add(k * 1_000_000, k * 1_000_000 + 42)
+        clock.trim()
+    late_message_sent = 4900 * 1_000_000 + 500   # 100 ms before the newest /clock
+    assert clock.sim_time(late_message_sent) == 4900 * 1_000_000 + 42
+    clock.trim(keep_ns=10_000_000)            # a short span: the history holds 10-20 ms
+    assert clock.sim_time(late_message_sent) is None
 
 
 def write_bag(path, n=50, close=True):
