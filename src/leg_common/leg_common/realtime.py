@@ -29,9 +29,15 @@ def _threads() -> list[int]:
     return [int(task) for task in os.listdir('/proc/self/task')]
 
 
-def set_fifo_priority(priority: int) -> str | None:
+def set_fifo_priority(priority: int, except_main_thread: bool = False) -> str | None:
+    """SCHED_FIFO ``priority`` for every thread of this process (``except_main_thread``: the DDS threads
+    only, so messages are taken off the wire at once while the Python work stays at normal priority);
+    None if done, else the reason."""
+    main = os.getpid()
     try:
         for task in _threads():
+            if except_main_thread and task == main:
+                continue
             os.sched_setscheduler(task, os.SCHED_FIFO, os.sched_param(priority))
     except (OSError, AttributeError) as error:
         return str(error)

@@ -65,9 +65,105 @@ BAG_VERSION = 9
 # Disk space set aside when a bag opens and given back when the disk is full, so the bag can still be
 # closed (pending chunk of up to CHUNK_SIZE, indexes, summary, metadata.yaml) with what it has.
 CHUNK_SIZE = 2**20
+REALTIME_CHUNK_SIZE = 2**16
 RESERVE_FILE = '.space_reserve'
 RESERVE_BYTES = CHUNK_SIZE + 2**19
 LOW_SPACE_MARGIN = 2**16
+
+
+class BackgroundFile:
+    """A write-only binary file whose writes reach the disk from a thread of its own.
+
+    For a writer inside a real-time loop (the sim bridge): ``write`` only queues the bytes (the mcap
+    writer's encoding stays in the caller, the syscalls do not), so a page-cache write that blocks on a
+    busy disk (measured: 7-17 ms stalls of a 1 kHz loop at load 20) blocks this thread, which holds no GIL
+    while in the kernel. ``flush`` hands the queue over without waiting; ``sync`` waits until everything
+    is written; an error of the writer thread (ENOSPC) is raised by the next call.
+    """
+
+    HAND_OVER = 256 * 1024     # [bytes] queued before a write is handed to the thread
+
+    def __init__(self, path: Path):
+        import queue
+        import threading
+        self._file = path.open('xb')
+        self._position = 0
+        self._parts: list[bytes] = []
+        self._queued = 0
+        self._queue: 'queue.SimpleQueue[bytes | None]' = queue.SimpleQueue()
+        self._written = threading.Condition()
+        self._handed = self._done = 0            # hand-overs made / written by the thread
+        self._error: OSError | None = None
+        self._thread = threading.Thread(target=self._run, name='bag-writer', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            data = self._queue.get()
+            if data is None:
+                return
+            try:
+                if self._error is None:
+                    if callable(data):
+                        data()
+                    else:
+                        self._file.write(data)
+                        self._file.flush()
+            except OSError as error:
+                self._error = error
+            with self._written:
+                self._done += 1
+                self._written.notify_all()
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def write(self, data) -> int:
+        self._raise()
+        data = bytes(data)
+        self._parts.append(data)
+        self._queued += len(data)
+        self._position += len(data)
+        if self._queued >= self.HAND_OVER:
+            self.flush()
+        return len(data)
+
+    def tell(self) -> int:
+        return self._position
+
+    def after_writes(self, call) -> None:
+        """Run ``call()`` in the writer thread once everything written so far is in the file."""
+        self.flush()
+        self._queue.put(call)
+        self._handed += 1
+
+    def flush(self) -> None:
+        self._raise()
+        if self._parts:
+            self._queue.put(b''.join(self._parts))
+            self._parts, self._queued = [], 0
+            self._handed += 1
+
+    def sync(self, fsync: bool = False) -> None:
+        """Everything handed over is in the file (and on the disk with fsync)."""
+        self.flush()
+        with self._written:
+            self._written.wait_for(lambda: self._done >= self._handed)
+        self._raise()
+        if fsync:
+            os.fsync(self._file.fileno())
+
+    def fileno(self) -> int:
+        return self._file.fileno()
+
+    def close(self) -> None:
+        try:
+            self.sync()
+        finally:
+            self._queue.put(None)
+            self._thread.join(timeout=10.0)
+            self._file.close()
 
 
 class _McapStorage:
@@ -79,13 +175,16 @@ class _McapStorage:
     """
 
     publish_time: int | None = None       # set by TrialBag.write for the one message being written
+    background_io = False                 # BackgroundFile: the file's syscalls in a thread of their own
 
     def __init__(self, path: Path, compression) -> None:
         self.path = path / f'{path.name}.mcap'
-        self._stream = self.path.open('xb')
+        self._stream = BackgroundFile(self.path) if self.background_io else self.path.open('xb')
         # Uncompressed 1 MiB chunks, like rosbags' writer: trial_bag_recover reads them back record by
-        # record from a file cut short.
-        self._mcap = McapFileWriter(self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.NONE)
+        # record from a file cut short. In a real-time loop 64 KiB: closing a chunk (its CRC and message
+        # indexes, in Python) took ~25 ms for 1 MiB here, 0.5 ms for 64 KiB.
+        chunk_size = REALTIME_CHUNK_SIZE if self.background_io else CHUNK_SIZE
+        self._mcap = McapFileWriter(self._stream, chunk_size=chunk_size, compression=CompressionType.NONE)
         self._mcap.start(profile='ros2', library=f'leg_drop_trials (mcap {version("mcap")})')
         self._schemas: dict[str, int] = {}
         self._channels: dict[int, int] = {}       # rosbags connection id -> mcap channel id
@@ -108,14 +207,20 @@ class _McapStorage:
     def checkpoint(self, fsync: bool = True) -> None:
         """The pending chunk to the file (and to the disk with fsync): recoverable after a SIGKILL."""
         self._mcap.flush()
-        if fsync:
+        if isinstance(self._stream, BackgroundFile):
+            if fsync:                # a caller that wants the disk waits for it; a real-time one does not
+                self._stream.sync(fsync=True)
+        elif fsync:
             os.fsync(self._stream.fileno())
 
     def close(self, version: int, metadata: str) -> None:
         try:
             self._mcap.add_metadata('rosbag2', {'serialized_metadata': metadata})
             self._mcap.finish()
-            self._stream.flush()
+            if isinstance(self._stream, BackgroundFile):
+                self._stream.sync()
+            else:
+                self._stream.flush()
             os.fsync(self._stream.fileno())
         finally:
             self._stream.close()
@@ -124,8 +229,16 @@ class _McapStorage:
         self._stream.close()
 
 
+class _BackgroundMcapStorage(_McapStorage):
+    background_io = True
+
+
 class _Writer(Writer):
     STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _McapStorage}
+
+
+class _BackgroundWriter(Writer):
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _BackgroundMcapStorage}
 
 
 def typestore_with(msgtypes: Iterable[str], share_dirs: Iterable[str] = ()):
@@ -186,11 +299,14 @@ class TrialBag:
     """
 
     def __init__(self, path: str | os.PathLike, custom_data: dict[str, str] | None = None,
-                 typestore=None):
+                 typestore=None, background_io: bool = False):
+        """``background_io``: file writes from a thread of their own (``BackgroundFile``), for a writer
+        inside a real-time loop."""
         refuse_existing(path)
         self.path = Path(path)
         self._store = typestore or get_typestore(Stores.ROS2_JAZZY)
-        self._writer = _Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        writer = _BackgroundWriter if background_io else _Writer
+        self._writer = writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         self.custom_data = dict(custom_data or {})
         for key, value in self.custom_data.items():
             self._writer.set_custom_data(key, value)
@@ -267,7 +383,11 @@ class TrialBag:
             'checkpoint_wall_time': time.time(), 'messages_on_disk': self.checkpointed,
             'messages_per_topic': {t: i.count for t, i in self.topics.items()},
             'custom_data': self.custom_data, **(extra or {})}
-        _write_json(self.path / PROGRESS_FILE, progress)
+        stream = self._writer.storage._stream
+        if isinstance(stream, BackgroundFile):      # no file syscall in the caller's (real-time) thread
+            stream.after_writes(lambda: _write_json(self.path / PROGRESS_FILE, progress))
+        else:
+            _write_json(self.path / PROGRESS_FILE, progress)
 
     def __enter__(self) -> 'TrialBag':
         return self

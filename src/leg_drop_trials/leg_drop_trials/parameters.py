@@ -26,6 +26,6 @@ RECORDER_PARAMS = ParameterSet((
               10.0, unit='s'),
     ParamSpec('sensor_data_qos', 'bool', 'subscribe best effort (matches best-effort publishers too)'),
     ParamSpec('diagnostics_period', 'double', 'diagnostics publish period', 0.1, 60.0, unit='s'),
-    ParamSpec('realtime_priority', 'integer', 'SCHED_FIFO priority of every recorder thread (0 = normal; '
+    ParamSpec('realtime_priority', 'integer', 'SCHED_FIFO priority of the recorder\'s DDS threads (its Python thread stays normal; 0 = normal; '
               'realtime trials: below the loop, above the rest of the machine)', 0, 98),
 ))

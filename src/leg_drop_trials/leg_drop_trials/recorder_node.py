@@ -112,9 +112,12 @@ class TrialRecorder(Node):
         install_stop_signals(self)   # SIGINT/SIGTERM stop the spin between callbacks: nothing lost
         DiagnosticsPublisher(self, self._diagnostics, p['diagnostics_period'])
         if p['realtime_priority']:
-            # A realtime trial: the loop outranks the recorder, the recorder outranks everything else
-            # (it must take every message before the writers' keep-last histories overwrite it).
-            problem = set_fifo_priority(p['realtime_priority'])
+            # A realtime trial: the recorder's DDS threads outrank everything but the loop, so every
+            # message reaches its (deep) subscription history before the writers' keep-last histories
+            # overwrite it; its Python thread, which only writes the bag, stays at normal priority: at
+            # SCHED_FIFO it added enough real-time load to trip the kernel's RT throttling (95 % of a CPU)
+            # and stall the loop and the bridge for tens of ms.
+            problem = set_fifo_priority(p['realtime_priority'], except_main_thread=True)
             if problem:
                 self.get_logger().warning(f"realtime_priority {p['realtime_priority']} not applied: {problem}")
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')

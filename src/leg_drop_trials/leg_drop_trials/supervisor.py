@@ -37,6 +37,9 @@ LOCKSTEP = 'lockstep'
 FREE_RUN = 'free_run'
 REALTIME = 'realtime'
 RECORDER_PRIORITY_BELOW = 20   # realtime trials: the recorder this far below the loop (above the rest)
+# Realtime trials: the bridge stands in for the physical world, which never waits for the controller, so
+# it outranks the loop (a starved bridge would make the trial invalid, not the controller late).
+BRIDGE_PRIORITY_ABOVE = 10
 
 
 @dataclass(frozen=True)
@@ -299,7 +302,8 @@ class TrialSupervisor:
             if self.bridge_part is not None:
                 extra['topics'] = [t for t in DEFAULT_TOPICS if t not in BRIDGE_STREAMS]
         elif entry.executable == 'leg_sim_bridge':
-            extra = {'mode': self.spec.timing, 'realtime_priority': priority}
+            extra = {'mode': self.spec.timing,
+                     'realtime_priority': min(priority + BRIDGE_PRIORITY_ABOVE, 98) if priority else 0}
             if self.bridge_part is not None:
                 extra['record.bag_path'] = self.bridge_part
         elif entry.executable == 'leg_buffer_stack':

@@ -283,7 +283,8 @@ class LegSimBridge(Node):
         from leg_common.trial_bag import TrialBag, TrialExistsError, to_bag_qos
         try:
             bag = TrialBag(path, {'recorder.writer': NODE_NAME,
-                                  'recorder.log_time': 'sim time of the step that produced the message'})
+                                  'recorder.log_time': 'sim time of the step that produced the message'},
+                           background_io=True)     # no file syscall inside the step
         except (TrialExistsError, OSError) as error:
             raise ParameterValidationError(f"parameter 'record.bag_path' = {path!r}: {error}") from error
         for publisher, spec in ((self._clock_pub, CLOCK), (self._joint_pub, JOINT_STATES), (self._imu_pub, IMU),
