@@ -130,6 +130,8 @@ BUFFER_CONTROLLER = TrialNode('leg_buffer_control', 'buffer_controller', wave=0,
 # The bridge last: it free-runs until the loop answers, and every free-run sample still queued in the
 # driver/controller after it re-enters lockstep would leave one more command in flight for the rest of
 # the run (commands applied steps late). Started once the others listen, that phase stays short.
+# Its diagnostics at 5 Hz in a trial (1 Hz is the default): the loop figures (step jitter and rate, over
+# the drop) come from its last report in the bag, which must fall after the end of a 1 s trial.
 SIM_BRIDGE = TrialNode('leg_sim_bridge', 'leg_sim_bridge', wave=1, sim_time=False,
                        listens=(VELOCITY_COMMANDS, EFFORT_COMMANDS),
                        publishes=(CLOCK, JOINT_STATES, IMU, VOLTAGE, CONTACT_WRENCH, HIP_ODOMETRY, BRIDGE_STATE),
