@@ -136,7 +136,9 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_p
             publisher.publish(Float64MultiArray(data=[velocity, 1.0]))
             n += 1
 
-    ranges = mit.AK80_9
+    from can_motor_driver.parameters import load_driver
+    motors = load_driver()[2]
+    ranges, velocity_kd = motors[0].ranges, motors[0].velocity_kd
     stream(1.0, [])                       # warm-up
     time.sleep(0.03)                      # let the warm-up replies in before the window opens
     mark = time.time()
@@ -161,7 +163,7 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_p
         data = bytes(f.data)
         if f.timestamp <= end and f.arbitration_id in sent and mit.special_frame(data) is None:
             command = mit.decode_command(data, ranges)
-            if abs(command.kd - 2.0) < 0.01:
+            if abs(command.kd - velocity_kd) < 0.05:
                 sent[f.arbitration_id] += 1
                 queues[f.arbitration_id].append(f.timestamp)
                 if f.arbitration_id == 1:
@@ -184,7 +186,7 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_p
     command_status = [s for a in diagnostics for s in a.status if s.name.endswith(': commands')]
     values = {kv.key: kv.value for kv in command_status[-1].values} if command_status else {}
 
-    # Watchdog: stop publishing, measure last command frame -> first hold frame (kd = hold_kd, v = 0).
+    # Watchdog: stop publishing, measure last command frame (-2.5 rad/s) -> first hold frame (v = 0).
     gaps = []
     for _ in range(args.stops):
         stream(0.2, [])
@@ -193,8 +195,8 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_p
         decoded = [(f.timestamp, mit.decode_command(bytes(f.data), ranges)) for f in list(tap.frames)
                    if f.arbitration_id == 1 and f.timestamp >= stopped - 0.2
                    and mit.special_frame(bytes(f.data)) is None]
-        last = max(t for t, c in decoded if abs(c.kd - 2.0) < 0.01)
-        hold = min((t for t, c in decoded if t > last and abs(c.kd - 1.0) < 0.01), default=float('nan'))
+        last = max(t for t, c in decoded if abs(c.velocity + 2.5) < 0.03)
+        hold = min((t for t, c in decoded if t > last and abs(c.velocity) < 0.01), default=float('nan'))
         gaps.append((hold - last) * 1e3)
 
     executor.shutdown()

@@ -16,10 +16,18 @@
                                       #   datasheet - a published robot model's armature, see the docs
       coulomb_friction: [0.5, 0.5]    # [N m] estimate (not on the datasheet): a 9:1 planetary QDD
       viscous_friction: [0.05, 0.05]  # [N m s/rad] estimate
-      velocity_kd: [40.0, 40.0]       # [N m s/rad] MIT velocity mode: kp = 0, kd = this, v_des. The sim's
+      velocity_kd: [40.0, 40.0]       # [N m s/rad] MIT velocity mode: kd on v_des - v. The sim's
                                       #   1 kHz loop carries <= ~50 stably (the rig refuses more unless
                                       #   physics.substeps is raised); the firmware's own loop takes up to
                                       #   the frame's kd_max (docs/leg_sim_bridge.md)
+      velocity_kp: [1000.0, 1000.0]   # [N m/rad] MIT velocity mode: kp on p_ref - p, p_ref = the integrated
+                                      #   velocity command (kept within peak_torque / kp = 0.12 rad of p: no
+                                      #   wind-up). Not a datasheet figure (the frame takes 0-5000): our
+                                      #   choice. Standing, the knee's 25.7 N m leaves 0.026 rad (hip
+                                      #   2.7 mm) and no drift; with kd 40 about critically damped on the
+                                      #   standing leg; the 1 kHz loop rings from ~2e4 (the rig refuses
+                                      #   kd dt + kp dt^2 > J/2). 0 = damping only: a hold sinks at tau / kd
+                                      #   (0.1 m/s standing). Measured: docs/leg_sim_bridge.md
       bus_delay: 0.001                # [s] command + reply of two motors at 1 Mbit/s (~0.5 ms) and the
                                       #   firmware's pick-up, rounded up to one 1 kHz step
       mit:                            # MIT frame ranges of the RS04 (its manual's MIT/operation mode)

@@ -13,23 +13,18 @@ can_motor_driver:
       max_send_errors: 3       # consecutive send failures -> reopen
       error_window: 5.0        # [s] bus / reply errors warn while one happened within this window
     motors:
-      # T-Motor AK80-9 (MIT mode) on both joints, CAN ids 1 and 2, replies on master id 0.
-      protocol: [mit, mit]                 # mit (T-Motor AK, CubeMars, Damiao) or odrive (CANSimple)
+      # The motors: RobStride RS04 (MIT mode) on both joints, CAN ids 1 and 2, replies on master id 0.
+      # What they are - MIT frame ranges, peak torque, the velocity-mode kd/kp - is config/actuator.yaml
+      # (the one actuator definition, also the sim's); here only the wiring and the driver's limits.
+      protocol: [mit, mit]                 # mit (RobStride, T-Motor AK, CubeMars, Damiao) or odrive (CANSimple)
       motor_id: [1, 2]                     # MIT CAN id / ODrive node id (0..63)
       master_id: [0, 0]                    # MIT: arbitration id of the replies
       reply_format: [tmotor, tmotor]       # cheetah (6 bytes), tmotor (+temperature, error), damiao
-      p_max: [12.5, 12.5]                  # [rad]     MIT ranges of the model (AK80-9)
-      v_max: [50.0, 50.0]                  # [rad/s]
-      t_max: [18.0, 18.0]                  # [N m]
-      kp_max: [500.0, 500.0]               # [N m/rad]
-      kd_max: [5.0, 5.0]                   # [N m s/rad]
-      velocity_kd: [2.0, 2.0]              # [N m s/rad] MIT velocity command: kp = 0, kd = this, v_des
-      hold_kd: [1.0, 1.0]                  # [N m s/rad] damping of the zero-velocity hold
       direction: [1, 1]                    # +1 / -1: motor positive = joint positive (Eq. 1 angles)
-      gear_ratio: [1.0, 1.0]               # motor turns per joint turn after the AK's own 9:1
+      gear_ratio: [1.0, 1.0]               # motor turns per joint turn after the actuator's own 9:1
       zero_offset: [0.0, 0.0]              # [rad] motor position at joint zero (motor side)
       velocity_limit: [20.0, 20.0]         # [rad/s] joint side; the smaller of this and joints.velocity_limit
-      effort_limit: [18.0, 18.0]           # [N m]   joint side; the smaller of this and joints.effort_limit
+      #                                      (torque: the smaller of actuator.peak_torque and joints.effort_limit)
     safety:
       firmware_timeout: 0.1    # [s] the CAN timeout set on the motors: a longer reply gap = out of motor mode
       braking_zone: 0.1        # [rad] soft stop: motion towards a position limit ramps to 0 over this
@@ -48,9 +43,10 @@ can_motor_driver:
 can_motor_emulator:
   ros__parameters:
     emulator:
-      inertia: [0.002, 0.002]      # [kg m^2] motor side
-      damping: [0.01, 0.01]        # [N m s/rad]
-      torque_limit: [18.0, 18.0]   # [N m]
+      inertia: [0.1, 0.1]          # [kg m^2] motor side: the leg's lightest joint, the shank about the knee
+                                   #   (0.09) + the RS04's reflected rotor (0.0097); the torque envelope
+                                   #   is the actuator's (config/actuator.yaml)
+      damping: [1.0, 1.0]          # [N m s/rad] gear + load friction: a released joint coasts to rest in ~0.3 s
       start_position: [0.0, 1.0]   # [rad] joint side, inside joints.position_min/max (~/enable checks it)
       firmware_timeout: 0.1        # [s] the firmware's CAN timeout (0 = off)
       step: 0.0002                 # [s] model integration step

@@ -8,12 +8,12 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(__file__))   # --import-mode=importlib: reuse the helpers next door
-from test_can_motor_driver import (bus_port, mit, mit_frames, probe, start_pair, tap,  # noqa: E402,F401
-                                   values_of, wait_until)
+from test_can_motor_driver import (RANGES, bus_port, mit, mit_frames, probe, start_pair,  # noqa: E402,F401
+                                   tap, values_of, wait_until)
 
 
 def _velocities(frames, motor_id):
-    return [mit.decode_command(bytes(f.data), mit.AK80_9).velocity for f in mit_frames(frames, motor_id)
+    return [mit.decode_command(bytes(f.data), RANGES).velocity for f in mit_frames(frames, motor_id)
             if mit.special_frame(bytes(f.data)) is None]
 
 

@@ -22,9 +22,14 @@ import pytest
 from leg_common.testing import wait_until
 
 from can_motor_driver.bus import non_loopback_interfaces_up
+from can_motor_driver.parameters import load_driver
 from can_motor_driver.protocols import mit
 from can_motor_driver.protocols import odrive as odrive_codec
 
+# The motors as configured (config/actuator.yaml: the RS04's MIT ranges and velocity-mode gains).
+MOTORS = load_driver()[2]
+RANGES = MOTORS[0].ranges
+VELOCITY_KD, VELOCITY_KP = MOTORS[0].velocity_kd, MOTORS[0].velocity_kp
 GROUP = '239.74.163.2'
 _ports = itertools.count(43200 + (os.getpid() % 200) * 10)
 EMULATOR_PROBLEM = ('udp_multicast CAN frames must not leave this machine: run the tests through '
@@ -201,15 +206,31 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
     reply = probe.call('/can_motor_driver/enable')
     assert reply.success, reply.message
     assert probe.stream([1.0, 0.5], 1.2) > 100        # the hip stays short of its braking zone (1.47 rad)
-    ranges = mit.AK80_9
-    # Commands in -> MIT frames (kp 0, kd = velocity_kd 2, v_des) for both motors.
+    ranges = RANGES
+    # Commands in -> MIT frames for both motors: the actuator's velocity mode, kd = velocity_kd on v_des
+    # and kp = velocity_kp on p_des, the command integrated by the driver (it advances at v_des).
     for motor_id, velocity in ((1, 1.0), (2, 0.5)):
-        commands = [mit.decode_command(bytes(f.data), ranges) for f in mit_frames(tap.snapshot(), motor_id)
-                    if mit.special_frame(bytes(f.data)) is None]
-        moving = [c for c in commands if abs(c.velocity - velocity) < 0.03 and abs(c.kd - 2.0) < 0.01]
+        commands = [(f.timestamp, mit.decode_command(bytes(f.data), ranges))
+                    for f in mit_frames(tap.snapshot(), motor_id) if mit.special_frame(bytes(f.data)) is None]
+        moving = [(t, c) for t, c in commands
+                  if abs(c.velocity - velocity) < 0.03 and abs(c.kd - VELOCITY_KD) < 0.05]
         assert len(moving) > 50, (f'motor {motor_id}: {len(moving)} velocity frames',
                                    [(s.name, s.message) for s in probe.statuses('')[-6:]], log_of(driver))
-        assert all(c.kp == 0.0 for c in moving)
+        assert all(abs(c.kp - VELOCITY_KP) < 1.5 for t, c in moving)
+        # p_des advances at v_des over every run of command frames (a watchdog hold on this loaded
+        # machine ends a run: the reference restarts at the measured position)
+        runs, run = [], []
+        for t, c in commands:
+            if abs(c.velocity - velocity) < 0.03:
+                run.append((t, c.position))
+            else:
+                runs.append(run)
+                run = []
+        runs = [r for r in runs + [run] if len(r) > 1]
+        advanced = sum(r[-1][1] - r[0][1] for r in runs)
+        duration = sum(r[-1][0] - r[0][0] for r in runs)
+        assert duration > 0.3 and advanced / duration == pytest.approx(velocity, rel=0.15), \
+            (advanced, duration, len(runs))
     # Replies -> /joint_states with both joints tracking the command (while it was streamed: by now
     # the watchdog may have stopped them, which is checked below).
     assert wait_until(lambda: len(probe.joint_states) > 50, 10.0, spin=probe.spin)
@@ -226,10 +247,14 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
     decoded = [(f.timestamp, mit.decode_command(bytes(f.data), ranges)) for f in frames
                if mit.special_frame(bytes(f.data)) is None]
     last_command = max(t for t, c in decoded if abs(c.velocity - 1.0) < 0.03)
-    holds = [t for t, c in decoded if t > last_command and abs(c.velocity) < 0.03 and abs(c.kd - 1.0) < 0.01]
+    holds = [(t, c) for t, c in decoded if t > last_command and is_hold(c)]
     assert holds, 'no zero-velocity hold frame after the last command'
-    assert holds[0] - last_command < 1.0               # it does stop the motors (bench: the exact gap; a
+    assert holds[0][0] - last_command < 1.0            # it does stop the motors (bench: the exact gap; a
     # motor whose reply is late on this loaded machine is held even earlier: stale, never driven)
+    # The hold holds a position (p_des with kp, the same in every frame), not only damping: no creep.
+    held = [c for t, c in holds if c.kp > 0.0]
+    assert held and max(c.position for c in held) - min(c.position for c in held) < 2e-3, \
+        [(round(c.position, 4), round(c.kp)) for c in held[:10]]
     assert wait_until(lambda: probe.joint_states and abs(probe.joint_states[-1].velocity[0]) < 0.05, 10.0,
                       spin=probe.spin)
     assert driver.poll() is None and emulator.poll() is None
@@ -288,13 +313,14 @@ def test_enable_disable_and_explicit_set_zero(start_node, probe, tap, bus_port):
     assert re.search(r'hip_joint:enabled=0.*zeroed=1.*knee_joint:enabled=0.*zeroed=1', log_of(emulator))
 
 
-def is_hold(command, kd=1.0) -> bool:
-    return abs(command.velocity) < 0.03 and abs(command.kd - kd) < 0.01 and abs(command.torque) < 0.01
+def is_hold(command) -> bool:
+    """Zero velocity with the velocity mode's damping (and kp on the held position, when known)."""
+    return abs(command.velocity) < 0.01 and abs(command.kd - VELOCITY_KD) < 0.05 and abs(command.torque) < 0.06
 
 
 def commands_to(tap, motor_id, after=0.0):
     """(stamp, decoded MIT command) of every non-special frame to ``motor_id`` after ``after``."""
-    return [(f.timestamp, mit.decode_command(bytes(f.data), mit.AK80_9)) for f in mit_frames(tap.snapshot(), motor_id)
+    return [(f.timestamp, mit.decode_command(bytes(f.data), RANGES)) for f in mit_frames(tap.snapshot(), motor_id)
             if f.timestamp > after and mit.special_frame(bytes(f.data)) is None]
 
 
@@ -389,12 +415,17 @@ def control_status(control, emulator) -> str:
     return [line for line in log_of(emulator).splitlines() if line.startswith('events ')][-1]
 
 
-@pytest.mark.parametrize('mode, command, start', [('velocity', [10.0, 0.0], 1.2), ('effort', [0.5, 0.0], 1.45)])
+SOFT_STOP_TIMEOUT = 0.2   # [s] command_timeout here: on this loaded machine the keepalive frames (10 ms)
+#                           are late, and the joint must reach the braking zone before the watchdog holds
+
+
+@pytest.mark.parametrize('mode, command, start', [('velocity', [10.0, 0.0], 1.2), ('effort', [5.0, 0.0], 1.475)])
 def test_soft_stop_acts_on_every_tick(start_node, probe, tap, bus_port, mode, command, start):
     """ONE command towards the hip's +1.571 rad limit, then none: whatever the driver sends between it
-    and the watchdog hold (kd = hold_kd, 50 ms later) is the soft stop of the tick, from the replies. The
-    command itself is outside the braking zone (velocity) / only just inside (effort)."""
-    start_pair(start_node, bus_port, emulator_extra=['-p', f'emulator.start_position=[{start}, 1.0]'])
+    and the watchdog hold (SOFT_STOP_TIMEOUT later) is the soft stop of the tick, from the replies. The
+    command itself is outside the braking zone (velocity) / only just inside (effort: scaled to 4.79 N m)."""
+    start_pair(start_node, bus_port, emulator_extra=['-p', f'emulator.start_position=[{start}, 1.0]'],
+               driver_extra=['-p', f'command_timeout:={SOFT_STOP_TIMEOUT}'])
     assert probe.call('/can_motor_driver/enable').success
     publisher = probe.velocity if mode == 'velocity' else probe.effort
     assert wait_until(lambda: publisher.get_subscription_count() > 0, 10.0)
@@ -403,12 +434,14 @@ def test_soft_stop_acts_on_every_tick(start_node, probe, tap, bus_port, mode, co
     publisher.publish(probe._message(data=command))
     time.sleep(1.0)
     hip = commands_to(tap, 1, after=sent)
-    if mode == 'velocity':    # the ramp: velocity frames (kd = velocity_kd 2) below the command
-        braking = [c for t, c in hip if abs(c.kd - 2.0) < 0.01 and c.velocity < 9.9]
-    else:                     # torque scaled down in the braking zone (kd 0)
-        braking = [c for t, c in hip if c.kd < 0.01 and 0.0 < c.torque < 0.49]
+    if mode == 'velocity':    # the ramp: velocity frames below the command, after it and before the
+        # watchdog's hold (50 ms later; a hold has the same kd and v = 0 as the ramp's end)
+        first = next(t for t, c in hip if abs(c.velocity - 10.0) < 0.01)
+        braking = [c for t, c in hip if first < t < first + SOFT_STOP_TIMEOUT - 0.01 and c.velocity < 9.9]
+    else:                     # torque scaled down further in the braking zone (kd 0)
+        braking = [c for t, c in hip if c.kd < 0.01 and 0.0 < c.torque < 4.5]
     assert braking, [(round(c.velocity, 2), round(c.kd, 2), round(c.torque, 3)) for t, c in hip][:30]
-    replies = [mit.decode_reply(bytes(f.data), mit.AK80_9, 'tmotor').position for f in tap.snapshot()
+    replies = [mit.decode_reply(bytes(f.data), RANGES, 'tmotor').position for f in tap.snapshot()
                if f.arbitration_id == 0 and f.timestamp > sent and bytes(f.data)[0] == 1]
     measured(f'soft stop {mode}: peak past the limit (rad * 1000)', max(replies) - 1.5708)
 
@@ -487,14 +520,14 @@ def test_odrive_commands_are_not_capped_by_mit_ranges(start_node, probe, tap, bu
                emulator_extra=['-p', f'{odrive[0]}={odrive[1]}', '-p', f'{gear[0]}={gear[1]}',
                                '-p', 'emulator.start_position=[-1.5, 1.0]'])
     assert probe.call('/can_motor_driver/enable').success
-    probe.stream([18.0, 0.0], 0.1)                    # 54 rad/s at the motor, above the MIT v_max of 50
+    probe.stream([18.0, 0.0], 0.1)                    # 54 rad/s at the motor, above the MIT v_max (15)
 
     def fastest():
         return max([odrive_codec.decode_pair(bytes(f.data))[0] for f in tap.snapshot()
                     if f.arbitration_id == odrive_codec.arbitration_id(1, odrive_codec.SET_INPUT_VEL)], default=0.0)
 
     assert wait_until(lambda: fastest() > 8.0, 10.0), fastest()
-    assert fastest() == pytest.approx(54.0 / (2 * math.pi), rel=1e-3)     # 8.59 turn/s, not 7.96 (50 rad/s)
+    assert fastest() == pytest.approx(54.0 / (2 * math.pi), rel=1e-3)     # 8.59 turn/s, not 2.39 (15 rad/s)
 
 
 def test_sigkill_leaves_only_the_firmware_timeout(start_node, probe, bus_port, control):
@@ -541,7 +574,7 @@ def test_wrong_length_and_non_finite_commands_rejected(start_node, probe, tap, b
         probe.statuses('commands')[-1])['rejected']) > 20, 10.0, spin=probe.spin)
     moved = [f for f in tap.snapshot()[before:] if f.arbitration_id in (1, 2)
              and mit.special_frame(bytes(f.data)) is None
-             and abs(mit.decode_command(bytes(f.data), mit.AK80_9).velocity) > 0.05]
+             and abs(mit.decode_command(bytes(f.data), RANGES).velocity) > 0.05]
     assert moved == []
     assert 'rejected' in driver.output()
 

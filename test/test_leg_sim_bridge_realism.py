@@ -47,11 +47,12 @@ def test_velocity_loop_tracks_with_the_kd_error_in_the_air():
         rig.drop(1.0)
         for _ in range(100):
             sample = rig.step('velocity', np.array([1.0, -2.0]))
-        kd = rig.sim.actuators[1].velocity_kd
-    # in free fall the joints carry only friction: the speed error is friction / kd
+        knee = rig.sim.actuators[1]
+    # in free fall the joints carry only friction (and the hip's coupling while it settles), and the
+    # position term on the integrated command takes it up: friction-sized torques, no kd speed error
     assert sample.joint_velocity == pytest.approx([1.0, -2.0], abs=0.05)
-    assert abs(sample.joint_effort[1]) == pytest.approx(kd * abs(-2.0 - sample.joint_velocity[1]),
-                                                        rel=0.2, abs=0.05)
+    assert abs(sample.joint_effort[1]) == pytest.approx(knee.coulomb_friction + 2.0 * knee.viscous_friction,
+                                                        rel=0.5)
 
 
 def test_a_named_terrain_sets_the_pad_and_the_standing_deflection():
@@ -109,15 +110,37 @@ def test_a_velocity_gain_too_stiff_for_the_time_step_is_refused_naming_the_key()
                                    'actuator.velocity_kd': [100.0, 1000.0]}).close()   # ideal: unused
 
 
-def test_the_mit_velocity_hold_creeps_under_the_standing_load():
-    # kp = 0: zero commanded speed is held only by kd, so a standing leg sinks at about tau / kd.
-    # (PyBullet's ideal motor holds it still.) The robot's MIT velocity hold does the same.
-    creep = {}
-    for model in ('ideal', 'datasheet'):
-        with DropRig.from_config(overrides={'actuator.model': model}) as rig:
-            start = rig.reset().joint_position[1]
-            for _ in range(300):
-                sample = rig.step('velocity', HOLD)
-            creep[model] = sample.joint_position[1] - start
-    assert abs(creep['ideal']) < 1e-3
-    assert creep['datasheet'] > 0.05            # [rad] in 0.3 s: the knee folds under the weight
+def stand(overrides, steps=1000):
+    """Hip heights of the standing leg in a zero-velocity hold, every step for ``steps`` steps."""
+    with DropRig.from_config(overrides=overrides) as rig:
+        rig.reset()
+        return np.array([rig.step('velocity', HOLD).rail_height for _ in range(steps)])
+
+
+def test_the_velocity_hold_keeps_the_standing_leg_where_it_is():
+    # The drive's velocity mode holds the integral of the command (kp on p_ref): zero commanded speed
+    # leaves the static error tau / kp and no drift. With kp = 0 (damping only) the loaded leg sinks
+    # at about tau / kd, ~0.1 m/s at the hip (PyBullet's ideal motor holds it still).
+    held = stand(DATASHEET, steps=1500)
+    assert abs(held[-1] - held[999]) < 1e-4                     # [m] over the last 0.5 s
+    assert abs(held[-1] - held[0]) < 0.005                      # the static droop, millimetres
+    damped = stand({**DATASHEET, 'actuator.velocity_kp': [0.0, 0.0]})
+    assert (damped[499] - damped[-1]) / 0.5 > 0.05               # [m/s] the creep without the kp term
+    ideal = stand({'actuator.model': 'ideal'})
+    assert abs(ideal[-1] - ideal[499]) < 1e-4
+
+
+def test_the_hold_after_a_landing_does_not_creep():
+    # Landed and held (v_des = 0 from touchdown on): the leg comes to rest and stays there.
+    with DropRig.from_config(overrides=DATASHEET) as rig:
+        heights = [s.rail_height for s in land(rig, steps=1200)]
+    assert abs(heights[-1] - heights[-500]) < 1e-4              # [m] over the last 0.5 s
+    with DropRig.from_config(overrides={**DATASHEET, 'actuator.velocity_kp': [0.0, 0.0]}) as rig:
+        heights = [s.rail_height for s in land(rig, steps=1200)]
+    assert heights[-500] - heights[-1] > 0.02
+
+
+def test_a_position_gain_too_stiff_for_the_time_step_is_refused_naming_the_key():
+    with pytest.raises(ParameterValidationError, match="'actuator.velocity_kp' = 100000 .*too stiff"):
+        DropRig.from_config(overrides={**DATASHEET, 'actuator.velocity_kp': [1000.0, 1e5]})
+    DropRig.from_config(overrides={**DATASHEET, 'actuator.velocity_kp': [5000.0, 5000.0]}).close()

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from leg_common.actuator import VelocityReference
 from leg_common.health import ERROR, OK, WARN, Freshness, RateMeter, StatusReport
 from leg_common.joint_command import VELOCITY, CommandRejected, JointCommandLimiter, clamp
 
@@ -50,6 +51,30 @@ class MotorState:
     last_heard: float | None = None    # any frame of this motor, decodable or not (it is alive)
     was_stale: bool = True
     updated: bool = False              # new state since the last joint-state publish
+    # The velocity mode's position reference (joint side): the integral of the commanded velocity,
+    # restarted at the measured position whenever what the motor is told changes kind (enable, hold,
+    # velocity, effort); sent as the MIT p_des with kp (leg_common.actuator.VelocityReference).
+    reference: VelocityReference | None = None
+    reference_kind: str | None = None
+    reference_time: float = 0.0
+
+    def __post_init__(self):
+        self.reference = VelocityReference(self.spec.actuator.position_error_limit)
+
+    def reference_position(self, kind: str, velocity: float, now: float) -> float | None:
+        """The motor-side p_des for a ``velocity`` [rad/s, joint side] command of ``kind`` at ``now``,
+        None when the link does not take one or the joint's position is unknown (damping only).
+        The firmware holds p_des until the next frame: at the controller's 1 kHz the staircase lags
+        the reference by v_des x 0.5 ms on average (kp x 5 mrad at 10 rad/s), which kd's v_des covers."""
+        if not self.link.holds_position or self.position is None:
+            self.reference_kind = None
+            return None
+        if kind != self.reference_kind:
+            self.reference.reset(self.position)
+            self.reference_kind, self.reference_time = kind, now
+        reference = self.reference.advance(velocity, max(0.0, now - self.reference_time), self.position)
+        self.reference_time = now
+        return self.spec.transform.motor_position(reference)
 
     @property
     def healthy(self) -> bool:
@@ -152,8 +177,12 @@ class DriverCore:
         return frames
 
     def _hold(self, motor: MotorState, now: float) -> list[Frame]:
+        """Zero velocity: the position where the hold began (a fresh reply's), else damping only."""
         motor.last_sent = HELD
-        return self._sent(motor, motor.link.hold(), now)
+        position = None if motor.freshness.is_stale(now) else motor.reference_position(HOLD, 0.0, now)
+        if position is None:
+            motor.reference_kind = None
+        return self._sent(motor, motor.link.hold(position), now)
 
     # ---- requests -------------------------------------------------------------------------------
     def enable(self, now: float) -> list[Frame]:
@@ -169,6 +198,7 @@ class DriverCore:
             # An enable is the request to try again: latched faults are forgotten, and a fault the motor
             # still reports (ODrive: after its Clear_Errors) refuses the enable in ``enable_problem``.
             m.in_motor_mode, m.mode_confirmed, m.mode_lost, m.latched_fault = True, False, '', ''
+            m.reference_kind = None        # the hold starts at the measured position
             frames += self._sent(m, m.link.enable(), now) + self._hold(m, now)
         self.last_keepalive = now
         return frames
@@ -203,6 +233,7 @@ class DriverCore:
             m.in_motor_mode = m.mode_confirmed = False
             m.mode_lost = ''
             m.last_sent = HELD
+            m.reference_kind = None
             frames += self._sent(m, m.link.disable(), now)
         return frames
 
@@ -251,9 +282,11 @@ class DriverCore:
         spec = motor.spec
         if kind == VELOCITY:
             target, _ = clamp(spec.transform.motor_velocity(value), motor.link.velocity_range)
-            frames = motor.link.velocity(target)
+            position = motor.reference_position(VELOCITY, spec.transform.joint_velocity(target), now)
+            frames = motor.link.velocity(target, position)
         else:
             target, _ = clamp(spec.transform.motor_torque(value), motor.link.torque_range)
+            motor.reference_kind = None
             frames = motor.link.effort(target)
         motor.last_sent = decision
         return self._sent(motor, frames, now)

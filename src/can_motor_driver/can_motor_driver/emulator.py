@@ -34,7 +34,7 @@ from leg_common.params_file import ParamsFileError
 
 from .bus import isolation_problem, open_bus, to_frame, to_message
 from .emulator_core import EmulatorCore
-from .parameters import BUS_PARAMS, EMULATOR_PARAMS, MOTOR_PARAMS, load_driver, load_emulator
+from .parameters import ACTUATOR_SET, BUS_PARAMS, EMULATOR_PARAMS, MOTOR_PARAMS, load_driver, load_emulator
 
 
 ROS_FLAGS_WITH_VALUE = ('-r', '--remap', '--log-level', '-e', '--enclave', '--log-config-file')
@@ -105,7 +105,7 @@ def load(args: argparse.Namespace) -> tuple:
         except yaml.YAMLError as error:
             raise ParameterValidationError(f"-p {item!r}: the value is not YAML ({error})".replace('\n', ' ')) \
                 from None
-    driver_specs = LEG_PARAMS + BUS_PARAMS + MOTOR_PARAMS
+    driver_specs = LEG_PARAMS + BUS_PARAMS + MOTOR_PARAMS + ACTUATOR_SET
     driver_names = {s.name for s in driver_specs}
     unknown = set(overrides) - driver_names - {s.name for s in EMULATOR_PARAMS}
     if unknown:

@@ -125,8 +125,10 @@ class EmulatedMotor:
             elif cmd == odrive.SET_INPUT_VEL and self.enabled:
                 velocity, torque_ff = odrive.decode_pair(frame.data)
                 if self.control_mode == odrive.CONTROL_MODE_VELOCITY:
-                    # The ODrive's velocity loop, approximated by a damping gain (the driver's velocity_kd).
-                    self.model.set_target(kd=self.spec.velocity_kd, v_des=velocity * TURN, t_ff=torque_ff)
+                    # The ODrive's velocity loop: its gain and its integrator, modelled by the actuator's
+                    # velocity-mode law (kd on the speed error, kp on the integrated command).
+                    self.model.follow_velocity(self.spec.velocity_kp, self.spec.velocity_kd, velocity * TURN,
+                                               torque_ff, self.spec.actuator.position_error_limit)
                     self.commands += 1
             elif cmd == odrive.SET_INPUT_TORQUE and self.enabled:
                 if self.control_mode == odrive.CONTROL_MODE_TORQUE:
@@ -197,8 +199,9 @@ class EmulatorCore:
     def __init__(self, specs: Sequence[MotorSpec], config: EmulatorConfig, start: float = 0.0):
         self.config = config
         self.motors = [
-            EmulatedMotor(s, MotorModel(config.inertia[i], config.damping[i], config.torque_limit[i],
-                                        config.step, position=s.transform.motor_position(config.start_position[i])),
+            EmulatedMotor(s, MotorModel(config.inertia[i], config.damping[i], s.actuator.peak_torque,
+                                        config.step, position=s.transform.motor_position(config.start_position[i]),
+                                        actuator=s.actuator),
                           config.temperature, config.firmware_timeout)
             for i, s in enumerate(specs)]
         for m in self.motors:

@@ -39,6 +39,8 @@ class MotorLink(Protocol):
     velocity_range: float     # |motor velocity| the command encoding can carry [rad/s] (inf: no range)
     torque_range: float       # |motor torque| likewise [N m]
     reports_mode: bool        # replies say whether the motor is in motor mode
+    holds_position: bool      # a velocity command carries the integrated reference the host keeps (MIT
+    #                           with kp > 0); False: the firmware integrates itself (ODrive) or no kp
 
     def reply_ids(self) -> frozenset[int]: ...      # arbitration ids its replies arrive on (an index)
     def echo_ids(self) -> frozenset[int]: ...       # arbitration ids of the commands sent to it
@@ -47,9 +49,9 @@ class MotorLink(Protocol):
     def enable(self) -> list[Frame]: ...
     def disable(self) -> list[Frame]: ...
     def set_zero(self) -> list[Frame]: ...
-    def velocity(self, velocity: float) -> list[Frame]: ...
+    def velocity(self, velocity: float, position: float | None = None) -> list[Frame]: ...
     def effort(self, torque: float) -> list[Frame]: ...
-    def hold(self) -> list[Frame]: ...
+    def hold(self, position: float | None = None) -> list[Frame]: ...
     def poll(self) -> list[Frame]: ...
 
 
@@ -67,6 +69,7 @@ class MitLink:
         self.velocity_range = spec.ranges.v_max
         self.torque_range = spec.ranges.t_max
         self.reports_mode = spec.reply_format == 'damiao'
+        self.holds_position = spec.velocity_kp > 0.0
         self._reply_length = mit.REPLY_LENGTH[spec.reply_format]
 
     @staticmethod
@@ -77,16 +80,21 @@ class MitLink:
             found.append(('motors.master_id', f'equals the motor id {spec.motor_id}'))
         if spec.reply_format == 'damiao' and spec.motor_id > 0xF:
             found.append(('motors.motor_id', 'damiao replies carry only 4 id bits (allowed: 0..15)'))
-        for name, value in (('motors.velocity_kd', spec.velocity_kd), ('motors.hold_kd', spec.hold_kd)):
-            if value > spec.ranges.kd_max:
-                found.append((name, f'{value} above motors.kd_max {spec.ranges.kd_max}'))
+        if spec.velocity_kd > spec.ranges.kd_max:
+            found.append(('actuator.velocity_kd', f'{spec.velocity_kd} above actuator.mit.kd_max '
+                                                  f'{spec.ranges.kd_max}'))
+        if spec.velocity_kp > spec.ranges.kp_max:
+            found.append(('actuator.velocity_kp', f'{spec.velocity_kp} above actuator.mit.kp_max '
+                                                  f'{spec.ranges.kp_max}'))
         return found
 
     def _frame(self, data: bytes) -> list[Frame]:
         return [Frame(self.spec.motor_id, data)]
 
-    def _command(self, velocity: float = 0.0, kd: float = 0.0, torque: float = 0.0) -> list[Frame]:
-        return self._frame(mit.encode_command(mit.MitCommand(0.0, velocity, 0.0, kd, torque), self.spec.ranges))
+    def _command(self, velocity: float = 0.0, kd: float = 0.0, torque: float = 0.0, position: float = 0.0,
+                 kp: float = 0.0) -> list[Frame]:
+        return self._frame(mit.encode_command(mit.MitCommand(position, velocity, kp, kd, torque),
+                                              self.spec.ranges))
 
     def reply_ids(self) -> frozenset[int]:
         return frozenset((self.spec.master_id,))
@@ -108,14 +116,19 @@ class MitLink:
     def set_zero(self) -> list[Frame]:
         return self._frame(mit.SET_ZERO)
 
-    def velocity(self, velocity: float) -> list[Frame]:
-        return self._command(velocity=velocity, kd=self.spec.velocity_kd)
+    def velocity(self, velocity: float, position: float | None = None) -> list[Frame]:
+        """The MIT velocity mode of the actuator law: kd on ``velocity``, and kp on ``position`` (the
+        host's integrated reference, motor side) when given; without one, damping only."""
+        if position is None or not self.holds_position:
+            return self._command(velocity=velocity, kd=self.spec.velocity_kd)
+        return self._command(velocity=velocity, kd=self.spec.velocity_kd, position=position,
+                             kp=self.spec.velocity_kp)
 
     def effort(self, torque: float) -> list[Frame]:
         return self._command(torque=torque)
 
-    def hold(self) -> list[Frame]:
-        return self._command(kd=self.spec.hold_kd)
+    def hold(self, position: float | None = None) -> list[Frame]:
+        return self.velocity(0.0, position)
 
     def poll(self) -> list[Frame]:
         # Outside motor mode the firmware ignores the command but still answers with its state.
@@ -144,6 +157,7 @@ class OdriveLink:
     velocity_range = math.inf   # f32 payloads: no encoding range (the joint limits apply)
     torque_range = math.inf
     reports_mode = True         # the heartbeat's axis_state
+    holds_position = False      # its velocity loop's own integrator holds the position
 
     def __init__(self, spec: MotorSpec):
         self.spec = spec
@@ -186,7 +200,7 @@ class OdriveLink:
     def set_zero(self) -> list[Frame]:
         return [self._frame(odrive.SET_ABSOLUTE_POSITION, odrive.encode_set_absolute_position(0.0))]
 
-    def velocity(self, velocity: float) -> list[Frame]:
+    def velocity(self, velocity: float, position: float | None = None) -> list[Frame]:
         return self._mode(odrive.CONTROL_MODE_VELOCITY) + [
             self._frame(odrive.SET_INPUT_VEL, odrive.encode_set_input_vel(velocity / TURN, 0.0))]
 
@@ -194,7 +208,7 @@ class OdriveLink:
         return self._mode(odrive.CONTROL_MODE_TORQUE) + [
             self._frame(odrive.SET_INPUT_TORQUE, odrive.encode_set_input_torque(torque))]
 
-    def hold(self) -> list[Frame]:
+    def hold(self, position: float | None = None) -> list[Frame]:
         return self.velocity(0.0)
 
     def poll(self) -> list[Frame]:

@@ -1,12 +1,16 @@
 """Parameters of the can_motor_driver node and the can_motor_emulator (``config/can_motor.yaml``). Pure.
 
-Per-motor values are arrays in ``joints.names`` order (config/leg.yaml: hip_joint, knee_joint).
+Per-motor values are arrays in ``joints.names`` order (config/leg.yaml: hip_joint, knee_joint). What the
+motors are - MIT frame ranges, peak torque, the velocity-mode gains - is the one actuator definition
+the sim also runs (config/actuator.yaml, ``leg_common.actuator.ACTUATOR_PARAMS``); can_motor.yaml holds
+only the bus, the wiring (ids, direction, offsets) and the driver's own safety.
 """
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
 
+from leg_common.actuator import ACTUATOR_PARAMS, ActuatorSpec, actuator_specs_from_params
 from leg_common.leg_config import JOINT_COUNT, LEG_PARAMS, LegConfig, leg_config
 from leg_common.param_spec import ParameterSet, ParameterValidationError, ParamSpec, less_than, not_greater
 
@@ -16,7 +20,7 @@ from .protocols import mit
 
 NODE_NAME = 'can_motor_driver'
 EMULATOR_NAME = 'can_motor_emulator'
-CONFIG_FILES = ('leg.yaml', 'can_motor.yaml')
+CONFIG_FILES = ('leg.yaml', 'actuator.yaml', 'can_motor.yaml')
 INTERFACES = ('socketcan', 'virtual', 'udp_multicast', 'pcan', 'kvaser', 'vector', 'ixxat', 'slcan',
               'gs_usb', 'socketcand', 'serial')
 N = JOINT_COUNT
@@ -47,20 +51,6 @@ MOTOR_PARAMS = ParameterSet((
               length=N),
     ParamSpec('motors.reply_format', 'string_array', 'MIT reply layout per joint',
               choices=mit.REPLY_FORMATS, length=N),
-    ParamSpec('motors.p_max', 'double_array', 'MIT position range +-P_MAX (motor side)', 0.1, 1000.0,
-              length=N, unit='rad'),
-    ParamSpec('motors.v_max', 'double_array', 'MIT velocity range +-V_MAX (motor side)', 0.1, 1000.0,
-              length=N, unit='rad/s'),
-    ParamSpec('motors.t_max', 'double_array', 'MIT torque range +-T_MAX (motor side)', 0.1, 10000.0,
-              length=N, unit='N m'),
-    ParamSpec('motors.kp_max', 'double_array', 'MIT kp range 0..KP_MAX', 0.1, 10000.0, length=N,
-              unit='N m/rad'),
-    ParamSpec('motors.kd_max', 'double_array', 'MIT kd range 0..KD_MAX', 0.01, 1000.0, length=N,
-              unit='N m s/rad'),
-    ParamSpec('motors.velocity_kd', 'double_array', 'MIT damping gain that tracks v_des (kp = 0)', 0.0,
-              1000.0, length=N, unit='N m s/rad'),
-    ParamSpec('motors.hold_kd', 'double_array', 'damping gain of the zero-velocity hold (watchdog)', 0.0,
-              1000.0, length=N, unit='N m s/rad'),
     ParamSpec('motors.direction', 'integer_array', 'sign: +1 motor positive = joint positive, or -1', -1, 1,
               length=N),
     ParamSpec('motors.gear_ratio', 'double_array', 'motor turns per joint turn (after the motor gearbox)',
@@ -69,9 +59,9 @@ MOTOR_PARAMS = ParameterSet((
               length=N, unit='rad'),
     ParamSpec('motors.velocity_limit', 'double_array', 'joint speed command limit (also joints.velocity_limit)',
               0.01, 1000.0, length=N, unit='rad/s'),
-    ParamSpec('motors.effort_limit', 'double_array', 'joint torque command limit (also joints.effort_limit)',
-              0.01, 10000.0, length=N, unit='N m'),
 ))
+# The motors themselves (MIT ranges, peak torque, velocity-mode gains): config/actuator.yaml.
+ACTUATOR_SET = ParameterSet(ACTUATOR_PARAMS)
 
 SAFETY_PARAMS = ParameterSet((
     ParamSpec('safety.firmware_timeout', 'double', 'the CAN timeout set on the motors (Damiao CAN timeout, '
@@ -104,7 +94,7 @@ _DRIVER_OWN_PARAMS = ParameterSet((
               'scheduling; needs CAP_SYS_NICE / rtprio limits)', 0, 99),
     ParamSpec('diagnostics_period', 'double', '/diagnostics period', 0.05, 60.0, unit='s'),
 ))
-_DRIVER_SETS = BUS_PARAMS + MOTOR_PARAMS + SAFETY_PARAMS + _DRIVER_OWN_PARAMS
+_DRIVER_SETS = BUS_PARAMS + MOTOR_PARAMS + ACTUATOR_SET + SAFETY_PARAMS + _DRIVER_OWN_PARAMS
 DRIVER_PARAMS = ParameterSet(_DRIVER_SETS.params, _DRIVER_SETS.validators + (
     # Every period the motors' CAN timeout depends on is below it (or the motors time out in normal operation).
     less_than('keepalive_period', 'safety.firmware_timeout', 'or the motors time out in normal operation'),
@@ -119,8 +109,6 @@ EMULATOR_PARAMS = ParameterSet((
               unit='N m s/rad'),
     ParamSpec('emulator.start_position', 'double_array', 'joint position the emulated motors start at',
               -100.0, 100.0, length=N, unit='rad'),
-    ParamSpec('emulator.torque_limit', 'double_array', 'peak torque the motor can make', 0.01, 10000.0,
-              length=N, unit='N m'),
     ParamSpec('emulator.firmware_timeout', 'double', "the firmware's own CAN timeout (0 = off): no frame "
               'for longer -> torque off', 0.0, 10.0, unit='s'),
     ParamSpec('emulator.step', 'double', 'motor model integration step', 1e-5, 0.01, unit='s'),
@@ -176,11 +164,18 @@ class MotorSpec:
     motor_id: int
     master_id: int
     reply_format: str
-    ranges: mit.MitRanges
-    velocity_kd: float
-    hold_kd: float
+    ranges: mit.MitRanges          # the MIT frame's (actuator.mit.*)
+    actuator: ActuatorSpec         # the datasheet actuator: peak torque, envelope, velocity_kd / velocity_kp
     transform: JointTransform
     limits: JointLimits
+
+    @property
+    def velocity_kd(self) -> float:
+        return self.actuator.velocity_kd
+
+    @property
+    def velocity_kp(self) -> float:
+        return self.actuator.velocity_kp
 
 
 def _bad(name: str, index: int, joint: str, why: str) -> ParameterValidationError:
@@ -196,23 +191,27 @@ def motor_specs(p: dict, leg: LegConfig) -> tuple[MotorSpec, ...]:
     """Per-joint motor specs from validated parameters, with the cross-parameter checks (each protocol's
     own through its link's ``problems``; between motors: unique ids, no reply mistaken for another's)."""
     specs = []
+    try:
+        actuators = actuator_specs_from_params(p, len(leg.joint_names))
+    except ValueError as error:        # e.g. a corner speed above the no-load speed
+        raise ParameterValidationError(f'actuator: {error}') from None
     for i, joint in enumerate(leg.joint_names):
         try:
             transform = JointTransform(p['motors.direction'][i], p['motors.gear_ratio'][i],
                                        p['motors.zero_offset'][i])
         except ValueError as error:
             raise _bad('motors.direction', i, joint, f'{error} (allowed: +1 or -1)') from None
-        ranges = mit.MitRanges.symmetric(p['motors.p_max'][i], p['motors.v_max'][i], p['motors.t_max'][i],
-                                         p['motors.kp_max'][i], p['motors.kd_max'][i])
+        ranges = mit.MitRanges.symmetric(p['actuator.mit.p_max'][i], p['actuator.mit.v_max'][i],
+                                         p['actuator.mit.t_max'][i], p['actuator.mit.kp_max'][i],
+                                         p['actuator.mit.kd_max'][i])
         limits = JointLimits(
             velocity=min(p['motors.velocity_limit'][i], float(leg.velocity_limit[i])),
-            effort=min(p['motors.effort_limit'][i], float(leg.effort_limit[i])),
+            effort=min(actuators[i].peak_torque, float(leg.effort_limit[i])),
             position_min=float(leg.position_min[i]), position_max=float(leg.position_max[i]))
         spec = MotorSpec(
             joint=joint, protocol=p['motors.protocol'][i], motor_id=p['motors.motor_id'][i],
             master_id=p['motors.master_id'][i], reply_format=p['motors.reply_format'][i], ranges=ranges,
-            velocity_kd=p['motors.velocity_kd'][i], hold_kd=p['motors.hold_kd'][i], transform=transform,
-            limits=limits)
+            actuator=actuators[i], transform=transform, limits=limits)
         for name, why in LINKS[spec.protocol].problems(spec):
             raise _bad(name, i, joint, why)
         specs.append(spec)
@@ -247,7 +246,6 @@ def _replies_collide(a: MotorSpec, b: MotorSpec) -> bool:
 class EmulatorConfig:
     inertia: tuple[float, ...]
     damping: tuple[float, ...]
-    torque_limit: tuple[float, ...]
     firmware_timeout: float
     step: float
     odrive_feedback_period: float

@@ -47,25 +47,55 @@ class Loop:
                 self.core.on_frame(frame, self.now)
 
 
-def test_velocity_command_frames_are_mit_kd_tracking(mit_specs):
-    core = enabled_core(mit_specs)
+def test_velocity_command_frames_carry_the_integrated_reference(mit_specs):
+    """MIT velocity mode of the actuator law: kd = velocity_kd on v_des, kp = velocity_kp on p_des = the
+    commanded velocity integrated from the measured position (config/actuator.yaml)."""
+    loop = Loop(mit_specs)
+    core = loop.core
+    loop.deliver(core.enable(0.0))
+    hip_spec = mit_specs[0]
+    assert hip_spec.velocity_kd == 40.0 and hip_spec.velocity_kp > 0.0
     frames = core.command('velocity', [1.0, 0.5], 0.001)
     assert [f.arbitration_id for f in frames] == [1, 2]
-    assert frames[0].data.hex(' ') == '7f ff 82 80 00 66 67 ff'     # kp 0, kd 2 (velocity_kd), v 1 rad/s
-    decoded = mit.decode_command(frames[1].data, mit_specs[1].ranges)
-    assert decoded.kp == 0.0 and decoded.kd == pytest.approx(2.0, abs=2e-3)
-    assert decoded.velocity == pytest.approx(0.5, abs=0.025)
+    hip = mit.decode_command(frames[0].data, hip_spec.ranges)
+    knee = mit.decode_command(frames[1].data, mit_specs[1].ranges)
+    assert hip.kd == pytest.approx(40.0, abs=0.03) and hip.kp == pytest.approx(hip_spec.velocity_kp, abs=1.3)
+    assert hip.velocity == pytest.approx(1.0, abs=0.01) and knee.velocity == pytest.approx(0.5, abs=0.01)
+    assert hip.position == pytest.approx(0.0, abs=1e-3)                  # starts at the measured 0 rad
+    assert knee.position == pytest.approx(1.0, abs=1e-3)
+    for k in range(2, 12):                       # 10 ms later: 10 ms x 1 rad/s on (16-bit position:
+        frames = core.command('velocity', [1.0, 0.5], k * 0.001)       # 0.38 mrad steps)
+    assert mit.decode_command(frames[0].data, hip_spec.ranges).position == pytest.approx(0.010, abs=4e-4)
+    assert mit.decode_command(frames[1].data, mit_specs[1].ranges).position == pytest.approx(1.005, abs=4e-4)
+
+
+def test_velocity_reference_is_bounded_and_restarts_on_a_mode_change(mit_specs):
+    core = enabled_core(mit_specs)
+    hip = core.motors[0]
+    bound = mit_specs[0].actuator.position_error_limit
+    assert bound == pytest.approx(mit_specs[0].actuator.peak_torque / mit_specs[0].velocity_kp)
+    core.command('velocity', [10.0, 0.0], 0.001)
+    frames = core.command('velocity', [10.0, 0.0], 0.05)   # 49 ms of 10 rad/s, the joint (no new reply) at 0
+    assert bound < 0.49
+    assert mit.decode_command(frames[0].data, mit_specs[0].ranges).position == pytest.approx(bound, abs=1e-3)
+    core.command('effort', [0.0, 0.0], 0.051)
+    hip.position = 0.25                                    # a reply: the joint moved
+    frames = core.command('velocity', [0.0, 0.0], 0.052)
+    assert mit.decode_command(frames[0].data, mit_specs[0].ranges).position == pytest.approx(0.25, abs=1e-3)
 
 
 def test_effort_command_is_torque_feed_forward(mit_specs):
     core = enabled_core(mit_specs)
     frames = core.command('effort', [3.0, 30.0], 0.001)
+    assert core.clamped == 0
     hip = mit.decode_command(frames[0].data, mit_specs[0].ranges)
     knee = mit.decode_command(frames[1].data, mit_specs[1].ranges)
     assert (hip.kp, hip.kd, hip.velocity) == (0.0, 0.0, pytest.approx(0.0, abs=0.025))
-    assert hip.torque == pytest.approx(3.0, abs=0.01)
-    assert knee.torque == pytest.approx(18.0, abs=0.01)               # clamped to the effort limit
-    assert core.clamped == 1
+    assert hip.torque == pytest.approx(3.0, abs=0.06)                  # one 12-bit step of +-120 N m
+    effort_limit = mit_specs[1].limits.effort        # the actuator's peak torque (or joints.effort_limit)
+    assert core.command('effort', [3.0, 1e4], 0.002) and core.clamped == 1
+    knee = mit.decode_command(core.command('effort', [3.0, 1e4], 0.003)[1].data, mit_specs[1].ranges)
+    assert knee.torque == pytest.approx(effort_limit, abs=0.06)        # clamped to the effort limit
 
 
 @pytest.mark.parametrize('values, match', [([1.0], '1 values, expected 2'), ([1.0, 2.0, 3.0], '3 values'),
@@ -90,7 +120,8 @@ def test_velocity_limit_and_direction_gear_offset():
     core = enabled_core(specs)
     frames = core.command('velocity', [100.0, 0.0], 0.001)               # 100 rad/s -> 20 rad/s limit
     hip = mit.decode_command(frames[0].data, specs[0].ranges)
-    assert hip.velocity == pytest.approx(-40.0, abs=0.025)               # -1 * 20 * gear 2
+    assert hip.velocity == pytest.approx(-specs[0].ranges.v_max, abs=0.01)   # -1 * 20 * gear 2 = -40,
+    #                                                                     within the frame's +-v_max
     assert core.clamped == 1
 
 
@@ -104,10 +135,12 @@ def test_watchdog_holds_after_command_timeout(mit_specs):
     assert mit.decode_command(repeated[0].data, mit_specs[0].ranges).velocity == pytest.approx(0.2, abs=0.025)
     frames = core.tick(0.151)
     assert core.timed_out and core.mode == 'hold' and core.watchdog_trips == 1
-    for frame, spec in zip(frames, mit_specs):
+    for frame, spec, motor in zip(frames, mit_specs, core.motors):
         held = mit.decode_command(frame.data, spec.ranges)
-        assert held.kp == 0.0 and held.velocity == pytest.approx(0.0, abs=0.025)
-        assert held.kd == pytest.approx(spec.hold_kd, abs=2e-3) and held.torque == pytest.approx(0.0, abs=0.01)
+        # The hold: zero velocity and the position where it began (no drift under a load).
+        assert held.kp == pytest.approx(spec.velocity_kp, abs=1.3) and held.velocity == pytest.approx(0.0, abs=0.01)
+        assert held.position == pytest.approx(motor.position, abs=1e-3)
+        assert held.kd == pytest.approx(spec.velocity_kd, abs=0.03) and held.torque == pytest.approx(0.0, abs=0.06)
     assert core.reports(0.151)[0].level == WARN
     assert core.tick(0.1555) == []
     assert len(core.tick(0.1605)) == 2          # keepalive holds continue, every 10 ms on a 5 ms tick even
@@ -245,7 +278,9 @@ def test_stale_motor_is_held_not_driven(mit_specs):
     loop.emulator.control('silent knee_joint')
     loop.run(0.15, command=('velocity', [0.5, 0.5]))
     knee = mit.decode_command(loop.core.command('velocity', [0.5, 0.5], loop.now)[1].data, mit_specs[1].ranges)
-    assert knee.velocity == pytest.approx(0.0, abs=0.025) and knee.kd == pytest.approx(1.0, abs=2e-3)
+    # Held with damping only: no position to hold it at (kp 0).
+    assert knee.velocity == pytest.approx(0.0, abs=0.01) and knee.kp == 0.0
+    assert knee.kd == pytest.approx(mit_specs[1].velocity_kd, abs=0.03)
 
 
 def test_enable_is_verified(mit_specs):

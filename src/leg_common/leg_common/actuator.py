@@ -4,9 +4,16 @@ One model for the sim and the robot: ``ActuatorSpec`` holds the datasheet figure
 actuator (config/actuator.yaml, read by leg_sim_bridge and can_motor_driver), ``MitActuator`` applies the
 firmware's law to them:
 
-    tau_cmd   = kp (p_des - p) + kd (v_des - v) + t_ff          (MIT impedance law; velocity mode: kp = 0)
+    tau_cmd   = kp (p_des - p) + kd (v_des - v) + t_ff          (MIT impedance law)
     tau_motor = clip(tau_cmd, -envelope(v), +envelope(v))       (current limit and back-EMF)
     tau_joint = tau_motor - J_r a - friction(v)                 (reflected rotor inertia, gear friction)
+
+Velocity mode is what a real drive does with a velocity command, not a bare damper: kd tracks v_des
+and a position term holds the integral of the command, p_des = p_ref, with ``VelocityReference``
+(ODrive's velocity-loop integrator; an MIT host sends p_des = its integrated command with kp). With
+kp = 0 a zero-velocity hold would only damp, and a loaded joint would sink at tau_load / kd. The joints
+stay velocity-planned (the paper's Eq. 11-13): the position term only removes that drift, and its
+error is bounded so that kp x error never exceeds the peak torque (no wind-up).
 
 All figures are on the joint (output) side: the MIT frame's torque, speed and gains are output-side, and
 the rotor's inertia is reflected through the gear as J_r = J_rotor N^2.
@@ -38,7 +45,8 @@ class ActuatorSpec:
     rotor_inertia: float           # [kg m^2] rotor, motor side
     coulomb_friction: float        # [N m] gear + bearing friction, output side
     viscous_friction: float        # [N m s/rad] output side
-    velocity_kd: float             # [N m s/rad] the MIT kd of velocity mode (kp = 0)
+    velocity_kd: float             # [N m s/rad] the MIT kd of velocity mode
+    velocity_kp: float = 0.0       # [N m/rad] the MIT kp on the integrated velocity command (0: damping only)
 
     def __post_init__(self):
         for field_name in ('gear_ratio', 'peak_torque', 'no_load_speed'):
@@ -46,7 +54,7 @@ class ActuatorSpec:
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'actuator {field_name} must be a finite number > 0, got {value!r}')
         for field_name in ('continuous_torque', 'corner_speed', 'rotor_inertia', 'coulomb_friction',
-                           'viscous_friction', 'velocity_kd'):
+                           'viscous_friction', 'velocity_kd', 'velocity_kp'):
             value = getattr(self, field_name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'actuator {field_name} must be a finite number >= 0, got {value!r}')
@@ -56,6 +64,11 @@ class ActuatorSpec:
         if self.continuous_torque > self.peak_torque:
             raise ValueError(f'actuator continuous_torque {self.continuous_torque!r} must not exceed '
                              f'peak_torque {self.peak_torque!r}')
+
+    @property
+    def position_error_limit(self) -> float:
+        """[rad] the most the velocity reference may lead or lag the joint: kp x this = the peak torque."""
+        return self.peak_torque / self.velocity_kp if self.velocity_kp > 0.0 else 0.0
 
     @property
     def reflected_inertia(self) -> float:
@@ -91,24 +104,69 @@ class ActuatorTorque:
     saturated: bool   # the envelope cut the commanded torque
 
 
+class VelocityReference:
+    """The position a velocity-commanded drive holds: the integral of the commanded velocity, started
+    at the measured position (on enable and on every change of mode) and kept within ``max_error`` of
+    the measured position, so kp (p_ref - p) stays within the torque limit and cannot wind up while
+    the joint is held back (a landing, a stop)."""
+
+    def __init__(self, max_error: float):
+        if not (math.isfinite(max_error) and max_error >= 0.0):
+            raise ValueError(f'max_error must be a finite number >= 0, got {max_error!r}')
+        self.max_error = max_error
+        self.position: float | None = None     # None: starts at the next measured position
+
+    def reset(self, measured: float | None = None) -> None:
+        self.position = measured
+
+    def advance(self, velocity: float, dt: float, measured: float) -> float:
+        """Move the reference on by ``velocity`` x ``dt`` [rad/s, s]; returns it, clamped around
+        ``measured`` [rad]."""
+        start = measured if self.position is None else self.position
+        reference = start + velocity * dt
+        self.position = min(max(reference, measured - self.max_error), measured + self.max_error)
+        return self.position
+
+
 class MitActuator:
-    """The MIT firmware law on one ``ActuatorSpec``: velocity mode (kp = 0, kd = ``velocity_kd``) or
-    torque mode (kp = kd = 0, t_ff = the effort command)."""
+    """The MIT firmware law on one ``ActuatorSpec``: velocity mode (kd = ``velocity_kd`` on the speed
+    error, kp = ``velocity_kp`` on the integrated command) or torque mode (kp = kd = 0, t_ff = the
+    effort command). Stateful (the velocity reference): one per joint, ``reset`` when the joint is
+    placed."""
 
     def __init__(self, spec: ActuatorSpec):
         self.spec = spec
+        self.reference = VelocityReference(spec.position_error_limit)
+        self._mode: str | None = None
 
-    def commanded_torque(self, mode: str, command: float, speed: float) -> float:
+    def reset(self, position: float | None = None) -> None:
+        """The joint was placed (or the drive enabled): the reference starts at ``position``."""
+        self.reference.reset(position)
+        self._mode = None
+
+    def commanded_torque(self, mode: str, command: float, speed: float, position: float | None = None,
+                         dt: float = 0.0) -> float:
+        """The law's torque before the envelope; ``position`` [rad] and ``dt`` [s] (the loop's period)
+        feed the velocity reference (without a position: damping only)."""
         if mode == 'velocity':
-            return self.spec.velocity_kd * (command - speed)
+            torque = self.spec.velocity_kd * (command - speed)
+            if self.spec.velocity_kp > 0.0 and position is not None:
+                if self._mode != 'velocity':
+                    self.reference.reset(position)
+                torque += self.spec.velocity_kp * (self.reference.advance(command, dt, position) - position)
+            self._mode = mode
+            return torque
         if mode == 'effort':
+            self._mode = mode
             return command
         raise ValueError(f"mode must be 'velocity' or 'effort', got {mode!r}")
 
-    def torque(self, mode: str, command: float, speed: float, acceleration: float = 0.0) -> ActuatorTorque:
+    def torque(self, mode: str, command: float, speed: float, acceleration: float = 0.0,
+               position: float | None = None, dt: float = 0.0) -> ActuatorTorque:
         """Torques for a ``command`` (rad/s or N m) at joint ``speed`` [rad/s]; ``acceleration``
-        [rad/s^2] is the joint's (the rotor's reflected inertia resists it)."""
-        wanted = self.commanded_torque(mode, command, speed)
+        [rad/s^2] is the joint's (the rotor's reflected inertia resists it); ``position`` and ``dt``
+        as in ``commanded_torque``."""
+        wanted = self.commanded_torque(mode, command, speed, position, dt)
         motor = self.spec.clip(wanted, speed)
         joint = motor - self.spec.reflected_inertia * acceleration - self.spec.friction(speed)
         return ActuatorTorque(motor, joint, abs(motor) < abs(wanted) - 1e-12)
@@ -124,7 +182,7 @@ def actuator_specs_from_params(p: dict, joints: int = 2) -> tuple[ActuatorSpec, 
         return [float(v) for v in values]
     columns = {key: column(key) for key in (
         'gear_ratio', 'peak_torque', 'continuous_torque', 'no_load_speed', 'corner_speed',
-        'rotor_inertia', 'coulomb_friction', 'viscous_friction', 'velocity_kd')}
+        'rotor_inertia', 'coulomb_friction', 'viscous_friction', 'velocity_kd', 'velocity_kp')}
     return tuple(ActuatorSpec(name=p['actuator.name'], **{k: v[i] for k, v in columns.items()})
                  for i in range(joints))
 
@@ -154,8 +212,10 @@ def _actuator_params():
                   'kg m^2'),
         per_joint('coulomb_friction', 'gear and bearing Coulomb friction, output side', 0.0, 100.0, 'N m'),
         per_joint('viscous_friction', 'viscous friction, output side', 0.0, 100.0, 'N m s/rad'),
-        per_joint('velocity_kd', 'MIT kd of velocity mode (kp = 0): tau = kd (v_des - v)', 0.0, 5000.0,
-                  'N m s/rad'),
+        per_joint('velocity_kd', 'MIT kd of velocity mode: tau = kp (p_ref - p) + kd (v_des - v)', 0.0,
+                  5000.0, 'N m s/rad'),
+        per_joint('velocity_kp', 'MIT kp of velocity mode on p_ref, the integrated velocity command '
+                  '(0: damping only, a loaded joint sinks)', 0.0, 100000.0, 'N m/rad'),
         ParamSpec('actuator.bus_delay', 'double',
                   'command exchange on the bus and the firmware picking it up', 0.0, 0.1, unit='s'),
         per_joint('mit.p_max', 'MIT frame position range +/-', 0.1, 1000.0, 'rad'),

@@ -6,6 +6,8 @@ wildcard) to ``ros__parameters``; nested mappings become dotted parameter names,
 """
 from __future__ import annotations
 
+import copy
+import hashlib
 import os
 from typing import Any, Iterable, Mapping
 
@@ -31,15 +33,34 @@ def flatten(params: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return flat
 
 
+_PARSED: dict[bytes, dict[str, dict[str, Any]]] = {}   # digest of the file's bytes -> its sections
+_PARSED_LIMIT = 256
+
+
 def load_params_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
-    """Return ``{node_key: {dotted_param: value}}`` for one params file."""
+    """Return ``{node_key: {dotted_param: value}}`` for one params file (a copy the caller may change).
+
+    Each content is parsed once per process (keyed by its bytes, so a rewritten file is read again):
+    a sweep reads the same config files for every one of its trials."""
     try:
-        with open(path, encoding='utf-8') as stream:
-            # libyaml's parser when PyYAML has it: the same documents, ~10 x faster (sweeps load the
-            # config files for every trial)
-            document = yaml.load(stream, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+        with open(path, 'rb') as stream:
+            raw = stream.read()
     except OSError as error:
         raise ParamsFileError(f'cannot read params file {path}: {error.strerror}') from error
+    key = hashlib.sha1(raw).digest()
+    if key not in _PARSED:
+        if len(_PARSED) >= _PARSED_LIMIT:
+            _PARSED.clear()
+        _PARSED[key] = _parse_params_file(path, raw)
+    return copy.deepcopy(_PARSED[key])
+
+
+def _parse_params_file(path: str | os.PathLike, raw: bytes) -> dict[str, dict[str, Any]]:
+    try:
+        # libyaml's parser when PyYAML has it: the same documents, ~10 x faster
+        document = yaml.load(raw.decode('utf-8'), Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+    except UnicodeDecodeError as error:
+        raise ParamsFileError(f'params file {path} is not UTF-8 text: {error}') from error
     except yaml.YAMLError as error:
         raise ParamsFileError(f'params file {path} is not valid YAML: {error}') from error
     if document is None:

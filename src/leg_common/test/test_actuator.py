@@ -7,7 +7,7 @@ from leg_common.actuator import ActuatorSpec, MitActuator, actuator_specs_from_p
 
 SPEC = dict(name='test', gear_ratio=9.0, peak_torque=120.0, continuous_torque=40.0, no_load_speed=20.0,
             corner_speed=10.0, rotor_inertia=1e-4, coulomb_friction=0.5, viscous_friction=0.1,
-            velocity_kd=20.0)
+            velocity_kd=20.0, velocity_kp=0.0)
 
 
 def spec(**changes):
@@ -68,3 +68,53 @@ def test_specs_from_parameters_one_per_joint():
     p['actuator.gear_ratio'] = [9.0]
     with pytest.raises(ValueError, match="'actuator.gear_ratio' needs 2"):
         actuator_specs_from_params(p)
+
+
+def test_velocity_reference_integrates_the_command_within_the_error_bound():
+    from leg_common.actuator import VelocityReference
+    r = VelocityReference(0.3)
+    assert r.advance(2.0, 0.01, 1.0) == pytest.approx(1.02)      # starts at the measured position
+    assert r.advance(2.0, 0.01, 1.0) == pytest.approx(1.04)
+    for _ in range(100):                                        # the joint held back: no wind-up
+        r.advance(2.0, 0.01, 1.0)
+    assert r.position == pytest.approx(1.3)
+    assert r.advance(-1.0, 0.01, 1.0) == pytest.approx(1.29)    # turns round at once
+    r.reset(0.5)
+    assert r.advance(0.0, 0.01, 0.45) == pytest.approx(0.5)
+    with pytest.raises(ValueError, match='max_error'):
+        VelocityReference(float('nan'))
+
+
+def hold_under_load(kp: float, seconds: float = 1.0, load: float = -25.7, inertia: float = 0.05,
+                    dt: float = 1e-3):
+    """A joint in zero-velocity hold under a constant load torque (the leg's weight at the knee),
+    integrated like the rig (explicit actuator, semi-implicit joint); returns (position, velocity)."""
+    a = MitActuator(spec(velocity_kd=40.0, velocity_kp=kp, coulomb_friction=0.0, viscous_friction=0.0,
+                         rotor_inertia=0.0))
+    a.reset(0.0)
+    p = v = 0.0
+    for _ in range(round(seconds / dt)):
+        tau = a.torque('velocity', 0.0, v, 0.0, p, dt).joint
+        v += dt * (tau + load) / inertia
+        p += dt * v
+    return p, v
+
+
+def test_zero_velocity_hold_creeps_without_the_position_term_and_holds_with_it():
+    p, v = hold_under_load(kp=0.0)
+    assert v == pytest.approx(-25.7 / 40.0, rel=1e-3) and p < -0.6      # damping only: sinks at tau / kd
+    p, v = hold_under_load(kp=400.0)
+    assert abs(v) < 1e-3 and p == pytest.approx(-25.7 / 400.0, rel=0.02)  # held: the static error tau / kp
+    p2, _ = hold_under_load(kp=400.0, seconds=3.0)
+    assert p2 == pytest.approx(p, abs=1e-4)                               # and no drift over time
+
+
+def test_velocity_mode_kp_term_restarts_at_a_mode_change():
+    a = MitActuator(spec(velocity_kd=0.0, velocity_kp=100.0))
+    a.reset(0.0)
+    assert a.commanded_torque('velocity', 1.0, 0.0, 0.0, 0.1) == pytest.approx(10.0)   # kp x 0.1 rad
+    assert a.commanded_torque('effort', 5.0, 0.0, 0.5, 0.1) == 5.0
+    assert a.commanded_torque('velocity', 0.0, 0.0, 0.5, 0.1) == pytest.approx(0.0)    # from 0.5 rad
+    assert a.commanded_torque('velocity', 0.0, 0.0, 0.4, 0.1) == pytest.approx(10.0)
+    assert a.commanded_torque('velocity', 0.0, 0.0, -5.0, 0.1) == pytest.approx(120.0)  # bounded error:
+    assert spec(velocity_kp=100.0).position_error_limit == pytest.approx(1.2)           # kp x 1.2 = peak

@@ -119,3 +119,13 @@ def test_a_flat_view_is_filled_by_field_name_and_must_match_the_spec():
         view.low[0] = 5.0                                   # read-only array
     with pytest.raises(TypeError, match='do not match'):
         ParameterSet(CONTACT.params[2:3]).view(CONTACT.resolve(GOOD), Limits)
+
+
+def test_a_params_file_is_parsed_once_per_content_and_read_again_when_rewritten(tmp_path):
+    path = tmp_path / 'rig.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    a: [1.0, 2.0]\n')
+    first = load_params_file(path)
+    first['/**']['a'].append(3.0)                     # the caller's copy: the next read is unchanged
+    assert load_params_file(path) == {'/**': {'a': [1.0, 2.0]}}
+    path.write_text('/**:\n  ros__parameters:\n    a: [1.0, 9.0]\n')   # same size, maybe same mtime
+    assert load_params_file(path) == {'/**': {'a': [1.0, 9.0]}}

@@ -31,37 +31,76 @@ def sim_overrides(drop_height: float) -> dict:
     return SIM_BRIDGE.trial(None, float(drop_height))
 
 
-def load_cores(strategy: str, drop_height: float, params_files: Sequence[str | os.PathLike] = ()):
-    """(rig, sensor core, controller) configured exactly like the nodes of a drop_trial run."""
-    from force_sensor_driver.parameters import CONFIG_FILES as SENSOR_FILES
-    from force_sensor_driver.parameters import DRIVER_PARAMS
-    from force_sensor_driver.parameters import NODE_NAME as SENSOR_NODE
-    from force_sensor_driver.sensor_core import make_sensor_core
+def _controller(strategy: str, drop_height: float, params_files: Sequence[str | os.PathLike]):
     from leg_buffer_control.controller import BufferController
     from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS
     from leg_buffer_control.parameters import CONFIG_FILES as CONTROLLER_FILES
     from leg_buffer_control.parameters import NODE_NAME as CONTROLLER_NODE
     from leg_buffer_control.parameters import controller_config
     from leg_common.leg_config import leg_config
+
+    cp = load_config(BUFFER_CONTROLLER_PARAMS, CONTROLLER_NODE, CONTROLLER_FILES, params_files,
+                     controller_overrides(strategy, drop_height))
+    return BufferController(leg_config(cp), controller_config(cp))
+
+
+def _sensor_values(params_files: Sequence[str | os.PathLike]) -> dict:
+    from force_sensor_driver.parameters import CONFIG_FILES as SENSOR_FILES
+    from force_sensor_driver.parameters import DRIVER_PARAMS
+    from force_sensor_driver.parameters import NODE_NAME as SENSOR_NODE
+    return load_config(DRIVER_PARAMS, SENSOR_NODE, SENSOR_FILES, params_files)
+
+
+def load_cores(strategy: str, drop_height: float, params_files: Sequence[str | os.PathLike] = ()):
+    """(rig, sensor core, controller) configured exactly like the nodes of a drop_trial run."""
+    from force_sensor_driver.sensor_core import make_sensor_core
     from leg_sim_bridge.rig import DropRig
     from leg_sim_bridge.sim_config import load_rig_config
 
     leg, sim = load_rig_config(params_files, sim_overrides(drop_height))
     rig = DropRig(leg, sim)
-    sensor = make_sensor_core(load_config(DRIVER_PARAMS, SENSOR_NODE, SENSOR_FILES, params_files))
-    cp = load_config(BUFFER_CONTROLLER_PARAMS, CONTROLLER_NODE, CONTROLLER_FILES, params_files,
-                     controller_overrides(strategy, drop_height))
-    controller = BufferController(leg_config(cp), controller_config(cp))
-    return rig, sensor, controller
+    return rig, make_sensor_core(_sensor_values(params_files)), _controller(strategy, drop_height, params_files)
+
+
+class TrialBench:
+    """Several trials of one rig configuration (one scenario, every strategy) on one rig: building a
+    rig (a PyBullet client, its URDF) and reading its config cost about a third of a 1 s trial, so a
+    sweep builds them once per scenario. Each trial gets a fresh sensor core and controller, and the
+    rig is placed anew with its clock at 0, so a trial here is the same, sample for sample, as one on
+    a rig of its own (``run_trial``)."""
+
+    def __init__(self, drop_height: float, params_files: Sequence[str | os.PathLike] = ()):
+        from leg_sim_bridge.rig import DropRig
+        from leg_sim_bridge.sim_config import load_rig_config
+
+        self.drop_height = float(drop_height)
+        self.params_files = list(params_files)
+        leg, sim = load_rig_config(self.params_files, sim_overrides(self.drop_height))
+        self._sensor_values = _sensor_values(self.params_files)
+        self.rig = DropRig(leg, sim)
+
+    def run(self, strategy: str, duration: float = TRIAL_DURATION) -> TrialData:
+        from force_sensor_driver.sensor_core import make_sensor_core
+
+        controller = _controller(strategy, self.drop_height, self.params_files)
+        self.rig.time = 0.0          # as on a new rig: the plan and the analysis see the same floats
+        return _run(self.rig, make_sensor_core(self._sensor_values), controller, strategy, self.drop_height,
+                    duration)
+
+    def close(self) -> None:
+        self.rig.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *_exc_info):
+        self.close()
 
 
 def run_trial(strategy: str, drop_height: float, params_files: Sequence[str | os.PathLike] = (),
               duration: float = TRIAL_DURATION) -> TrialData:
-    rig, sensor, controller = load_cores(strategy, drop_height, params_files)
-    try:
-        return _run(rig, sensor, controller, strategy, drop_height, duration)
-    finally:
-        rig.close()
+    with TrialBench(drop_height, params_files) as bench:
+        return bench.run(strategy, duration)
 
 
 def _run(rig, sensor, controller, strategy, drop_height, duration) -> TrialData:

@@ -203,7 +203,7 @@ def run_scenario(scenario: Scenario, strategies: Sequence[str], duration: float,
     from leg_sim_bridge.sim_config import load_rig_config
 
     from .analysis import analyse, compare_to_none, touchdown
-    from .inprocess import run_trial
+    from .inprocess import TrialBench
     from .landing_metrics import landing_metrics
 
     overlay_path = os.path.join(folder, f'{scenario.index:04d}.yaml')
@@ -219,18 +219,27 @@ def run_scenario(scenario: Scenario, strategies: Sequence[str], duration: float,
     except Exception as error:   # a bad overlay: every strategy fails with its message
         return [{**base, 'strategy': s, 'error': str(error)} for s in strategies]
     rows, metrics, landings = [], [], []
-    for strategy in strategies:
-        try:
-            data = run_trial(strategy, scenario.drop_height, files, duration)
-        except Exception as error:
-            rows.append({**base, 'strategy': strategy, 'error': f'{type(error).__name__}: {error}'})
-            continue
-        m = analyse(data)
-        td, _ = touchdown(data)
-        landing = landing_metrics(data, td, getattr(data, 'contact_tangential', None))
-        rows.append({**base, 'strategy': strategy, 'error': ''})
-        metrics.append(m)
-        landings.append((rows[-1], m, landing))
+    bench = None
+    try:
+        for strategy in strategies:
+            try:
+                bench = bench or TrialBench(scenario.drop_height, files)    # one rig for every strategy
+                data = bench.run(strategy, duration)
+            except Exception as error:
+                rows.append({**base, 'strategy': strategy, 'error': f'{type(error).__name__}: {error}'})
+                if bench is not None:        # the rig may be left mid-trial: the next one gets a new rig
+                    bench.close()
+                    bench = None
+                continue
+            m = analyse(data)
+            td, _ = touchdown(data)
+            landing = landing_metrics(data, td, getattr(data, 'contact_tangential', None))
+            rows.append({**base, 'strategy': strategy, 'error': ''})
+            metrics.append(m)
+            landings.append((rows[-1], m, landing))
+    finally:
+        if bench is not None:
+            bench.close()
     compare_to_none(metrics)
     for row, m, landing in landings:
         row.update({

@@ -78,11 +78,12 @@ def _check_pad_stability(leg: LegConfig, sim: SimConfig) -> None:
 
 
 def _check_actuator_stability(leg: LegConfig, sim: SimConfig) -> None:
-    """The datasheet actuator's velocity loop is explicit in time (torque from the speed at the start
-    of each substep, the reflected inertia from the acceleration of the one before): keep
-    kd dt <= J / 2 for the lightest joint inertia, the free shank about the knee (m l^2 / 3) plus the
-    reflected rotor inertia. Measured on the default rig at 1 kHz: kd = 40 N m s/rad tracks, 70 and
-    above oscillate in the air (the coupled two-joint leg is lighter than the shank alone).
+    """The datasheet actuator's loop is explicit in time (torque from the speed and position at the
+    start of each substep, the reflected inertia from the acceleration of the one before): keep
+    kd dt + kp dt^2 <= J / 2 for the lightest joint inertia, the free shank about the knee (m l^2 / 3)
+    plus the reflected rotor inertia. Measured on the default rig at 1 kHz: kd = 40 N m s/rad tracks,
+    70 and above oscillate in the air (the coupled two-joint leg is lighter than the shank alone);
+    with kd = 40 the position term rings from kp ~ 2e4 and diverges at 1e5 N m/rad.
     """
     from leg_common.param_spec import ParameterValidationError
 
@@ -95,6 +96,13 @@ def _check_actuator_stability(leg: LegConfig, sim: SimConfig) -> None:
                 f"parameter 'actuator.velocity_kd' = {spec.velocity_kd:g} ({joint}) is too stiff for "
                 f"'physics.time_step' = {sim.time_step:g} (allowed: <= {0.5 * inertia / substep:.3g} "
                 f"N m s/rad; use physics.substeps or a smaller time step)")
+        if spec.velocity_kd * substep + spec.velocity_kp * substep ** 2 > 0.5 * inertia:
+            allowed = (0.5 * inertia - spec.velocity_kd * substep) / substep ** 2
+            raise ParameterValidationError(
+                f"parameter 'actuator.velocity_kp' = {spec.velocity_kp:g} ({joint}) is too stiff for "
+                f"'physics.time_step' = {sim.time_step:g} with 'actuator.velocity_kd' = "
+                f"{spec.velocity_kd:g} (allowed: <= {allowed:.3g} N m/rad; use physics.substeps or a "
+                f"smaller time step)")
 
 
 class DropRig:
@@ -239,6 +247,8 @@ class DropRig:
         self._motor_torque = (0.0, 0.0)
         self._saturated = np.zeros(2, bool)
         self._last_joint_velocity = (0.0, 0.0)
+        for actuator, position in zip(self._actuators, q):   # the velocity reference starts here
+            actuator.reset(float(position))
         # Joints held (zero velocity) until the first step says otherwise.
         self._apply('velocity', self._command)
         # Standing: at rest (a = 0); released: free fall (a = -g), as an accelerometer reads it.
@@ -308,14 +318,15 @@ class DropRig:
 
     def _drive_actuators(self, states, dt: float) -> None:
         """The datasheet actuators' torques for this (sub)step from the joint speeds at its start
-        (explicit, like the firmware's loop); the reflected rotor inertia resists the joint
-        acceleration of the step before."""
+        (explicit, like the firmware's loop; its velocity reference integrates the command over the
+        substep); the reflected rotor inertia resists the joint acceleration of the step before."""
         _, hip, knee = states
-        speeds = (hip[1], knee[1])
+        speeds, positions = (hip[1], knee[1]), (hip[0], knee[0])
         torques = []
         for i, actuator in enumerate(self._actuators):
             acceleration = (speeds[i] - self._last_joint_velocity[i]) / dt
-            torques.append(actuator.torque(self._mode, float(self._command[i]), speeds[i], acceleration))
+            torques.append(actuator.torque(self._mode, float(self._command[i]), speeds[i], acceleration,
+                                           positions[i], dt))
         self._last_joint_velocity = speeds
         self._motor_torque = (torques[0].motor, torques[1].motor)
         self._saturated = np.array((torques[0].saturated, torques[1].saturated))

@@ -61,6 +61,7 @@ class SimConfig:
     coulomb_friction: tuple
     viscous_friction: tuple
     velocity_kd: tuple
+    velocity_kp: tuple
     bus_delay: float
     p_max: tuple                         # MIT frame ranges (the CAN driver's; carried, not used here)
     v_max: tuple
@@ -79,7 +80,7 @@ class SimConfig:
             continuous_torque=self.continuous_torque[i], no_load_speed=self.no_load_speed[i],
             corner_speed=self.corner_speed[i], rotor_inertia=self.rotor_inertia[i],
             coulomb_friction=self.coulomb_friction[i], viscous_friction=self.viscous_friction[i],
-            velocity_kd=self.velocity_kd[i]) for i in range(len(self.gear_ratio)))
+            velocity_kd=self.velocity_kd[i], velocity_kp=self.velocity_kp[i]) for i in range(len(self.gear_ratio)))
 
 
 def sim_config(values: Mapping[str, Any]) -> SimConfig:
