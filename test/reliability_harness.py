@@ -250,8 +250,16 @@ class FaultTrial:
     def drop(self, fault_delay: float | None = 0.05) -> None:
         """Release the leg; the fault (if any) starts ``fault_delay`` s (sim) after BUFFERING."""
         self._fault_delay = fault_delay
-        future = self._drop.call_async(self._Trigger.Request())
-        self.wait(future.done, 30.0, 'the drop service')
+        deadline = time.monotonic() + 30.0
+        while True:
+            future = self._drop.call_async(self._Trigger.Request())
+            self.wait(future.done, 30.0, 'the drop service')
+            # The bridge refuses a drop until its loop is in lockstep (e.g. while it re-syncs after
+            # a free-running start): ask again until it is.
+            if future.result().success or 'not in lockstep' not in future.result().message \
+                    or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
         assert future.result().success, future.result().message
         self.events['dropped'] = time.monotonic()
         self.wait(lambda: self.buffering_at is not None, 30.0, 'BUFFERING')

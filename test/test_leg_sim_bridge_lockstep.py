@@ -49,3 +49,17 @@ def test_pacer_before_its_start_schedules_nothing():
     pacer = Pacer(0.001)
     assert pacer.scheduled() == float('-inf')
     assert pacer.due(5.0) == 1 and pacer.scheduled() == pytest.approx(5.0)
+
+
+def test_a_requested_resync_pauses_until_quiet_then_lockstep_with_the_new_quiet():
+    """What a run-time set of lockstep.resync_quiet does (leg_drop): answers still in flight are taken
+    without a step, and lockstep resumes only after the new quiet."""
+    handshake = Handshake(timeout=0.5, resync_quiet=0.02)
+    handshake.published(0.0)
+    assert handshake.on_command(0.001) is True
+    handshake.resync(0.002, resync_quiet=0.25)
+    assert handshake.state == RESYNC and handshake.resync_quiet == 0.25
+    assert handshake.on_command(0.003) is False          # a stale answer: no step
+    assert handshake.on_tick(0.2) is None                # the old 20 ms quiet would have resumed here
+    assert handshake.on_tick(0.254) == LOCKSTEP
+    assert handshake.free_run_entries == 0

@@ -1,8 +1,28 @@
+import os
+import subprocess
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.command.build_py import build_py
 
 package_name = 'leg_drop_trials'
+
+
+class build_py_with_revision(build_py):
+    """Stamps the package with the git revision it is built from (trial_metadata.installed_revision):
+    a recorder started outside the source tree still records which code ran."""
+
+    def run(self):
+        super().run()
+        try:
+            result = subprocess.run(['git', 'describe', '--always', '--dirty', '--abbrev=12'],
+                                    cwd=os.path.dirname(os.path.abspath(__file__)), capture_output=True,
+                                    text=True, timeout=10)
+            revision = result.stdout.strip() if result.returncode == 0 else ''
+        except (OSError, subprocess.SubprocessError):
+            revision = ''
+        with open(os.path.join(self.build_lib, package_name, 'install_revision.txt'), 'w') as stream:
+            stream.write((revision or 'unknown') + '\n')
 
 setup(
     name=package_name,
@@ -15,6 +35,7 @@ setup(
     ],
     install_requires=['setuptools'],
     zip_safe=True,
+    cmdclass={'build_py': build_py_with_revision},
     maintainer='Leg buffer maintainers',
     maintainer_email='maintainers@leg-buffer.invalid',
     description='Drop trials: recorder, main job, analysis and report',
@@ -26,5 +47,6 @@ setup(
         'trial_bag_recover = leg_drop_trials.recovery:main',
         'trial_report = leg_drop_trials.report_cli:main',
         'drop_trial = leg_drop_trials.drop_trial:main',
+        'leg_drop = leg_drop_trials.leg_drop:main',
     ]},
 )

@@ -181,6 +181,11 @@ class TrialBag:
         self.checkpointed = 0      # messages on disk at the last checkpoint
         self.mcap_path = self._writer.storage.path
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Add or replace one custom_data entry (metadata.yaml at close, recording.json at checkpoints)."""
+        self.custom_data[key] = value
+        self._writer.set_custom_data(key, value)
+
     def add_topic(self, topic: str, msgtype: str, offered_qos: Iterable[Qos] = (),
                   type_hash: str | None = None) -> TopicInfo:
         if topic in self.topics:

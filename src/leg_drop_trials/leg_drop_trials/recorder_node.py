@@ -35,9 +35,14 @@ from .bag import TrialBag, typestore_with
 from .cdr import stamp_ns
 from .clock_map import SimClockMap
 from .naming import TrialExistsError, new_trial_path, refuse_existing
+from .node_parameters import NodeParameterCapture, running_trial, trial_parameters_from_nodes
 from .parameters import RECORDER_PARAMS
 from .topics import METADATA_TOPIC, METADATA_TYPE, parse_topic_entries
 from .trial_metadata import load_metadata_file, trial_custom_data
+
+
+# [s wall] a recorder started by hand asks the running controller and bridge for the trial's name.
+RUNNING_TRIAL_TIMEOUT = 2.0
 
 
 def message_class(type_name: str):
@@ -79,16 +84,26 @@ class TrialRecorder(Node):
         except (OSError, ValueError) as error:
             raise ParameterValidationError(
                 f"parameter 'trial.metadata_file' = {p['trial.metadata_file']!r}: {error}") from error
+        strategy, drop_height = p['trial.strategy'], p['trial.drop_height']
+        given = getattr(self, '_parameter_overrides', {})
+        if 'trial.strategy' not in given or 'trial.drop_height' not in given:
+            # Not given (a recorder started by hand): the running controller's strategy and bridge's height.
+            running_strategy, running_height = running_trial(self, RUNNING_TRIAL_TIMEOUT)
+            if 'trial.strategy' not in given and running_strategy is not None:
+                strategy = running_strategy
+            if 'trial.drop_height' not in given and running_height is not None:
+                drop_height = running_height
         try:
             if p['bag_path']:
                 path = p['bag_path']
                 refuse_existing(path)
             else:
-                path = new_trial_path(p['output_dir'], p['trial.strategy'], p['trial.drop_height'])
+                path = new_trial_path(p['output_dir'], strategy, drop_height)
         except TrialExistsError as error:
             raise ParameterValidationError(f"parameter 'bag_path': {error}") from error
+        self._metadata_given = bool(metadata)
         self._custom = trial_custom_data(
-            p['trial.strategy'], p['trial.drop_height'], p['trial.description'], metadata,
+            strategy, drop_height, p['trial.description'], metadata,
             extra={'recorder.use_sim_time': str(self._sim_time).lower(),
                    'recorder.log_time': 'sim time: the /clock last published before the message was sent'
                    if self._sim_time else 'DDS reception time (wall clock)',
@@ -120,6 +135,9 @@ class TrialRecorder(Node):
         self._metadata_publisher = self.create_publisher(
             String, TRIAL_METADATA.node_name(TRIAL_RECORDER), LATCHED_QOS)
         self._metadata_publisher.publish(String(data=json.dumps(self._custom, sort_keys=True)))
+        # Every node's parameters, asked once when it appears (stored as trial.node_parameters).
+        self._node_parameters = NodeParameterCapture(
+            self, skip=(self.get_fully_qualified_name(),), on_capture=self._on_node_parameters)
         self._discover()
         # Discovery and checkpoints on the steady clock: under use_sim_time a ROS-time timer would not
         # fire before the first /clock (so no topic, /clock included, would ever be subscribed) nor after
@@ -138,7 +156,19 @@ class TrialRecorder(Node):
         self.get_logger().info(f'recording {len(self._wanted)} topics into {path}')
 
     # --- subscriptions -------------------------------------------------------------------------
+    def _on_node_parameters(self, node_name: str) -> None:
+        captured = self._node_parameters.values
+        updates = {'trial.node_parameters': json.dumps(captured, sort_keys=True)}
+        if not self._metadata_given:      # no drop_trial file: the rig as the running nodes have it
+            updates['trial.parameters'] = json.dumps(trial_parameters_from_nodes(captured), sort_keys=True)
+        for key, value in updates.items():
+            self._custom[key] = value
+            if not self.bag.closed:
+                self.bag.set_custom_data(key, value)
+        self._metadata_publisher.publish(String(data=json.dumps(self._custom, sort_keys=True)))
+
     def _discover(self) -> None:
+        self._node_parameters.poll()
         for topic, type_name in self._wanted.items():
             if topic in self._recorded_subs:
                 continue

@@ -200,33 +200,43 @@ class TrialSupervisor:
             self._wired_once = True
             self._check_publishers()
             self.progress(spec, f'nodes connected ({time.monotonic() - started:.1f} s)')
-            self._wait(lambda: self.sim_time is not None, 30.0, CLOCK)
-            # The bridge free-runs until the loop answers, then waits for quiet: drop only in lockstep.
-            self._wait(self._in_lockstep, READY_TIMEOUT, 'the sim bridge to run in lockstep')
-            self._call(self._reset, 'buffer_controller reset')
-            settle_from = self.sim_time
-            self._wait(lambda: self.sim_time >= settle_from + SETTLE_SIM_TIME, 30.0,
-                       'lockstep steps after the reset')
-            self._wait(self._in_lockstep, 30.0, 'the sim bridge in lockstep after the reset')
-            free_runs = self.free_run_entries
-            released_before = self.released_at
-            message = self._call(self._drop, 'leg_sim_bridge drop')
-            self._wait(lambda: self.released_at != released_before, 30.0, 'the release on ' + BRIDGE_STATE)
-            released = self.released_at
-            end = released + spec.duration
-            self.progress(spec, f'dropped: {message}')
-            running = time.monotonic()
-            self._run_until(end, released)
-            self.progress(spec, f'{spec.duration:g} s of sim time in {time.monotonic() - running:.1f} s wall')
-            self._wait(self._in_lockstep, 30.0, 'the sim bridge in lockstep after the trial')
-            self._check_publishers()
-            if self.free_run_entries != free_runs:
-                raise self._failed(LockstepLost(
-                    'the sim bridge left lockstep during the trial (a node stalled for more than '
-                    'lockstep.timeout); the trial is not valid'))
+            self._drop_and_run()
         finally:
             self._close_ros()
             self.stop_nodes()
+        return self._checked_bag()
+
+    def _drop_and_run(self) -> None:
+        """With every node wired: lockstep, controller reset, the drop, ``duration`` of sim time, the checks
+        (also what leg_drop runs on a node set started by hand)."""
+        spec = self.spec
+        self._wait(lambda: self.sim_time is not None, 30.0, CLOCK)
+        # The bridge free-runs until the loop answers, then waits for quiet: drop only in lockstep.
+        self._wait(self._in_lockstep, READY_TIMEOUT, 'the sim bridge to run in lockstep')
+        self._call(self._reset, 'buffer_controller reset')
+        settle_from = self.sim_time
+        self._wait(lambda: self.sim_time >= settle_from + SETTLE_SIM_TIME, 30.0,
+                   'lockstep steps after the reset')
+        self._wait(self._in_lockstep, 30.0, 'the sim bridge in lockstep after the reset')
+        free_runs = self.free_run_entries
+        released_before = self.released_at
+        message = self._call(self._drop, 'leg_sim_bridge drop')
+        self._wait(lambda: self.released_at != released_before, 30.0, 'the release on ' + BRIDGE_STATE)
+        released = self.released_at
+        end = released + spec.duration
+        self.progress(spec, f'dropped: {message}')
+        running = time.monotonic()
+        self._run_until(end, released)
+        self.progress(spec, f'{spec.duration:g} s of sim time in {time.monotonic() - running:.1f} s wall')
+        self._wait(self._in_lockstep, 30.0, 'the sim bridge in lockstep after the trial')
+        self._check_publishers()
+        if self.free_run_entries != free_runs:
+            raise self._failed(LockstepLost(
+                'the sim bridge left lockstep during the trial (a node stalled for more than '
+                'lockstep.timeout); the trial is not valid'))
+
+    def _checked_bag(self) -> str:
+        """After the nodes stopped: the recorder closed a complete bag (else TrialFailed)."""
         self._check_recording()
         recorder = self.processes.get('trial_recorder')
         if recorder is not None and (recorder.process.returncode != 0 or not os.path.isfile(

@@ -17,6 +17,27 @@ def git_revision(directory: str | os.PathLike | None = None) -> str:
     return result.stdout.strip() if result.returncode == 0 and result.stdout.strip() else 'unknown'
 
 
+# Written into the installed package at build time (setup.py): the revision the package set was
+# installed from, so a recorder started anywhere (not in the source tree) still names it.
+INSTALL_REVISION_FILE = 'install_revision.txt'
+
+
+def installed_revision() -> str:
+    """The git revision the installed packages were built from: the stamp setup.py wrote at install time,
+    else (a symlink/develop install runs the source itself) ``git describe`` of this module's folder,
+    else that of the working directory, else 'unknown'."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        with open(os.path.join(here, INSTALL_REVISION_FILE), encoding='utf-8') as stream:
+            stamp = stream.read().strip()
+        if stamp and stamp != 'unknown':
+            return stamp
+    except OSError:
+        pass
+    revision = git_revision(here) if 'site-packages' not in here.split(os.sep) else 'unknown'
+    return revision if revision != 'unknown' else git_revision()
+
+
 def trial_custom_data(strategy: str, drop_height: float, description: str = '',
                       parameters: dict | None = None, extra: dict | None = None,
                       now: _dt.datetime | None = None) -> dict[str, str]:
@@ -26,7 +47,7 @@ def trial_custom_data(strategy: str, drop_height: float, description: str = '',
         'trial.strategy': strategy,
         'trial.drop_height_m': repr(float(drop_height)),
         'trial.date_utc': now.astimezone(_dt.timezone.utc).isoformat(timespec='milliseconds'),
-        'trial.git_revision': git_revision(),
+        'trial.git_revision': installed_revision(),
         'trial.description': description,
         'trial.parameters': json.dumps(parameters or {}, sort_keys=True),
     }

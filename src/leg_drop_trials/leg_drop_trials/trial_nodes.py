@@ -5,7 +5,7 @@ takes the same trial parameters), so the three cannot drift apart. No rclpy here
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 from leg_common import interfaces
@@ -66,10 +66,13 @@ class TrialNode:
     # of them publishes each topic of ``publishes`` (default: the node named like the executable).
     members: tuple[str, ...] = ()
     publisher_of: dict = field(default_factory=dict)
+    # The ROS node name when it is not the executable's (``-r __node:=``): leg_drop's own recorder
+    # beside a user's trial_recorder.
+    node_name: str = ''
 
     @property
     def node_names(self) -> tuple[str, ...]:
-        return (self.executable, *self.members)
+        return (self.node_name or self.executable, *self.members)
 
     def parameters(self, strategy, drop_height, extra: dict | None = None) -> dict:
         values = {'use_sim_time': True} if self.sim_time else {}
@@ -83,7 +86,8 @@ class TrialNode:
         files = [a for path in params_files for a in ('--params-file', path)] if self.takes_params_files \
             else []
         values = self.parameters(strategy, float(drop_height), {**self.supervised, **(extra or {})})
-        return [self.executable, '--ros-args', *files,
+        rename = ['-r', f'__node:={self.node_name}'] if self.node_name else []
+        return [self.executable, '--ros-args', *rename, *files,
                 *(a for name, value in values.items() for a in ('-p', f'{name}:={_ros_arg(value)}'))]
 
 
@@ -134,6 +138,11 @@ SIM_BRIDGE = TrialNode('leg_sim_bridge', 'leg_sim_bridge', wave=1, sim_time=Fals
 
 SIM_TRIAL_NODES = (RECORDER, FORCE_SENSOR_DRIVER, BUFFER_CONTROLLER, SIM_BRIDGE)
 
+# leg_drop on a node set started by hand: the loop nodes run already (the user's), leg_drop starts only a
+# recorder of its own, named apart from a trial_recorder the user may run for the whole session.
+ATTACHED_RECORDER = replace(RECORDER, node_name='leg_drop_recorder')
+ATTACHED_TRIAL_NODES = (ATTACHED_RECORDER, FORCE_SENSOR_DRIVER, BUFFER_CONTROLLER, SIM_BRIDGE)
+
 # The same loop in one process (drop_trial --loop stack): the driver's and the controller's nodes inside
 # leg_buffer_stack, the force sample handed over in-process (so nobody subscribes /foot_force but the
 # recorder).
@@ -149,7 +158,6 @@ STACK_TRIAL_NODES = (RECORDER, LEG_BUFFER_STACK, SIM_BRIDGE)
 
 
 def _robot(node: TrialNode, **changes) -> TrialNode:
-    from dataclasses import replace
     return replace(node, sim_time=False, **changes)
 
 

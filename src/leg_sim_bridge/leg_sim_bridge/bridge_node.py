@@ -56,6 +56,7 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=Re
 JITTER_WINDOW = 10000        # step latencies kept for the jitter statistics (10 s at 1 kHz)
 # Realtime: the executor's turn for services, timers and diagnostics between steps.
 REALTIME_EXECUTOR_TURN = 0.2    # [s wall]
+RESYNC_QUIET = 'lockstep.resync_quiet'
 
 
 def stamp(sim_time: float) -> Time:
@@ -182,10 +183,21 @@ class LegSimBridge(Node):
 
     # -- run-time parameter sets ---------------------------------------------------------------
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
-        # Drop height, noise and seed: taken at the next ~/drop or ~/reset (which re-seed the noise),
-        # so a trial in flight keeps the stream it started with.
-        self._pending_sim = sim_config(values)
-        self.get_logger().info(f'{", ".join(names)}: applied at the next ~/drop or ~/reset')
+        if RESYNC_QUIET in names:
+            # A new quiet re-enters lockstep through it at once: what the loop still has in flight
+            # (answers to free-run samples) is answered and dropped before stepping resumes.
+            with self._lock:
+                if self.mode == LOCKSTEP:
+                    self._pacing.clear()
+                    self._handshake.resync(time.monotonic(), values[RESYNC_QUIET])
+                    self._publish_state()
+            self.get_logger().info(f'{RESYNC_QUIET} = {values[RESYNC_QUIET]:g} s: re-entering lockstep')
+        sim_names = [n for n in names if n != RESYNC_QUIET]
+        if sim_names:
+            # Drop height, noise and seed: taken at the next ~/drop or ~/reset (which re-seed the noise),
+            # so a trial in flight keeps the stream it started with.
+            self._pending_sim = sim_config(values)
+            self.get_logger().info(f'{", ".join(sim_names)}: applied at the next ~/drop or ~/reset')
 
     def _apply_pending_sim(self) -> None:
         if self._pending_sim is None:
@@ -391,6 +403,17 @@ class LegSimBridge(Node):
 
     def _on_drop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock:
+            if self.mode == LOCKSTEP and self._handshake.state != LOCKSTEP:
+                # A drop now would fall on the wall clock, or with stale commands in flight: refused.
+                response.success = False
+                response.message = (
+                    f'refused: the loop is not in lockstep ({self._handshake.state}: '
+                    + ('no command for lockstep.timeout, free-running on the wall clock'
+                       if self._handshake.state == FREE_RUN else 'waiting for the commands to go quiet')
+                    + '); start force_sensor_driver and buffer_controller with use_sim_time:=true, '
+                    'or drop with leg_drop, which waits for lockstep')
+                self.get_logger().warning(response.message)
+                return response
             self._apply_pending_sim()
             sample = self.rig.drop()
             self._hold_until_commanded()
@@ -398,7 +421,9 @@ class LegSimBridge(Node):
             self._publish_state()
         response.success = True
         response.message = (f'released at t={sample.time:.3f} s with the foot '
-                            f'{sample.foot_height * 1000:.1f} mm above the ground')
+                            f'{sample.foot_height * 1000:.1f} mm above the ground'
+                            + (' (realtime mode: the physics free-runs on the wall clock, not in lockstep '
+                               'with the loop)' if self.mode != LOCKSTEP else ''))
         self.get_logger().info(response.message)
         return response
 

@@ -6,7 +6,9 @@ one command per force sample and the driver one force per voltage sample, so a t
 on how fast the machine is. Without commands for ``timeout`` seconds (no controller), the bridge
 free-runs paced to the wall clock; when commands come back it pauses until none has arrived for
 ``resync_quiet`` seconds (answers to free-run samples still in flight would otherwise be taken as
-answers to later samples), then re-enters lockstep.
+answers to later samples), then re-enters lockstep. ``resync`` starts that pause on request (a new
+``resync_quiet`` set at run time): whatever the loop still had in flight is answered and dropped, and
+lockstep resumes with exactly one sample in flight.
 """
 from __future__ import annotations
 
@@ -70,6 +72,12 @@ class Handshake:
         if self.state == FREE_RUN:
             self.state = RESYNC
         return False
+
+    def resync(self, now: float, resync_quiet: float) -> None:
+        """Stop stepping until no command has come for ``resync_quiet``, then re-enter lockstep."""
+        self.resync_quiet = resync_quiet
+        self.state = RESYNC
+        self.last_command_at = now
 
     def on_tick(self, now: float) -> str | None:
         """Periodic check; returns a transition ('free_run' or 'lockstep') when one happens."""

@@ -5,7 +5,8 @@ and the sensors (the flat ``SimConfig`` view, attribute = each spec's ``field``)
 the node's hand-shake and diagnostics. The load-cell line and ADC range are the force sensor's own
 spec (``force_sensor_driver.parameters.CALIBRATION_PARAMS``), so driver and sim check them alike.
 ``live=True`` (drop height, sensor noise and seed): settable at run time, taken at the next ~/drop
-or ~/reset; the physics, the pad and the hand-shake are read-only (they are built into the rig).
+or ~/reset; ``lockstep.resync_quiet`` too, applied at once through a resync (leg_drop sets it); the
+physics, the pad and the rest of the hand-shake are read-only (they are built into the rig).
 """
 from __future__ import annotations
 
@@ -92,8 +93,9 @@ BRIDGE_PARAMS = ParameterSet((
     ParamSpec('lockstep.timeout', 'double',
               'wall time to wait for a command before free-running', 0.01, 60.0, unit='s'),
     ParamSpec('lockstep.resync_quiet', 'double',
-              'quiet wall time before (re-)entering lockstep, so no stale command is in flight',
-              0.0, 5.0, unit='s'),
+              'quiet wall time before (re-)entering lockstep, so no stale command is in flight; '
+              'a set at run time re-enters lockstep through such a quiet pause', 0.0, 5.0, unit='s',
+              live=True),
     ParamSpec('lockstep.lead_steps', 'integer',
               'steps the physics runs ahead of the command loop: the command answering sample k '
               'is applied at step k + 1 + lead_steps (0 = the plain hand-shake)', 0, 10),
