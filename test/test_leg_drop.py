@@ -22,7 +22,8 @@ def custom_data(bag) -> dict:
 def is_commit_of_this_repo(revision: str) -> bool:
     commit = revision.removesuffix('-dirty')
     return revision != 'unknown' and subprocess.run(
-        ['git', 'cat-file', '-e', f'{commit}^{{commit}}'], capture_output=True).returncode == 0
+        ['git', 'cat-file', '-e', f'{commit}^{{commit}}'], capture_output=True,
+        cwd=os.path.dirname(os.path.abspath(__file__))).returncode == 0
 
 
 def run_command(command, env, timeout=WAIT):

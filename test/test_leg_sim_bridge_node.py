@@ -312,3 +312,26 @@ def test_drop_height_and_noise_are_live_and_taken_at_the_next_drop(start_node, p
     (calibration,) = set_parameters(calibration__gain=100.0)      # built into the rig's load cell
     assert not calibration.successful and 'read-only' in calibration.reason
     assert bridge.stop(signal.SIGINT) == 0
+
+
+def test_a_drop_outside_lockstep_is_refused_and_realtime_says_it_free_runs(start_node, ros_context):
+    """Lockstep mode without a loop answering: the bridge free-runs and refuses the drop, saying why;
+    commands coming back re-enter lockstep and the drop is taken. Realtime mode drops, and says the
+    physics free-runs on the wall clock."""
+    peer = Peer(ros_context, topics=('odometry', 'diagnostics'))
+    bridge = start_bridge(start_node, 'lockstep.timeout:=0.2', 'realtime_factor:=0.25')
+    assert peer.spin_until(lambda: peer.diagnostic('physics')[1].get('state') == 'free_run'), bridge.output()
+    refused = peer.call(peer.drop_client)
+    assert not refused.success and 'not in lockstep' in refused.message and 'free_run' in refused.message
+    assert 'released at' not in bridge.output()
+    peer.answer_with = lambda odometry: [0.0, 0.0]      # a loop: one command per sample
+    assert peer.spin_until(lambda: peer.diagnostic('physics')[1].get('state') == 'lockstep'), bridge.output()
+    taken = peer.call(peer.drop_client)
+    assert taken.success and 'released at' in taken.message and 'realtime' not in taken.message
+    assert bridge.stop(signal.SIGINT) == 0
+    peer.answer_with = None
+    realtime = start_bridge(start_node, 'mode:=realtime', 'realtime_factor:=0.25')
+    dropped = peer.call(peer.drop_client)
+    assert dropped.success and 'realtime mode: the physics free-runs on the wall clock' in dropped.message
+    assert realtime.stop(signal.SIGINT) == 0
+    peer.close()

@@ -122,15 +122,18 @@ def _freeze_use_sim_time(node: Node) -> None:
 
 def declare_parameters(node: Node, specs: ParameterSet | Iterable[ParamSpec],
                        config_files: Iterable[str] = ('leg.yaml',),
-                       on_change: OnChange | None = None) -> dict[str, Any]:
+                       on_change: OnChange | None = None, config_node: str | None = None) -> dict[str, Any]:
     """Declare ``specs`` on ``node`` and return ``{name: validated value}``.
+
+    Defaults come from the ``config_node`` section of the config files (default: the node's name; a
+    node renamed with ``-r __node:=`` passes its own, so the installed defaults still apply).
 
     The returned dict is kept current: an accepted run-time set of a live parameter updates it
     before ``on_change(changed_names, values)`` is called.
     """
     spec_set = ParameterSet.of(specs)
     config_files = tuple(config_files)
-    defaults = config_defaults(node.get_name(), config_files)
+    defaults = config_defaults(config_node or node.get_name(), config_files)
     overrides = getattr(node, '_parameter_overrides', {})  # rclpy keeps --ros-args values here
     values: dict[str, Any] = {}
     for spec in spec_set:

@@ -70,7 +70,8 @@ def to_bag_qos(profile) -> Qos:
 class TrialRecorder(Node):
     def __init__(self):
         super().__init__(TRIAL_RECORDER)
-        p = declare_parameters(self, RECORDER_PARAMS, config_files=('trial_recorder.yaml',))
+        p = declare_parameters(self, RECORDER_PARAMS, config_files=('trial_recorder.yaml',),
+                               config_node=TRIAL_RECORDER)     # also when renamed (leg_drop's recorder)
         try:
             self._wanted = parse_topic_entries(p['topics'])
         except ValueError as error:
