@@ -5,6 +5,8 @@ when its first publisher appears, with QoS that matches it (reliable unless a pu
 ``sensor_data_qos``; transient-local when every publisher is, so latched state like the phase arrives).
 Log time: the DDS reception time (wall clock), or under ``use_sim_time`` the sim time of the /clock last
 published before the message was sent (``clock_map``, keyed by DDS source timestamps). On SIGINT/SIGTERM the queues are drained and the bag closed (``on_shutdown``).
+Every node of the graph is asked for its parameters once when it appears (``node_parameters``), stored as
+``trial.node_parameters``; a recorder started without a trial name takes it from the running nodes.
 """
 from __future__ import annotations
 
