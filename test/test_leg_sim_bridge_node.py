@@ -319,7 +319,7 @@ def test_a_drop_outside_lockstep_is_refused_and_realtime_says_it_free_runs(start
     commands coming back re-enter lockstep and the drop is taken. Realtime mode drops, and says the
     physics free-runs on the wall clock."""
     peer = Peer(ros_context, topics=('odometry', 'diagnostics'))
-    bridge = start_bridge(start_node, 'lockstep.timeout:=0.2', 'realtime_factor:=0.25')
+    bridge = start_bridge(start_node, 'lockstep.timeout:=2.0', 'realtime_factor:=0.25')
     assert peer.spin_until(lambda: peer.diagnostic('physics')[1].get('state') == 'free_run'), bridge.output()
     refused = peer.call(peer.drop_client)
     assert not refused.success and 'not in lockstep' in refused.message and 'free_run' in refused.message
