@@ -278,8 +278,9 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(EXIT_INVALID_NODE_SET)
     bridge, controller = values['/leg_sim_bridge'], values['/buffer_controller']
     strategy, height, mode = controller['strategy'], float(bridge['drop.height']), bridge['mode']
+    # The running bridge was started without an in-process bag: its recorder takes every topic.
     spec = TrialSpec(0, strategy, height, (), args.duration, timing=mode, loop='nodes',
-                     realtime_priority=int(bridge.get('realtime_priority', 0)))
+                     realtime_priority=int(bridge.get('realtime_priority', 0)), bridge_writes_streams=False)
     parameters = {**trial_parameters_from_nodes(values), 'timing': mode, 'loop': 'nodes',
                   'realtime_priority': spec.realtime_priority,
                   'realtime_factor': bridge.get('realtime_factor'), 'attached': True}
