@@ -5,6 +5,7 @@ buffer_controller:
     # none | velocity_planning (the paper's cubic, Eq. 12) | sigmoid (the bench's S-curve on the hip)
     # | vmc (virtual spring-damper, ref. [20]) | min_peak_force (constant CoM deceleration planned
     #   through the foot pad: joints start from rest, no ringing; docs/leg_buffer_control.md)
+    # | stopping_guidance (constant deceleration to go on the measured state: no pad model)
     strategy: velocity_planning
     start_phase: IDLE            # IDLE (wait for ~/arm or a free fall) or ARMED (trigger on the first touchdown)
     arm_on_free_fall: true       # a free fall seen on /imu arms the touchdown trigger (IDLE/ARMED -> FALLING)
@@ -56,6 +57,18 @@ buffer_controller:
                                  #     pad ringing (bench/results/drop_trial_targets.md)
       estimate_stiffness_samples: 0  # >0: after this many loaded samples re-plan once with the pad stiffness
                                  #     estimated from them (pad_estimate.py); 0: trust contact_stiffness
+    stopping_guidance:            # constant deceleration to go, closed on the measured state (no pad model;
+                                  #   docs/leg_buffer_control.md); torques from config/actuator.yaml
+      stance_control: joint_rates # joint_rates (velocity mode + feed-forward torque) | task_impedance (effort
+                                  #   mode along the hip height only: hip compliant, no force along x1)
+      stroke_fraction: 0.9        # of the hip travel the joint limits allow from the touchdown pose
+      torque_fraction: 0.9        # of the actuator peak torque after the spin-up
+      spin_up_time: 0.005         # [s] the full peak torque may be used this long after touchdown
+      retraction: 0.2             # pre-contact foot retraction, share of the fall speed (0: hold in the fall)
+      retraction_limit: 0.05      # [m] most retraction before the contact
+      impedance_damping: 1000.0   # [N s/m] task_impedance: damping of the hip height rate
+      hold_time: 0.6              # [s] after touchdown: stand in the stopped pose, weight fed forward
+      hold_stiffness: 20.0        # [1/s] position term of the stand (joint rate per rad of drift)
     vmc:
       stiffness: 800.0           # [N/m] virtual vertical spring at the hip
       damping: 120.0             # [N s/m] virtual damper (peak barely depends on the gains: bench/results)

@@ -225,6 +225,11 @@ class TouchdownSpeedEstimator:
         self._last_t, self._last_deficit = t, deficit
 
     @property
+    def speed_so_far(self) -> float:
+        """Speed gained since the fall started (m/s, >= 0; 0 before a fall was seen)."""
+        return self._speed if self._start is not None else 0.0
+
+    @property
     def fallback_speed(self) -> float:
         return math.sqrt(2.0 * self.gravity * self.drop_height)
 

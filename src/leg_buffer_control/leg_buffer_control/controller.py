@@ -46,7 +46,7 @@ from leg_common.param_spec import Config, ParameterValidationError
 
 from .contact import ContactDetector, FreeFallDetector, TouchdownSpeedEstimator
 from .kinematics import LegKinematics, SingularPoseError
-from .strategies import (VELOCITY, HoldStrategy, ProfileStrategy, Strategy,
+from .strategies import (VELOCITY, HoldStrategy, ProfileStrategy, StoppingGuidanceStrategy, Strategy,
                          VirtualModelStrategy, cubic_profile, min_peak_force_profile,
                          sigmoid_profile)
 
@@ -89,6 +89,10 @@ def make_strategy(leg: LegConfig, config: Config, kinematics: LegKinematics) -> 
             plan.hunt_crossley_damping)
         planner.estimate_samples = plan.estimate_stiffness_samples
         return ProfileStrategy(name, kinematics, planner, config.command_lead_time)
+    if name == 'stopping_guidance':
+        return StoppingGuidanceStrategy(kinematics, leg, config.stopping_guidance,
+                                        config.actuator.peak_torque, config.actuator.velocity_kd,
+                                        config.joint_limit_margin, config.command_lead_time)
     if name == 'vmc':
         vmc = config.vmc
         supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if vmc.gravity_compensation else 0.0
@@ -265,6 +269,8 @@ class BufferController:
         phase = self._phase
         if phase in _ACTIVE:
             self.contact.observe_imu(t, acceleration[2])
+        if phase == Phase.BUFFERING:
+            self.active_strategy.observe_imu(t, acceleration[2])
         if phase == Phase.FALLING:
             self.speed.update(t, acceleration[2])
         elif phase == Phase.ARMED or (phase == Phase.IDLE and self.config.arm_on_free_fall):
@@ -324,6 +330,8 @@ class BufferController:
         if self._phase == Phase.BUFFERING:
             self.active_strategy.observe_force(t, float(axial_force))
             return self._command(t)
+        if self._phase == Phase.FALLING:
+            return self._fall_command(t)
         return self._hold()
 
     def check_inputs(self, t: float) -> ControlCommand | None:
@@ -373,6 +381,26 @@ class BufferController:
             self.active_strategy = fallback
             self.fallbacks += 1
         self._set_phase(Phase.BUFFERING)
+
+    def _fall_command(self, t: float) -> ControlCommand:
+        """While FALLING: the strategy's pre-contact rates (clamped; zero for a joint at its limit), else the hold."""
+        if self.position is None or self.velocity is None:
+            return self._hold()
+        try:
+            rates = self.strategy.fall_command(t, self.position, self.velocity, self.speed.speed_so_far)
+        except (ValueError, SingularPoseError):
+            rates = None
+        if rates is None:
+            return self._hold()
+        values = []
+        for i in range(2):
+            value = float(rates[i]) if math.isfinite(rates[i]) else 0.0
+            value = min(self._velocity_limit[i], max(-self._velocity_limit[i], value))
+            q = self.position[i]
+            if (value > 0.0 and q >= self._high[i]) or (value < 0.0 and q <= self._low[i]):
+                return self._hold()
+            values.append(value)
+        return ControlCommand(VELOCITY, np.array(values), self._phase, None)
 
     def _hold(self) -> ControlCommand:
         return ControlCommand(VELOCITY, np.zeros(2), self._phase, None)

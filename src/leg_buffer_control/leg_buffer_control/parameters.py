@@ -8,15 +8,21 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+from leg_common.actuator import ACTUATOR_PARAMS
 from leg_common.leg_config import LEG_PARAMS
 from leg_common.param_spec import Config, ParameterSet, ParamSpec, less_than, not_greater
 
 NODE_NAME = 'buffer_controller'
-CONFIG_FILES = ('leg.yaml', 'buffer_controller.yaml')
+CONFIG_FILES = ('leg.yaml', 'actuator.yaml', 'buffer_controller.yaml')
 
-STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force')
+STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force', 'stopping_guidance')
 START_PHASES = ('IDLE', 'ARMED')
 CONFIRMATIONS = ('none', 'imu', 'imu_or_joints')
+STANCE_CONTROLS = ('joint_rates', 'task_impedance')
+# The actuator figures the stopping guidance plans against (config/actuator.yaml, shared with the sim
+# and the CAN driver): its peak torque and the MIT velocity-mode gain.
+_ACTUATOR = tuple(spec for spec in ACTUATOR_PARAMS
+                  if spec.name in ('actuator.peak_torque', 'actuator.velocity_kd'))
 
 CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('strategy', 'string', 'buffer strategy after touchdown', choices=STRATEGIES),
@@ -90,6 +96,32 @@ CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('min_peak_force.estimate_stiffness_samples', 'integer',
               're-plan once with the pad stiffness estimated from this many loaded samples (0: use '
               'contact_stiffness)', 0, 50, live=True),
+    ParamSpec('stopping_guidance.stance_control', 'string',
+              'joint_rates: q_dot = J^-1 [0, S] + the feed-forward torque through the velocity gain; '
+              'task_impedance: effort mode, tau = J^T [0, F_d - D (x2_dot - S)] (the hip height only)',
+              choices=STANCE_CONTROLS, live=True),
+    ParamSpec('stopping_guidance.stroke_fraction', 'double',
+              'share of the hip travel the joint limits allow that the stop may use', 0.1, 1.0, live=True),
+    ParamSpec('stopping_guidance.torque_fraction', 'double',
+              'share of the actuator peak torque the stance may ask for after the spin-up', 0.1, 1.0,
+              live=True),
+    ParamSpec('stopping_guidance.spin_up_time', 'double',
+              'after touchdown the full actuator peak torque may be used this long', 0.0, 0.1, unit='s',
+              live=True),
+    ParamSpec('stopping_guidance.retraction', 'double',
+              'pre-contact foot retraction as a share of the fall speed (0: the joints hold in the fall)',
+              0.0, 0.9, live=True),
+    ParamSpec('stopping_guidance.retraction_limit', 'double', 'most foot retraction before the contact',
+              0.0, 0.3, unit='m', live=True),
+    ParamSpec('stopping_guidance.impedance_damping', 'double',
+              'task_impedance: damping D of the hip height rate about the guidance rate', 0.0, 1e5,
+              unit='N s/m', live=True),
+    ParamSpec('stopping_guidance.hold_time', 'double',
+              'after touchdown the leg stands in its stopped pose (weight fed forward) until this time',
+              0.01, 10.0, unit='s', live=True),
+    ParamSpec('stopping_guidance.hold_stiffness', 'double',
+              'position term of the stand: joint rate per rad of drift from the stopped pose', 0.0, 1000.0,
+              unit='1/s', live=True),
     ParamSpec('vmc.stiffness', 'double', 'virtual vertical spring at the hip', 0.0, 1e6, unit='N/m', live=True),
     ParamSpec('vmc.damping', 'double', 'virtual vertical damper at the hip', 0.0, 1e5, unit='N s/m', live=True),
     ParamSpec('vmc.duration', 'double', 'time under VMC before the zero-velocity hold', 0.01, 10.0,
@@ -97,6 +129,7 @@ CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('vmc.gravity_compensation', 'bool', 'add the supported weight (hip + thigh) to the force', live=True),
     ParamSpec('none.duration', 'double', 'BUFFERING time of the no-buffer strategy before HOLD', 0.0,
               10.0, unit='s', live=True),
+    *_ACTUATOR,
 ), validators=(
     less_than('contact.release_threshold', 'contact.force_threshold', 'hysteresis'),
     not_greater('touchdown.min_speed', 'touchdown.max_speed'),

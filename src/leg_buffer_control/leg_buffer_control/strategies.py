@@ -14,6 +14,8 @@ import numpy as np
 
 from leg_common.leg_model import LegModel, UnreachableError
 
+from .guidance import (GuidanceStroke, com_share, com_velocity, guidance_stroke, hold_torques,
+                       limit_torques, retraction_rate, stopping_force)
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
 from .pad_estimate import PadStiffnessEstimator
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
@@ -43,6 +45,13 @@ class Strategy:
 
     def observe_force(self, t: float, axial_force: float) -> None:
         """Optional: each force sample while BUFFERING, before ``step`` (pad estimation)."""
+
+    def observe_imu(self, t: float, vertical_specific_force: float) -> None:
+        """Optional: each IMU a_z while BUFFERING (the hip's velocity after touchdown)."""
+
+    def fall_command(self, t: float, position, velocity, fall_speed: float):
+        """Optional: joint rates while FALLING (None: the zero-velocity hold)."""
+        return None
 
     def step(self, t: float, position: np.ndarray, velocity: np.ndarray) -> StrategyStep:
         raise NotImplementedError
@@ -272,3 +281,137 @@ def min_peak_force_profile(model: LegModel, leg, stroke: float, contact_stiffnes
     """The min_peak_force profile factory, made like ``cubic_profile`` and ``sigmoid_profile``."""
     return MinPeakForcePlanner(model, leg, stroke, contact_stiffness, contact_damping, end_ramp_time,
                                start_time_constant, margin, damping_per_force)
+
+
+class StoppingGuidanceStrategy(Strategy):
+    """``stopping_guidance``: the constant-deceleration-to-go law (G1 in ``guidance``), closed at every
+    sample on the measured CoM velocity and remaining travel; no pad model, no fixed stroke.
+
+    * FALLING: optionally retracts the foot towards the hip (``retraction`` × the fall speed so far,
+      at most ``retraction_limit``), so it meets the ground slower than the hip falls.
+    * BUFFERING: F_d = M g + M v_cm² / (2 s) and S = v_cm / (dh_cm/dx2) (the module docstring), as
+      joint rates with the feed-forward torque (``stance_control`` 'joint_rates', velocity mode) or as a
+      task-space impedance along the hip's height only (``task_impedance``, effort mode:
+      τ = Jᵀ [0, F_d - D (ẋ2 - S)]). The rate step (or the torques) are scaled together into the actuator's
+      peak torque in the first ``spin_up_time`` and into ``torque_fraction`` of it after.
+    * Once the CoM has stopped (or the stroke is used) the leg holds the pose it stopped in, the
+      supported weight fed forward and a position term (no creep), until ``hold_time`` after touchdown.
+    """
+    name = 'stopping_guidance'
+
+    STOPPED_SPEED = 0.01      # [m/s] CoM speed below which the stop is complete
+    END_TRAVEL = 0.002        # [m] CoM travel left at which the stop is complete
+
+    def __init__(self, model: LegModel, leg, settings, peak_torque, velocity_gain: float,
+                 margin: float, command_lead_time: float):
+        self.model, self.leg, self.settings = model, leg, settings
+        self.mode = EFFORT if settings.stance_control == 'task_impedance' else VELOCITY
+        self.peak_torque = np.asarray(peak_torque, float)
+        self.velocity_gain = np.asarray(velocity_gain, float)     # per joint [hip, knee]
+        self.margin = float(margin)
+        self.command_lead_time = float(command_lead_time)
+        self.supported_weight = (leg.hip_mass + leg.thigh_mass) * leg.gravity
+        self._prepared: tuple[np.ndarray, float] | None = None
+        self._retracted = 0.0
+        self._last_fall_time: float | None = None
+        self.stroke: GuidanceStroke | None = None
+
+    # -- before the contact --------------------------------------------------------------------------
+    def prepare(self, position) -> None:
+        self._retracted = 0.0
+        self._last_fall_time = None
+        self._allowed(position)
+
+    def _allowed(self, position) -> float:
+        position = np.asarray(position, float)
+        if self._prepared is not None and np.all(np.abs(self._prepared[0] - position) <= 1e-3):
+            return self._prepared[1]
+        leg = self.leg
+        allowed = available_stroke(self.model, position, leg.position_min, leg.position_max, self.margin)
+        self._prepared = (position.copy(), allowed)
+        return allowed
+
+    def fall_command(self, t, position, velocity, fall_speed):
+        s = self.settings
+        if s.retraction <= 0.0:
+            return None
+        dt = 0.0 if self._last_fall_time is None else max(0.0, t - self._last_fall_time)
+        self._last_fall_time = t
+        rate = retraction_rate(fall_speed, s.retraction, self._retracted, s.retraction_limit)
+        self._retracted += rate * dt
+        if rate <= 0.0:
+            return (0.0, 0.0)
+        # The foot moves up towards the hip: x2 (the hip's height above the foot, Eq. 1) shrinks.
+        rates = self.model.joint_rates(position, (0.0, -rate))
+        return (float(rates[0]), float(rates[1]))
+
+    # -- stance ---------------------------------------------------------------------------------------
+    def start(self, t, position, touchdown_velocity):
+        s, model = self.settings, self.model
+        self._t0 = t
+        self._last_imu: float | None = None
+        self.hip_velocity = float(touchdown_velocity)
+        self.mapping = FootPinnedMapping(model, position)
+        allowed = self._allowed(position)
+        self.stroke = guidance_stroke(model, self.mapping, allowed, -touchdown_velocity, self.leg.gravity,
+                                      self.peak_torque * s.torque_fraction, s.stroke_fraction)
+        self._stopped_pose: np.ndarray | None = None
+        self.last_force_demand = self.leg.weight
+
+    def observe_imu(self, t, vertical_specific_force):
+        if self._last_imu is not None and t > self._last_imu:
+            self.hip_velocity += (float(vertical_specific_force) - self.leg.gravity) * (t - self._last_imu)
+        self._last_imu = t
+
+    def _limit(self, elapsed: float) -> np.ndarray:
+        if elapsed < self.settings.spin_up_time:
+            return self.peak_torque
+        return self.peak_torque * self.settings.torque_fraction
+
+    def step(self, t, position, velocity):
+        s, model, leg = self.settings, self.model, self.leg
+        elapsed = t - self._t0
+        if elapsed >= s.hold_time:
+            return StrategyStep((0.0, 0.0), 0.0, True)
+        q = np.asarray(position, float)
+        qd = np.asarray(velocity, float)
+        if self._last_imu is None:
+            self._last_imu = t
+        v_cm = com_velocity(model, q, qd, self.hip_velocity)
+        remaining = model.com_height_above_foot(*q) - self.stroke.com_end_height
+        if self._stopped_pose is None and (v_cm >= -self.STOPPED_SPEED or remaining <= self.END_TRAVEL):
+            self._stopped_pose = q.copy()
+        if self._stopped_pose is not None:
+            return self._hold_step(q, qd)
+        M, g = model.total_mass, leg.gravity
+        demand = stopping_force(M, g, v_cm, remaining)
+        self.last_force_demand = demand
+        deceleration = demand / M - g
+        # The CoM velocity one command period ahead, as the hip's rate relative to the pinned foot.
+        hip_rate = (v_cm + deceleration * self.command_lead_time) / com_share(model, q)
+        limit = self._limit(elapsed)
+        if self.mode == EFFORT:
+            height_rate = float(model.jacobian(q)[1] @ qd)
+            push = demand - s.impedance_damping * (height_rate - hip_rate)
+            torques = limit_torques(hold_torques(model, q, push), limit)
+            return StrategyStep((float(torques[0]), float(torques[1])), hip_rate, False)
+        rates = model.joint_rates(q, (0.0, hip_rate))
+        if np.all(self.velocity_gain > 0.0):
+            # The feed-forward torque (Eq. 4) through the MIT velocity law τ = kd (q̇_des - q̇), within
+            # the torque the stance may use; the spin-up beyond it is clipped by the firmware.
+            feed_forward = limit_torques(hold_torques(model, q, demand), self.peak_torque * s.torque_fraction)
+            rates = rates + feed_forward / self.velocity_gain
+        return StrategyStep((float(rates[0]), float(rates[1])), hip_rate, False)
+
+    def _hold_step(self, q, qd):
+        """Stand in the stopped pose: the supported weight fed forward, a position term against creep."""
+        torques = hold_torques(self.model, q, self.supported_weight)
+        error = self._stopped_pose - q
+        if self.mode == EFFORT:
+            torques = torques + self.settings.hold_stiffness * error * self.velocity_gain - self.velocity_gain * qd
+            torques = limit_torques(torques, self.peak_torque * self.settings.torque_fraction)
+            return StrategyStep((float(torques[0]), float(torques[1])), 0.0, False)
+        rates = self.settings.hold_stiffness * error
+        if np.all(self.velocity_gain > 0.0):
+            rates = rates + torques / self.velocity_gain
+        return StrategyStep((float(rates[0]), float(rates[1])), 0.0, False)

@@ -1,0 +1,144 @@
+"""Stopping guidance: a buffer closed on the measured state, with no model of the foot pad (pure, no rclpy).
+
+The ground force sets the motion of the leg's centre of mass (CoM), M z̈_cm = F - M g (the integral
+form of Eq. 9-10). Stopping the CoM from a downward speed |v| within a remaining CoM travel s with the
+smallest peak force asks for a CONSTANT deceleration; re-solved at every sample from the measured state
+this is the constant-deceleration-to-go law
+
+    a_req = v² / (2 s),      F_d = M g + M a_req                                        (G1)
+
+If the leg realises F_d, a_req stays constant (d/dt (v²/2s) = 0 when v̇ = a_req, ṡ = v); if the force
+falls short early (the pad's onset, the actuators' lag), s shrinks faster than planned and a_req rises:
+the law corrects itself from what the leg measures, whatever the pad. It needs the CoM's velocity and
+its remaining travel, both from the joints and the hip's IMU:
+
+    v_cm = v_hip - ∇x2_cm(q) · q̇          (x2_cm: the CoM's depth below the hip, Eq. 1 geometry)
+    s    = h_cm(q) - h_end                (h_cm: the CoM's height above the pinned foot)
+
+v_hip is the touchdown speed integrated on with the IMU after touchdown (v̇_hip = a_z - g). With the
+foot pinned the hip's rate relative to the foot that moves the CoM at v_cm is S = v_cm / (dh_cm/dx2)
+(dh_cm/dx2 = ∇h_cm · J⁻¹ [0, 1], the CoM's share of the hip's motion); the joints are told
+q̇ = J⁻¹ [0, S] (the corrected Eq. 13) plus the feed-forward τ_ff = Jᵀ [0, F_d] (Eq. 4). In the MIT
+velocity mode τ = kd (q̇_des - q̇) the feed-forward goes through the rate, q̇_des = q̇ + τ_ff / kd;
+as a task-space impedance (effort mode) it is τ = Jᵀ [0, F_d - D (ẋ2 - S)], which commands only the
+freedom the rail and the pinned foot leave (the hip's height): zero force along x1, the hip compliant.
+
+End of the stroke h_end: the deepest hip descent the joint limits allow from the touchdown pose
+(``available_stroke``) times ``stroke_fraction``, shortened until the torques that hold the plateau force
+F_p = M g + M v² / (2 d_cm) at the deepest pose stay within ``torque_fraction`` of the actuator's peak
+(``guidance_stroke``): so the stroke follows from the touchdown pose, the joint limits and the speed.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from leg_common.leg_model import LegModel, UnreachableError
+
+_STEP = 1e-6          # rad: finite-difference step of the CoM gradients (Eq. 1 is smooth)
+
+
+def _gradient(function, q) -> tuple[float, np.ndarray]:
+    q1, q2 = float(q[0]), float(q[1])
+    value = function(q1, q2)
+    return value, np.array(((function(q1 + _STEP, q2) - value) / _STEP,
+                            (function(q1, q2 + _STEP) - value) / _STEP))
+
+
+def com_depth(model: LegModel, q1: float, q2: float) -> float:
+    """Depth of the leg's CoM below the hip (x2 of ``com_point``, x2 down)."""
+    return model.com_point(q1, q2)[1]
+
+
+def com_velocity(model: LegModel, q, qd, hip_velocity: float) -> float:
+    """World vertical velocity of the CoM (z up) from the hip's and the joints' rates."""
+    _, gradient = _gradient(lambda a, b: com_depth(model, a, b), q)
+    return float(hip_velocity - gradient @ np.asarray(qd, float))
+
+
+def com_share(model: LegModel, q) -> float:
+    """dh_cm/dx2 with the foot pinned: how much of the hip's motion relative to the foot the CoM makes."""
+    _, gradient = _gradient(model.com_height_above_foot, q)
+    return float(gradient @ model.joint_rates(q, (0.0, 1.0)))
+
+
+def stopping_force(mass: float, gravity: float, velocity: float, remaining: float) -> float:
+    """(G1): the ground force that stops ``velocity`` (z up) at a constant deceleration in ``remaining``."""
+    if velocity >= 0.0:
+        return mass * gravity
+    return mass * gravity + mass * velocity * velocity / (2.0 * max(remaining, 1e-6))
+
+
+def hold_torques(model: LegModel, q, force: float) -> np.ndarray:
+    """τ = Jᵀ [0, F] (Eq. 4): the joint torques with which the foot pushes the ground with ``force``."""
+    return model.jacobian(q).T @ np.array((0.0, float(force)))
+
+
+@dataclass(frozen=True)
+class GuidanceStroke:
+    hip_descent: float            # [m] hip travel relative to the foot the plan may use
+    com_end_height: float         # [m] h_end: CoM height above the foot at its end
+    com_descent: float            # [m] the CoM travel it gives
+    plateau_force: float          # [N] F_p = M g + M v² / (2 d_cm)
+    peak_torque: float            # [N m] the larger joint torque holding F_p at the deepest pose
+    limited_by: str               # 'joint limits' | 'torque limit'
+
+
+def guidance_stroke(model: LegModel, mapping, allowed_descent: float, speed: float, gravity: float,
+                    torque_limit, stroke_fraction: float = 0.9, steps: int = 40) -> GuidanceStroke:
+    """The deepest usable stroke from the touchdown pose for a touchdown at ``speed`` (m/s, > 0).
+
+    ``allowed_descent`` is what the joint limits leave (``available_stroke``); of it ``stroke_fraction``
+    is planned (the rest is the guidance's margin). Deeper strokes lower the plateau force but fold the
+    knee, whose lever grows: the stroke is shortened until the torques Jᵀ [0, F_p] at the deepest pose are
+    within ``torque_limit`` (per joint, N m).
+    """
+    if not allowed_descent > 1e-3:
+        raise ValueError(f'only {allowed_descent * 1000:.1f} mm of hip travel left before a joint limit')
+    M = model.total_mass
+    q0 = mapping.touchdown_position
+    h0 = model.com_height_above_foot(*q0)
+    limits = np.asarray(torque_limit, float)
+    best = None
+    for i in range(steps):
+        descent = allowed_descent * stroke_fraction * (1.0 - i / steps)
+        if descent < 1e-3:
+            break
+        try:
+            q = mapping.pose(-descent)
+        except UnreachableError:
+            continue
+        h_end = model.com_height_above_foot(*q)
+        d_cm = h0 - h_end
+        if d_cm <= 0.0:
+            continue
+        force = stopping_force(M, gravity, -speed, d_cm)
+        torque = np.abs(hold_torques(model, q, force))
+        candidate = GuidanceStroke(descent, float(h_end), float(d_cm), float(force), float(torque.max()),
+                                   'joint limits' if i == 0 else 'torque limit')
+        if np.all(torque <= limits):
+            return candidate
+        if best is None or candidate.peak_torque < best.peak_torque:
+            best = candidate
+    if best is None:
+        raise ValueError('no pose along the stroke is reachable with the foot pinned')
+    return best          # no stroke keeps within the limit: the one that asks the least torque
+
+
+def limit_torques(torques, torque_limit) -> np.ndarray:
+    """Torques scaled together into ``torque_limit`` (the foot force keeps its direction)."""
+    torques = np.asarray(torques, float)
+    ratio = float(np.max(np.abs(torques) / np.asarray(torque_limit, float)))
+    return torques / ratio if ratio > 1.0 else torques
+
+
+def retraction_rate(fall_speed: float, fraction: float, retracted: float, limit: float) -> float:
+    """Pre-contact retraction of the foot towards the hip [m/s, >= 0]: ``fraction`` of the fall speed
+    so far, until ``limit`` metres are retracted. The foot then meets the ground at (1 - fraction) of
+    the hip's speed, which lowers the force of the first milliseconds that no command after the contact
+    can reach (the bus and the loop delay)."""
+    if fraction <= 0.0 or retracted >= limit or not math.isfinite(fall_speed):
+        return 0.0
+    return max(0.0, fraction * fall_speed)
