@@ -27,6 +27,7 @@ and ``robustness.png``.
 """
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import math
@@ -80,7 +81,9 @@ def _set(overlay: dict, node: str, param: str, value) -> None:
 
 
 def _merge(base: dict, extra: dict) -> dict:
-    out = dict(base)
+    # A deep copy: each scenario's overlay is then filled in place (_set), and a shared nested dict
+    # would hand every scenario the values drawn last.
+    out = copy.deepcopy(base)
     for key, value in (extra or {}).items():
         out[key] = _merge(out.get(key, {}), value) if isinstance(value, dict) and isinstance(
             out.get(key), dict) else value

@@ -41,6 +41,12 @@ def test_the_random_scenarios_are_the_seeds_and_within_their_ranges(tmp_path):
         assert sim['delay']['steps'][0] in range(4)
         assert 5.0 <= s.overlay['/**']['ros__parameters']['leg']['hip_mass'] <= 12.0
     assert a.scenarios[0].overlay['/**']['ros__parameters']['leg']['hip_mass'] == 11.0
+    # Each scenario's overlay holds its own draws (not the last scenario's, through a shared dict).
+    for s in a.scenarios[1:]:
+        sim = s.overlay['leg_sim_bridge']['ros__parameters']
+        assert s.overlay['/**']['ros__parameters']['leg']['hip_mass'] == s.drawn['leg.hip_mass']
+        assert sim['contact']['stiffness'] == s.drawn['contact.stiffness']
+        assert sim['delay']['steps'] == [s.drawn['delay.steps']]
 
 
 @pytest.mark.parametrize('change, message', [
