@@ -1,80 +1,142 @@
-"""Benchmark of the robust-buffer options on the rig with the pad the planner is not told.
+"""Benchmark of the robust buffer on the shipped robustness set (config/scenarios/robustness.yaml).
 
-In-process (leg_drop_trials.inprocess), 100 mm: the sim's pad 3 x softer / as told / 3 x stiffer than the
-planner's min_peak_force.contact_stiffness; load-cell noise 1 x and 100 x; the IMU touchdown confirmation;
-the pad-stiffness re-plan; an impossible plan (start_time_constant 0.2 s) with the cubic fallback. Per
-trial: whole-trial peak contact force, its ratio to the cubic of the same rig, airborne time after the
-touchdown (ground-truth vertical contact force <= 0), whether the buffer started before the contact.
+Every scenario (heights 50-200 mm, hip 5-12 kg, every terrain, 0-3 ms delay, 1-10 x noise, the datasheet
+actuator; the controller keeps its own pad assumption) runs in-process with the paper's cubic
+(velocity_planning), min_peak_force and stopping_guidance; then every scenario again at 10 x the default
+load-cell noise (0.03 V) with stopping_guidance, for false touchdowns. Per trial: whole-trial peak contact
+force and its ratio to the cubic of the same scenario, airborne time after the touchdown, hip and knee
+torque outside the first 5 ms against the actuator's peak, peak |Fx|, false touchdown.
 
-    python bench/robust_buffer.py
+    python bench/robust_buffer.py [--count N] [--jobs N]
 
-Writes bench/results/robust_buffer.md and .json. The shipped robustness scenario set (sim-realism
-branch) is not on this branch yet; this is the mismatched-pad subset it will extend.
+Targets (the robust-buffer issue): peak <= 0.7 x the cubic in >= 90 % of the scenarios and never above it;
+0 ms airborne; torques <= 0.9 x the actuator peak outside the first 5 ms; 0 false triggers at 10 x noise.
+Writes bench/results/robust_buffer.md and .json.
 """
 from __future__ import annotations
 
+import argparse
+import copy
+import multiprocessing
 import os
 import sys
 import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-import yaml
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
 from bench_support import write_results  # noqa: E402
 
-from leg_drop_trials.analysis import analyse  # noqa: E402
-from leg_drop_trials.inprocess import run_trial  # noqa: E402
-
-PADS = {'3x softer': 33333.0, 'as told': 100000.0, '3x stiffer': 300000.0}
-NOISE = {'1x': 0.003, '100x': 0.3}
-VARIANTS = {
-    'cubic': ('velocity_planning', {}),
-    'min_peak_force': ('min_peak_force', {}),
-    'min_peak_force + k estimate': ('min_peak_force', {'min_peak_force': {'estimate_stiffness_samples': 2}}),
-    'cubic + IMU confirmation': ('velocity_planning', {'contact': {
-        'confirmation': 'imu', 'debounce_samples': 2, 'persistence_time': 0.001}}),
-    'min_peak_force + IMU confirmation': ('min_peak_force', {'contact': {
-        'confirmation': 'imu', 'debounce_samples': 2, 'persistence_time': 0.001}}),
-    'impossible plan -> cubic fallback': ('min_peak_force', {'min_peak_force': {'start_time_constant': 0.2}}),
-}
+STRATEGIES = ('velocity_planning', 'min_peak_force', 'stopping_guidance')
+NOISE_10X = 0.03          # [V] 10 x the default load-cell noise (0.003 V, ~0.2 N)
+PLANNER = 'stopping_guidance'
 
 
-def overlay(folder: str, name: str, stiffness: float, noise: float, controller: dict) -> str:
-    path = os.path.join(folder, name + '.yaml')
-    doc = {'leg_sim_bridge': {'ros__parameters': {'contact': {'stiffness': stiffness},
-                                                  'sensors': {'load_cell': {'noise_stddev': noise}}}},
-           'buffer_controller': {'ros__parameters': controller}}
+def trial(args) -> dict:
+    scenario, strategy, duration, folder, tag, overlay_extra = args
+    import yaml
+    from leg_drop_trials.analysis import analyse, touchdown
+    from leg_drop_trials.inprocess import run_trial
+    from leg_drop_trials.landing_metrics import landing_metrics
+    from leg_sim_bridge.sim_config import load_rig_config
+
+    overlay = copy.deepcopy(scenario.overlay)
+    for node, values in overlay_extra.items():
+        section = overlay.setdefault(node, {}).setdefault('ros__parameters', {})
+        for key, value in values.items():
+            target = section
+            parts = key.split('.')
+            for part in parts[:-1]:
+                target = target.setdefault(part, {})
+            target[parts[-1]] = value
+    path = os.path.join(folder, f'{scenario.index:04d}_{tag}.yaml')
     with open(path, 'w', encoding='utf-8') as stream:
-        yaml.safe_dump(doc, stream)
-    return path
+        yaml.safe_dump(overlay, stream)
+    _, sim = load_rig_config([path])
+    peak = [a.peak_torque for a in sim.actuators]
+    data = run_trial(strategy, scenario.drop_height, [path], duration)
+    m = analyse(data)
+    td, _ = touchdown(data)
+    landing = landing_metrics(data, td, getattr(data, 'contact_tangential', None))
+    return {'scenario': scenario.index, 'name': scenario.name, 'tag': tag, 'strategy': strategy,
+            'drop_height': scenario.drop_height, 'terrain': scenario.drawn.get('terrain'),
+            'hip_mass': scenario.drawn.get('leg.hip_mass'),
+            'delay': str(scenario.drawn.get('delay.steps')),
+            'peak_force': m.peak_force, 'airborne_ms': 1000.0 * (landing.airborne_time or 0.0),
+            'hip_after_5ms': landing.peak_hip_torque_after_5ms / peak[0],
+            'knee_after_5ms': landing.peak_knee_torque_after_5ms / peak[1],
+            'tangential': landing.peak_tangential_force, 'false_trigger': bool(landing.false_trigger)}
 
 
 def main() -> None:
-    rows = []
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--count', type=int, help='the first N scenarios of the seeded set (default: all)')
+    parser.add_argument('--jobs', type=int, default=2)
+    args = parser.parse_args()
+    from leg_common.params_file import config_path
+    from leg_drop_trials.scenarios import load_scenarios
+
+    spec = load_scenarios(config_path('scenarios/robustness.yaml'))
+    scenarios = spec.scenarios[:args.count] if args.count else spec.scenarios
+    noise = {'leg_sim_bridge': {'sensors.load_cell.noise_stddev': NOISE_10X}}
+    started = time.monotonic()
     with tempfile.TemporaryDirectory() as folder:
-        for noise_name, noise in NOISE.items():
-            for pad_name, stiffness in PADS.items():
-                cubic_peak = None
-                for variant, (strategy, controller) in VARIANTS.items():
-                    if noise_name == '100x' and 'estimate' in variant:
-                        continue
-                    path = overlay(folder, f'{len(rows)}', stiffness, noise, controller)
-                    data = run_trial(strategy, 0.1, [path], duration=0.6)
-                    m = analyse(data)
-                    after = data.contact_force.t >= m.touchdown_time
-                    airborne = float(np.sum(data.contact_force.v[after] <= 0.0)) * 0.001
-                    if variant == 'cubic':
-                        cubic_peak = m.peak_force
-                    rows.append({'noise': noise_name, 'pad': pad_name, 'variant': variant,
-                                 'peak_N': float(m.peak_force),
-                                 'x_cubic': float(m.peak_force / cubic_peak) if cubic_peak else '',
-                                 'airborne_ms': airborne * 1000.0,
-                                 'false_touchdown': 'yes' if m.false_trigger else 'no'})
-                    print(rows[-1], flush=True)
-    path = write_results('robust_buffer', 'Robust buffer options on a pad the planner is not told (100 mm, in-process)',
-                         ['noise', 'pad', 'variant', 'peak_N', 'x_cubic', 'airborne_ms', 'false_touchdown'],
-                         rows, notes='python bench/robust_buffer.py')
+        tasks = [(s, strategy, spec.duration, folder, 'set', {}) for s in scenarios for strategy in STRATEGIES]
+        tasks += [(s, PLANNER, spec.duration, folder, 'noise10x', noise) for s in scenarios]
+        with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context('spawn')) as pool:
+            results = []
+            for i, row in enumerate(pool.map(trial, tasks, chunksize=2)):
+                results.append(row)
+                if i % 25 == 0:
+                    print(f'{i + 1}/{len(tasks)} trials, {time.monotonic() - started:.0f} s', flush=True)
+    wall = time.monotonic() - started
+    cubic = {r['scenario']: r['peak_force'] for r in results if r['tag'] == 'set'
+             and r['strategy'] == 'velocity_planning'}
+    for r in results:
+        r['x_cubic'] = r['peak_force'] / cubic[r['scenario']] if cubic.get(r['scenario']) else None
+
+    def figures(strategy, tag='set'):
+        rows = [r for r in results if r['strategy'] == strategy and r['tag'] == tag]
+        ratio = np.array([r['x_cubic'] for r in rows], float)
+        return rows, {
+            'strategy': strategy if tag == 'set' else f'{strategy} (10 x noise)', 'scenarios': len(rows),
+            'x_cubic_median': float(np.median(ratio)), 'x_cubic_p95': float(np.percentile(ratio, 95)),
+            'x_cubic_max': float(ratio.max()),
+            'share_le_0.7': float(np.mean(ratio <= 0.7)), 'share_above_cubic': float(np.mean(ratio > 1.0)),
+            'airborne_trials': sum(r['airborne_ms'] > 0.0 for r in rows),
+            'airborne_max_ms': max(r['airborne_ms'] for r in rows),
+            'hip_after_5ms_max': max(r['hip_after_5ms'] for r in rows),
+            'knee_after_5ms_max': max(r['knee_after_5ms'] for r in rows),
+            'torque_over_0.9': sum(max(r['hip_after_5ms'], r['knee_after_5ms']) > 0.9 for r in rows),
+            'tangential_median': float(np.median([r['tangential'] for r in rows])),
+            'false_triggers': sum(r['false_trigger'] for r in rows)}
+
+    table = [figures(s)[1] for s in STRATEGIES] + [figures(PLANNER, 'noise10x')[1]]
+    planner_rows = figures(PLANNER)[0]
+    misses = sorted((r for r in planner_rows if r['x_cubic'] > 0.7 or r['airborne_ms'] > 0.0
+                     or max(r['hip_after_5ms'], r['knee_after_5ms']) > 0.9),
+                    key=lambda r: -r['x_cubic'])
+    columns = ['scenario', 'terrain', 'drop_height', 'hip_mass', 'delay', 'peak_force', 'x_cubic',
+               'airborne_ms', 'hip_after_5ms', 'knee_after_5ms']
+    lines = ['', f'{PLANNER}: scenarios missing a target (ratio > 0.7, airborne, or a torque > 0.9 x peak '
+             f'after 5 ms), worst first ({len(misses)} of {len(planner_rows)}):', '',
+             '| ' + ' | '.join(columns) + ' |', '|' + '---|' * len(columns)]
+    for r in misses[:40]:
+        lines.append('| ' + ' | '.join(f'{r[c]:.3f}' if isinstance(r[c], float) else str(r[c])
+                                       for c in columns) + ' |')
+    subset = f'the first {len(scenarios)} of' if args.count else 'all'
+    command = 'python bench/robust_buffer.py' + (f' --count {args.count}' if args.count else '') + f' --jobs {args.jobs}'
+    about = (f'{subset} {len(spec.scenarios)} scenarios of config/scenarios/robustness.yaml (seed {spec.seed}), '
+             f'{len(results)} trials in {wall:.0f} s wall. x_cubic: whole-trial peak contact force / the cubic\'s '
+             'in the same scenario; torques: peak outside the first 5 ms / the actuator peak; the 10 x noise '
+             'rows are ratioed to the cubic at the scenario\'s own noise. Discussion: docs/leg_buffer_control.md.')
+    path = write_results('robust_buffer', 'Robust buffer on the robustness scenario set (in-process, datasheet actuator)',
+                         list(table[0]), table, notes=command, extra={'trials': results, 'about': about})
+    with open(path, 'a', encoding='utf-8') as stream:
+        stream.write('\n\n' + about + '\n' + '\n'.join(lines) + '\n')
     print(path)
 
 
