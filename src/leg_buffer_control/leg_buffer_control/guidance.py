@@ -31,7 +31,7 @@ F_p = M g + M v² / (2 d_cm) at the deepest pose stay within ``torque_fraction``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -124,7 +124,8 @@ def guidance_stroke(model: LegModel, mapping, allowed_descent: float, speed: flo
             best = candidate
     if best is None:
         raise ValueError('no pose along the stroke is reachable with the foot pinned')
-    return best          # no stroke keeps within the limit: the one that asks the least torque
+    # No stroke keeps within the limit: the one that asks the least torque (the firmware clips the rest).
+    return replace(best, limited_by='torque limit')
 
 
 def limit_torques(torques, torque_limit) -> np.ndarray:

@@ -1,0 +1,201 @@
+"""Stopping guidance (guidance.py and the stopping_guidance strategy): the law, the CoM state from the
+joints, the stroke from the pose, joint limits, speed and torque, the pre-contact retraction, the stance."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from leg_buffer_control.guidance import (com_depth, com_share, com_velocity, guidance_stroke,
+                                         hold_torques, limit_torques, retraction_rate, stopping_force)
+from leg_buffer_control.joint_mapping import FootPinnedMapping
+from leg_buffer_control.strategies import EFFORT, VELOCITY, StoppingGuidanceStrategy, available_stroke
+from leg_common.leg_model import LegModel
+
+MODEL = LegModel(0.3, 0.3, 8.0, 8.0, 3.0)
+Q0 = np.array((-math.pi / 6, math.pi / 3))        # the touchdown pose: foot under the hip
+M, G = MODEL.total_mass, 9.81
+
+
+class Leg:
+    hip_mass, thigh_mass, shank_mass, gravity = 8.0, 8.0, 3.0, 9.81
+    total_mass = 19.0
+    weight = 19.0 * 9.81
+    position_min = (-math.pi / 2, 0.05)
+    position_max = (math.pi / 2, 2.6)
+
+
+class Settings:
+    stance_control = 'joint_rates'
+    stroke_fraction = 0.9
+    torque_fraction = 0.9
+    spin_up_time = 0.005
+    retraction = 0.2
+    retraction_limit = 0.05
+    impedance_damping = 1000.0
+    hold_time = 0.6
+    hold_stiffness = 20.0
+
+
+def stop(speed, stroke, shortfall=1.0, shortfall_time=0.0, dt=1e-4):
+    """A point mass under the law (G1); the force realised is ``shortfall`` x F_d before ``shortfall_time``."""
+    v, s, t, forces = -speed, stroke, 0.0, []
+    while v < -0.01 and s > 0.0:          # the strategy's stop: 1 cm/s
+        force = stopping_force(M, G, v, s) * (shortfall if t < shortfall_time else 1.0)
+        forces.append(force)
+        v += (force / M - G) * dt
+        s += v * dt
+        t += dt
+    return v, s, np.array(forces)
+
+
+def test_the_law_stops_at_a_constant_force_equal_to_the_bound_within_the_stroke():
+    v, s, forces = stop(1.4, 0.2)
+    bound = M * G + M * 1.4 ** 2 / (2 * 0.2)
+    assert v >= -0.01 and s > 0.0                         # stopped, within the stroke
+    assert forces.max() == pytest.approx(bound, rel=0.02)
+    assert forces.max() / forces[:-5].min() < 1.02         # constant: the smallest peak there is
+
+
+def test_the_law_corrects_an_early_shortfall_from_the_measured_state():
+    # The force falls 40 % short in the first 30 ms (a soft pad's onset, the actuators' lag): the
+    # law asks for more afterwards and still stops within the stroke, its peak above the bound.
+    v, s, forces = stop(1.4, 0.2, shortfall=0.6, shortfall_time=0.03)
+    assert v >= -0.01 and s > 0.0
+    assert forces.max() > M * G + M * 1.4 ** 2 / 0.4
+    assert stopping_force(M, G, 0.1, 0.1) == pytest.approx(M * G)      # rising: only the weight
+
+
+def pose_path(q0, descent_rate, t):
+    mapping = FootPinnedMapping(MODEL, q0)
+    return mapping.pose(-descent_rate * t)
+
+
+def test_com_velocity_and_share_match_the_geometry_along_a_pinned_foot_path():
+    rate, t, h = 1.2, 0.05, 1e-5
+    q_a, q_b = pose_path(Q0, rate, t - h), pose_path(Q0, rate, t + h)
+    q = pose_path(Q0, rate, t)
+    qd = (q_b - q_a) / (2 * h)
+    hip_velocity = -rate                     # the hip descends at ``rate`` above a pinned foot at rest
+    hip_height = lambda tau: -rate * tau                                        # noqa: E731
+    com_height = [hip_height(tau) - com_depth(MODEL, *pose_path(Q0, rate, tau)) for tau in (t - h, t + h)]
+    assert com_velocity(MODEL, q, qd, hip_velocity) == pytest.approx((com_height[1] - com_height[0]) / (2 * h),
+                                                                    rel=1e-4)
+    share = com_share(MODEL, q)
+    heights = [MODEL.com_height_above_foot(*qq) for qq in (q_a, q_b)]
+    assert share == pytest.approx((heights[1] - heights[0]) / (-rate * 2 * h), rel=1e-4)
+    assert 0.5 < share < 1.0                 # the CoM moves less than the hip (the shank stays behind)
+
+
+def test_the_stroke_follows_from_the_pose_the_joint_limits_the_speed_and_the_torque():
+    mapping = FootPinnedMapping(MODEL, Q0)
+    allowed = available_stroke(MODEL, Q0, Leg.position_min, Leg.position_max, 0.02)
+    slow = guidance_stroke(MODEL, mapping, allowed, 1.0, G, (108.0, 108.0))
+    assert slow.limited_by == 'joint limits'
+    assert slow.hip_descent == pytest.approx(0.9 * allowed)
+    assert 0.0 < slow.com_descent < slow.hip_descent
+    # A slow touchdown needs little more than the weight, whose lever grows as the knee folds: a
+    # tight torque limit shortens the stroke to the deepest pose that holds it.
+    short = guidance_stroke(MODEL, mapping, allowed, 0.5, G, (50.0, 50.0))
+    assert short.limited_by == 'torque limit' and short.hip_descent < slow.hip_descent
+    assert np.all(np.abs(hold_torques(MODEL, mapping.pose(-short.hip_descent), short.plateau_force)) <= 50.0)
+    assert guidance_stroke(MODEL, mapping, allowed, 0.5, G, (45.0, 45.0)).hip_descent < short.hip_descent
+    # A faster touchdown asks more force for the same stroke; none within 45 N m: the least torque.
+    fast = guidance_stroke(MODEL, mapping, allowed, 2.0, G, (108.0, 108.0))
+    assert fast.plateau_force > slow.plateau_force
+    least = guidance_stroke(MODEL, mapping, allowed, 1.0, G, (45.0, 45.0))
+    assert least.peak_torque > 45.0 and least.limited_by == 'torque limit'
+    crouched = np.array((-1.0, 2.0))          # a pose nearer the knee limit leaves less travel
+    allowed_crouched = available_stroke(MODEL, crouched, Leg.position_min, Leg.position_max, 0.02)
+    deep = guidance_stroke(MODEL, FootPinnedMapping(MODEL, crouched), allowed_crouched, 1.0, G, (108.0, 108.0))
+    assert deep.hip_descent < slow.hip_descent
+    with pytest.raises(ValueError, match='hip travel left'):
+        guidance_stroke(MODEL, mapping, 0.0005, 1.0, G, (108.0, 108.0))
+
+
+def test_torques_are_scaled_together_and_the_retraction_stops_at_its_limit():
+    assert np.allclose(limit_torques((200.0, -100.0), (100.0, 100.0)), (100.0, -50.0))
+    assert np.allclose(limit_torques((20.0, -10.0), (100.0, 100.0)), (20.0, -10.0))
+    assert retraction_rate(1.0, 0.2, 0.0, 0.05) == pytest.approx(0.2)
+    assert retraction_rate(1.0, 0.2, 0.05, 0.05) == 0.0
+    assert retraction_rate(1.0, 0.0, 0.0, 0.05) == 0.0
+
+
+def strategy(**changes):
+    settings = Settings()
+    for key, value in changes.items():
+        setattr(settings, key, value)
+    return StoppingGuidanceStrategy(MODEL, Leg, settings, (120.0, 120.0), (40.0, 40.0), 0.02, 0.001)
+
+
+def test_in_the_fall_the_foot_retracts_towards_the_hip_until_the_limit():
+    s = strategy(retraction=0.5, retraction_limit=0.01)
+    s.prepare(Q0)
+    rates = s.fall_command(0.0, Q0, np.zeros(2), 0.2)
+    foot_rate = MODEL.jacobian(Q0) @ np.array(rates)
+    assert foot_rate[0] == pytest.approx(0.0, abs=1e-9) and foot_rate[1] == pytest.approx(-0.1)
+    t, speed = 0.0, 0.2
+    while rates != (0.0, 0.0) and t < 1.0:
+        t += 0.001
+        speed += G * 0.001
+        rates = s.fall_command(t, Q0, np.zeros(2), speed)
+    assert rates == (0.0, 0.0) and 0.01 <= s._retracted < 0.012
+    assert strategy(retraction=0.0).fall_command(0.0, Q0, np.zeros(2), 1.0) is None
+
+
+def test_the_stance_commands_the_stop_and_then_stands_without_creeping():
+    s = strategy()
+    s.start(0.0, Q0, -1.4)
+    step = s.step(0.001, Q0, np.zeros(2))
+    assert not step.done and s.mode == VELOCITY
+    # The hip's rate relative to the foot keeps the CoM's speed (momentum) at first: faster than the CoM.
+    assert step.planned_hip_velocity < -1.4
+    rates = np.array(step.values)
+    assert (MODEL.jacobian(Q0) @ rates)[1] < -1.4 - 1e-3           # the hip goes down relative to the foot
+    # Stopped (the CoM at rest): the leg holds the pose it stopped in, the weight fed forward.
+    s.hip_velocity = 0.0
+    still = s.step(0.1, Q0, np.zeros(2))
+    expected = hold_torques(MODEL, Q0, (8.0 + 8.0) * G) / 40.0
+    assert np.allclose(still.values, expected)
+    drifted = s.step(0.11, Q0 + np.array((0.0, 0.01)), np.zeros(2))
+    assert drifted.values[1] < still.values[1]                        # the position term pulls it back
+    assert s.step(0.6, Q0, np.zeros(2)).done
+
+
+def test_the_task_impedance_commands_only_the_hip_height_with_the_hip_compliant():
+    s = strategy(stance_control='task_impedance')
+    s.start(0.0, Q0, -1.4)
+    assert s.mode == EFFORT
+    q = FootPinnedMapping(MODEL, Q0).pose(-0.05)
+    s.hip_velocity = -1.2                      # the hip falls at 1.2 m/s above the pinned foot
+    step = s.step(0.02, q, MODEL.joint_rates(q, (0.0, -1.2)))
+    torques = np.array(step.values)
+    foot_force = np.linalg.solve(MODEL.jacobian(q).T, torques)       # τ = Jᵀ F  (Eq. 4)
+    assert foot_force[0] == pytest.approx(0.0, abs=1e-6)             # nothing along x1
+    assert foot_force[1] > M * G                                     # pushing the stop
+    assert abs(torques[0]) < 0.2 * abs(torques[1])                   # the hip nearly free, the knee works
+
+
+def test_in_the_controller_the_fall_retracts_only_with_stopping_guidance_and_the_stance_follows():
+    import os
+    import sys
+    sys.path.insert(0, os.path.dirname(__file__))
+    from test_controller import drop, make
+
+    from leg_buffer_control.controller import Phase
+
+    c = make(strategy='stopping_guidance', **{'stopping_guidance.retraction_limit': 0.01})
+    commands, leg = drop(c, after=100)
+    falling = [cmd for cmd in commands if cmd.phase == Phase.FALLING]
+    assert falling and all(cmd.mode == 'velocity' for cmd in falling)
+    foot = [(MODEL.jacobian(leg_q) @ cmd.values)[1] for cmd, leg_q in zip(falling, [Q0] * len(falling))]
+    assert min(foot) < -0.1                                     # the foot moves up towards the hip
+    # 0.2 x g t from the confirmation at 30 ms reaches the 10 mm limit ~105 ms into the fall: then held.
+    assert np.any(commands[50 + 100].values != 0.0) and np.all(commands[50 + 110].values == 0.0)
+    buffering = [cmd for cmd in commands if cmd.phase == Phase.BUFFERING]
+    assert buffering and buffering[0].planned_hip_velocity < 0.0
+    # Every other strategy holds the joints in the fall, as before.
+    c = make(strategy='min_peak_force')
+    commands, _ = drop(c, after=10)
+    assert all(np.all(cmd.values == 0.0) for cmd in commands if cmd.phase == Phase.FALLING)
