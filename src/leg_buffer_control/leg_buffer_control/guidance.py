@@ -37,14 +37,17 @@ import numpy as np
 
 from leg_common.leg_model import LegModel, UnreachableError
 
-_STEP = 1e-6          # rad: finite-difference step of the CoM gradients (Eq. 1 is smooth)
+def _depth_weights(model: LegModel) -> tuple[float, float]:
+    """(a, b) with the CoM's depth below the hip x2_cm = a l1 cos q1 + b l2 cos(q1 + q2) (Eq. 1
+    geometry, uniform links: the thigh's mass at its middle, the shank's at its middle)."""
+    total = model.total_mass
+    return ((0.5 * model.thigh_mass + model.shank_mass) / total, 0.5 * model.shank_mass / total)
 
 
-def _gradient(function, q) -> tuple[float, np.ndarray]:
-    q1, q2 = float(q[0]), float(q[1])
-    value = function(q1, q2)
-    return value, np.array(((function(q1 + _STEP, q2) - value) / _STEP,
-                            (function(q1, q2 + _STEP) - value) / _STEP))
+def _depth_gradient(model: LegModel, q, a: float, b: float) -> np.ndarray:
+    """∇ of a l1 cos q1 + b l2 cos(q1 + q2) over (q1, q2)."""
+    s1, s12 = math.sin(float(q[0])), math.sin(float(q[0]) + float(q[1]))
+    return np.array((-a * model.l1 * s1 - b * model.l2 * s12, -b * model.l2 * s12))
 
 
 def com_depth(model: LegModel, q1: float, q2: float) -> float:
@@ -54,13 +57,15 @@ def com_depth(model: LegModel, q1: float, q2: float) -> float:
 
 def com_velocity(model: LegModel, q, qd, hip_velocity: float) -> float:
     """World vertical velocity of the CoM (z up) from the hip's and the joints' rates."""
-    _, gradient = _gradient(lambda a, b: com_depth(model, a, b), q)
+    gradient = _depth_gradient(model, q, *_depth_weights(model))
     return float(hip_velocity - gradient @ np.asarray(qd, float))
 
 
 def com_share(model: LegModel, q) -> float:
     """dh_cm/dx2 with the foot pinned: how much of the hip's motion relative to the foot the CoM makes."""
-    _, gradient = _gradient(model.com_height_above_foot, q)
+    a, b = _depth_weights(model)
+    # h_cm = foot depth - CoM depth = (1 - a) l1 cos q1 + (1 - b) l2 cos(q1 + q2)
+    gradient = _depth_gradient(model, q, 1.0 - a, 1.0 - b)
     return float(gradient @ model.joint_rates(q, (0.0, 1.0)))
 
 
