@@ -23,7 +23,7 @@ def test_stopping_guidance_beats_the_cubic_on_a_3x_stiffer_pad_without_airborne_
     next_domain_id()
     env = ros_env(domain, tmp_path / 'ros_log')
     result = subprocess.run(
-        ['drop_trial', '--mode', 'nodes', '--strategies', 'velocity_planning,stopping_guidance', '--jobs', '2',
+        ['drop_trial', '--mode', 'nodes', '--strategies', 'velocity_planning,stopping_guidance', '--jobs', '1',
          '--domain-base', str(domain), '--output', str(tmp_path), '--params-file', str(params)],
         env=env, capture_output=True, text=True, timeout=400)
     clean_shared_memory()
