@@ -108,3 +108,32 @@ def test_stale_port_files_are_those_no_live_process_locks(tmp_path):
         stale = [os.path.basename(p) for p in stale_port_files(0, str(tmp_path))]
     assert stale == ['fastrtps_port7411', 'fastrtps_port7411_el', 'fastrtps_port7415',
                      'sem.fastrtps_port7415_mutex']
+
+
+def test_nodes_die_with_a_supervisor_killed_by_sigkill(tmp_path):
+    """A supervisor that cannot stop its nodes (SIGKILL: a test's timeout, the OOM killer) takes them with
+    it: they get SIGTERM instead of running on under PID 1."""
+    pid_file = tmp_path / 'node.pid'
+    supervisor = subprocess.Popen([sys.executable, '-c', textwrap.dedent(f'''
+        import os, time
+        from leg_common.processes import NodeProcess
+        node = NodeProcess(['sleep', '120'], dict(os.environ), {str(tmp_path / 'node.log')!r})
+        open({str(pid_file)!r}, 'w').write(str(node.pid))
+        time.sleep(120)
+    ''')])
+    end = time.monotonic() + 20.0
+    while not (pid_file.exists() and pid_file.read_text()) and time.monotonic() < end:
+        time.sleep(0.05)
+    node_pid = int(pid_file.read_text())
+    os.kill(node_pid, 0)                      # running
+    supervisor.kill()
+    supervisor.wait()
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end:
+        try:
+            os.kill(node_pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    os.kill(node_pid, signal.SIGKILL)
+    raise AssertionError('the node outlived its SIGKILLed supervisor')

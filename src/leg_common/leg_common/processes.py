@@ -12,6 +12,7 @@ import fcntl
 import glob
 import os
 import signal
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -65,11 +66,20 @@ _live: set['NodeProcess'] = set()
 _live_lock = threading.Lock()
 
 
+# setpriv sets the parent-death signal and execs the node (same pid, nothing stays between them). The
+# signal is tied to the starting *thread*: drop_trial starts nodes from its pool's threads, which live
+# for the whole run.
+_DIE_WITH_PARENT = ('setpriv', '--pdeathsig', 'TERM', '--') if shutil.which('setpriv') else ()
+
+
 class NodeProcess:
     """A node started as its own process (its console script), output captured to a log file.
 
     The process gets a session of its own (a terminal's Ctrl-C reaches only the run that started it,
-    which stops its nodes in order); ``kill_all`` ends every one still running.
+    which stops its nodes in order); ``kill_all`` ends every one still running. And it gets SIGTERM
+    when the thread that started it dies (``setpriv --pdeathsig``, util-linux): a supervisor killed
+    with SIGKILL (a test's timeout, the OOM killer) cannot stop its nodes, and in a session of their
+    own they would otherwise run on under PID 1, stepping and recording.
     """
 
     def __init__(self, command: Sequence[str], env: dict, log_path: str | os.PathLike):
@@ -78,7 +88,7 @@ class NodeProcess:
         self._log = open(self.log_path, 'wb')
         self._signalled = False
         try:
-            self.process = subprocess.Popen(self.command, env=env, stdout=self._log,
+            self.process = subprocess.Popen([*_DIE_WITH_PARENT, *self.command], env=env, stdout=self._log,
                                             stderr=subprocess.STDOUT, start_new_session=True)
         except BaseException:
             self._log.close()
