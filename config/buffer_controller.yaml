@@ -11,6 +11,9 @@ buffer_controller:
     input_timeout: 0.01          # [s] force or joint data older than this -> zero-velocity hold, FAULT
                                  #     (10 samples at 1 kHz; with check_period the FAULT comes <= 14 ms
                                  #     after the last sample, inside the 20 ms the robot allows)
+    max_stamp_lead: 1.0          # [s] a /foot_force stamped this far ahead of the node clock is rejected as
+                                 #     from the future; stamps that go back this far behind and stay
+                                 #     (the sim bridge restarted) resynchronise the time base
     recover_on_fresh_input: true # a stale-input FAULT clears when both streams are fresh again
     joint_limit_margin: 0.02     # [rad] a joint stops this far before its limit
     plan_fallback: cubic         # cubic | fault: a touchdown the strategy cannot plan for is buffered by the

@@ -24,6 +24,9 @@ force_sensor_driver:
     frame_id: foot_load_cell
     sensor_data_qos: false     # true: best-effort sensor-data QoS on voltage in / force out
     input_timeout: 0.1         # [s] no sample for longer -> diagnostics ERROR
+    max_stamp_lead: 1.0        # [s] a voltage stamped this far past the last one is rejected as from the future
+                               #     (unless the stream goes on from there); stamps that go back and stay
+                               #     (the sim bridge restarted) resynchronise, with an ERROR
     tare_samples: 100          # samples averaged by ~/tare
     zero_offset: 0.0           # [N] subtracted after calibration (set by ~/tare at run time)
     diagnostics_period: 1.0    # [s]

@@ -27,12 +27,14 @@ from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
+from leg_common.stamp_guard import DUPLICATE, FUTURE, OUT_OF_ORDER, RESYNC_BACK, RESYNC_FORWARD
 
 from .can_adc import AdcFrameFormat
 from .parameters import CONFIG_FILES, DRIVER_PARAMS, NODE_NAME
 from .sensor_core import CalibratedRange, make_sensor_core
 
 TARE_TIMEOUT_MARGIN = 2.0   # s beyond input_timeout * tare_samples before a tare gives up
+TIME_BASE_ERROR_HOLD = 10.0  # s (wall) /diagnostics stays ERROR after a resync or a future stamp
 
 
 def make_frame_format(p: dict) -> AdcFrameFormat:
@@ -59,6 +61,7 @@ class ForceSensorDriver(Node):
         self._message = WrenchStamped()
         self._message.header.frame_id = p['frame_id']
         self._unstamped = 0      # samples with a zero stamp (the controller then uses its own clock)
+        self._time_base_event: float | None = None    # monotonic time of the last resync / future stamp
         # Called with each /foot_force before it is published (leg_buffer_stack: the controller in-process).
         self.force_sink: Callable[[WrenchStamped], None] | None = None
         # Names from the interface table: relative, remappable (-r foot_force:=...).
@@ -111,13 +114,25 @@ class ForceSensorDriver(Node):
 
     def _drain_can(self) -> None:
         for volts, received_ns in self._can_source.drain():
-            self.process_sample(volts, stamp_from_ns(received_ns))
+            # Stamped with this node's clock: the same clock tells a stamp from the future.
+            self.process_sample(volts, stamp_from_ns(received_ns), self.get_clock().now().nanoseconds * 1e-9)
 
-    def process_sample(self, volts: float, stamp: Time) -> None:
-        """One sample measured at ``stamp`` (its source's time) -> one /foot_force with that stamp."""
+    def process_sample(self, volts: float, stamp: Time, clock_now: float | None = None) -> None:
+        """One sample measured at ``stamp`` (its source's time) -> one /foot_force with that stamp.
+
+        ``clock_now``: a clock on the stamp's time base (s) when the caller has one."""
         now = time.monotonic()
         self._rate.tick(now)
         self._freshness.mark(now)
+        if stamp.sec or stamp.nanosec:
+            resyncs = self._resyncs()
+            if not self.core.check_stamp(stamp.sec + stamp.nanosec * 1e-9, clock_now):
+                self._time_base_event = now
+                self.get_logger().error(self.core.time_base_error, throttle_duration_sec=1.0)
+                return
+            if self._resyncs() != resyncs:
+                self._time_base_event = now
+                self.get_logger().error(self.core.time_base_error)
         reading = self.core.process(volts)
         if reading is None:
             self.get_logger().warning(f'rejected non-finite load-cell sample {volts!r} '
@@ -134,6 +149,10 @@ class ForceSensorDriver(Node):
         self._calibrated.check(reading.force)
         if self._tare_future is not None and self.core.tare_result is not None:
             self._tare_future.set_result(self.core.tare_result)
+
+    def _resyncs(self) -> int:
+        counts = self.core.stamps.counts
+        return counts[RESYNC_BACK] + counts[RESYNC_FORWARD]
 
     # --- ~/tare ---
     async def _on_tare(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -172,6 +191,10 @@ class ForceSensorDriver(Node):
                   'rejected_non_finite': self.core.rejected, 'saturated': self.core.saturated,
                   'zero_offset_n': self.core.zero_offset, 'source': self.params['source'],
                   'unstamped_samples': self._unstamped,
+                  'future_stamps': self.core.stamps.counts[FUTURE],
+                  'duplicate_stamps': self.core.stamps.counts[DUPLICATE],
+                  'out_of_order_stamps': self.core.stamps.counts[OUT_OF_ORDER],
+                  'time_base_resyncs': self._resyncs(), 'time_base_error': self.core.time_base_error,
                   'calibrated_range_n': f'{self._calibrated.range_min:g}..{self._calibrated.range_max:g}',
                   'beyond_calibrated_range': self._calibrated.beyond,
                   'largest_force_n': -1.0 if self._calibrated.largest is None else self._calibrated.largest}
@@ -183,6 +206,8 @@ class ForceSensorDriver(Node):
         if self._freshness.is_stale(now):
             level = ERROR
             message = 'no load-cell input' if age is None else f'no load-cell input for {age:.3f} s'
+        elif self._time_base_event is not None and now - self._time_base_event < TIME_BASE_ERROR_HOLD:
+            level, message = ERROR, self.core.time_base_error
         elif self.core.rejected or self.core.saturated:
             level, message = WARN, f'{self.core.rejected} rejected, {self.core.saturated} saturated samples'
         elif self._calibrated.beyond:

@@ -74,6 +74,10 @@ DRIVER_PARAMS = CALIBRATION_PARAMS + CALIBRATED_RANGE_PARAMS + FIT_PARAMS + Para
     ParamSpec('frame_id', 'string', 'frame of the published wrench'),
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on voltage in and force out'),
     ParamSpec('input_timeout', 'double', 'no sample for longer -> diagnostics ERROR', 0.001, 60.0, unit='s'),
+    ParamSpec('max_stamp_lead', 'double',
+              'a sample stamped this far past the last one is held as from the future until the stream '
+              'confirms the jump; stamps that go back and stay resynchronise (the source restarted)',
+              0.001, 1e6, unit='s'),
     ParamSpec('tare_samples', 'integer', 'samples averaged by ~/tare', 1, 100000, live=True),
     ParamSpec('zero_offset', 'double', 'subtracted after calibration (~/tare sets it)', -1e6, 1e6,
               unit='N', live=True),
@@ -96,7 +100,7 @@ DRIVER_PARAMS = CALIBRATION_PARAMS + CALIBRATED_RANGE_PARAMS + FIT_PARAMS + Para
 
 # What the sensor core takes (also the in-process trial path).
 SENSOR_CORE_PARAMS = CALIBRATION_PARAMS + ParameterSet(
-    spec for spec in DRIVER_PARAMS if spec.name == 'zero_offset')
+    spec for spec in DRIVER_PARAMS if spec.name in ('zero_offset', 'max_stamp_lead'))
 
 
 def sensor_config(values: Mapping[str, Any]) -> Config:

@@ -1,4 +1,4 @@
-"""One load-cell sample at a time: validate, calibrate, tare. No ROS here.
+"""One load-cell sample at a time: validate, calibrate, tare, check its stamp. No ROS here.
 
 Non-finite samples are rejected and counted (they never become a force, so never a command spike);
 samples outside the ADC range are clamped to the range edge, flagged and counted as saturated (the
@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from leg_common.stamp_guard import FUTURE, RESYNC_BACK, RESYNC_FORWARD, StampGuard
 
 from .calibration import LinearCalibration
 from .parameters import sensor_config
@@ -30,13 +32,14 @@ def make_sensor_core(values) -> 'ForceSensorCore':
     """The core from resolved parameters (the node and the in-process trial path both use this)."""
     config = sensor_config(values)
     return ForceSensorCore(LinearCalibration(config.calibration.gain, config.calibration.offset),
-                           config.adc.min_voltage, config.adc.max_voltage, config.zero_offset)
+                           config.adc.min_voltage, config.adc.max_voltage, config.zero_offset,
+                           config.max_stamp_lead)
 
 
 class ForceSensorCore:
     # adc_min_voltage < adc_max_voltage: the parameter spec's rule (parameters.CALIBRATION_PARAMS).
     def __init__(self, calibration: LinearCalibration, adc_min_voltage: float, adc_max_voltage: float,
-                 zero_offset: float = 0.0):
+                 zero_offset: float = 0.0, max_stamp_lead: float = 1.0):
         self.calibration = calibration
         self.adc_min_voltage = adc_min_voltage
         self.adc_max_voltage = adc_max_voltage
@@ -48,6 +51,8 @@ class ForceSensorCore:
         self._tare_sum = 0.0
         self._tare_count = 0
         self.tare_result: TareResult | None = None   # set when the last requested tare completes
+        self.stamps = StampGuard(max_stamp_lead)
+        self.time_base_error = ''      # the last resync or future stamp, for diagnostics
 
     def reconfigure(self, values) -> None:
         """New calibration, ADC range and zero offset, from the next sample on (a run-time set)."""
@@ -56,6 +61,23 @@ class ForceSensorCore:
         self.adc_min_voltage = config.adc.min_voltage
         self.adc_max_voltage = config.adc.max_voltage
         self.zero_offset = config.zero_offset
+        self.stamps.max_lead = config.max_stamp_lead
+
+    def check_stamp(self, t: float, now: float | None = None) -> bool:
+        """False if the sample stamped ``t`` (s, its source's time) must be dropped: from the future.
+
+        ``now``: a clock on the stamps' time base, if the caller has one (the CAN source stamps with the
+        node clock). A topic source's stamps come from elsewhere (the sim bridge's step; in
+        leg_buffer_stack the driver runs on the steady clock), so there a jump is judged from the
+        stream itself (``now=None``)."""
+        verdict = self.stamps.check(t, now)
+        if verdict == FUTURE:
+            self.time_base_error = (f'a load-cell sample stamped {t:.3f} s, {t - (self.stamps.last or 0.0):.3f} s '
+                                    f'past the last one, rejected ({self.stamps.counts[FUTURE]} so far)')
+            return False
+        if verdict in (RESYNC_BACK, RESYNC_FORWARD):
+            self.time_base_error = self.stamps.last_resync.describe('load-cell')
+        return True
 
     def process(self, voltage: float) -> ForceReading | None:
         """Force for one sample, or None when the sample is rejected (NaN, inf, not a number)."""

@@ -72,3 +72,18 @@ def test_forces_beyond_the_calibrated_loads_are_counted():
                                     '4.9..34.3 N (2 samples above)')
     with pytest.raises(ValueError):
         CalibratedRange(35.0, 5.0)
+
+
+def test_a_future_stamp_is_dropped_and_a_restart_resynchronised():
+    core = make_core()
+    assert all(core.check_stamp(i * 0.001) for i in range(1, 6013))     # ran to 6.012 s
+    assert not core.check_stamp(1006.0)                                   # one from the future
+    assert 'past the last one, rejected' in core.time_base_error
+    assert core.check_stamp(6.013)
+    # The sim bridge restarted: its stamps go back and stay back. Every sample is passed on (the
+    # controller decides on it with its clock); the driver's time base follows after three.
+    assert all(core.check_stamp(i * 0.001) for i in range(1, 6))
+    assert core.stamps.last == 0.005
+    assert 'load-cell stamps went back' in core.time_base_error and 'restarted' in core.time_base_error
+    # Duplicates and swaps are only counted here.
+    assert core.check_stamp(0.005) and core.stamps.counts['duplicate'] == 1

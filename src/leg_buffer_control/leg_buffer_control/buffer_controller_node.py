@@ -106,12 +106,19 @@ class BufferControllerNode(Node):
     def on_force_message(self, message: WrenchStamped) -> None:
         t = self._stamp(message.header)
         self._force_rate.tick(t)
-        before = self.core.rejected['force']
-        command = self.core.on_force(t, message.wrench.force.z)
-        if self.core.rejected['force'] != before:
+        core = self.core
+        before, future, resyncs = core.rejected['force'], core.future_force, core.time_base_resyncs
+        # The node clock (sim time under use_sim_time) tells a stamp from the future and a restarted
+        # source from a late sample.
+        command = core.on_force(t, message.wrench.force.z, self.get_clock().now().nanoseconds * 1e-9)
+        if core.time_base_resyncs != resyncs:
+            self.get_logger().error(core.time_base_error)
+        elif core.future_force != future:
+            self.get_logger().error(core.time_base_error, throttle_duration_sec=1.0)
+        elif core.rejected['force'] != before:
             self.get_logger().warning(
                 f'rejected a /foot_force sample ({message.wrench.force.z!r} at {t:.6f} s: non-finite, '
-                f"duplicated or out of order; {self.core.rejected['force']} so far)", throttle_duration_sec=1.0)
+                f"duplicated or out of order; {core.rejected['force']} so far)", throttle_duration_sec=1.0)
         self._publish(command, message.header.stamp)
 
     def _on_joint_state(self, message: JointState) -> None:
@@ -214,8 +221,11 @@ class BufferControllerNode(Node):
                            ('imu_age_s', self.core.last_imu_time)):
             values[name] = -1.0 if last is None else now - last
         rejected = status['rejected_force'] + status['rejected_joint_state'] + status['rejected_imu']
+        time_base = self.core.time_base_error      # until ~/arm or ~/reset
         if self.core.phase == Phase.FAULT:
-            level, text = ERROR, f'FAULT: {self.core.fault_reason}'
+            level, text = ERROR, f'FAULT: {self.core.fault_reason}' + (f'; {time_base}' if time_base else '')
+        elif time_base:
+            level, text = ERROR, f'{self.core.phase.value}; {time_base}'
         elif self.core.last_force_time is None or self.core.last_joint_time is None:
             level, text = WARN, 'waiting for /foot_force and /joint_states'
         elif rejected:

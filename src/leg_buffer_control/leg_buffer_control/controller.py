@@ -31,7 +31,12 @@ clears by itself when both streams are fresh again (``recover_on_fresh_input``; 
 back to the phase it was in, so a buffer interrupted by a short dropout resumes its plan at the
 present time); any other FAULT stays until reset(). Outside BUFFERING the command is a zero-velocity
 hold. Force samples whose stamp is not newer than the last accepted one (duplicated or out-of-order
-delivery) are rejected and counted (``duplicate_force``, ``out_of_order_force``).
+delivery) are rejected and counted (``duplicate_force``, ``out_of_order_force``); so is a sample
+stamped more than ``max_stamp_lead`` ahead of the receiver's clock (``future_force``; pass the clock as
+``on_force(t, force, now)``), which never becomes the time base. When the source restarts (its stamps go
+back and stay back: a sim bridge started again) the time base is resynchronised (``time_base_resyncs``,
+``time_base_error`` says what happened, until arm() or reset()); a drop in flight then FAULTs, since its
+plan and detectors ran on the old time. reset() forgets the time base (``leg_common.stamp_guard``).
 """
 from __future__ import annotations
 
@@ -43,6 +48,8 @@ import numpy as np
 
 from leg_common.leg_config import LegConfig
 from leg_common.param_spec import Config, ParameterValidationError
+from leg_common.stamp_guard import (DUPLICATE, FUTURE, OUT_OF_ORDER, REJECTED, RESYNC_BACK, RESYNC_FORWARD,
+                                    StampGuard)
 
 from .contact import ContactDetector, FreeFallDetector, TouchdownSpeedEstimator
 from .kinematics import LegKinematics, SingularPoseError
@@ -124,8 +131,8 @@ class BufferController:
         self.contact = ContactDetector(config.contact)
         self.free_fall = FreeFallDetector(config.free_fall)
         self.rejected = {'force': 0, 'joint_state': 0, 'imu': 0}
-        self.duplicate_force = 0          # force stamp equal to the last accepted one
-        self.out_of_order_force = 0       # force stamp older than the last accepted one
+        self.force_stamps = StampGuard(config.max_stamp_lead)
+        self.time_base_error = ''         # the last resync or future stamp, until arm() / reset()
         self.fault_recoveries = 0
         self.fallbacks = 0                # touchdowns buffered by the cubic because the plan failed
         self.fallback_reason = ''
@@ -152,6 +159,8 @@ class BufferController:
     def _use(self, config: Config) -> None:
         """Everything derived from the configuration (the detectors keep their state)."""
         self.config = config
+        if hasattr(self, 'force_stamps'):
+            self.force_stamps.max_lead = config.max_stamp_lead
         self.strategy = make_strategy(self.leg, config, self.kinematics)
         touchdown = config.touchdown
         self.speed = TouchdownSpeedEstimator(self.leg.gravity, touchdown.drop_height,
@@ -216,6 +225,7 @@ class BufferController:
         if self._phase in (Phase.BUFFERING, Phase.FALLING):
             return False, f'cannot arm while {self._phase.value}'
         self._reset_trial()
+        self.time_base_error = ''
         self._set_phase(Phase.ARMED)
         self._prepare()
         return True, 'armed: waiting for touchdown'
@@ -231,6 +241,11 @@ class BufferController:
     def reset(self) -> tuple[bool, str]:
         """Back to the start phase (clears a FAULT; a still-stale input faults again)."""
         self._reset_trial()
+        # A new time base from the next sample: a stream that restarted, or a last stamp from a
+        # future, must not keep every following sample out.
+        self.force_stamps.reset()
+        self.last_force_time = None
+        self.time_base_error = ''
         self.fault_reason = ''
         self._fault_recoverable = False
         self._phase_before_fault = Phase(self.config.start_phase)
@@ -289,17 +304,26 @@ class BufferController:
         if self._phase in _ACTIVE:
             self.contact.observe_joints(t, qd)
 
-    def on_force(self, t: float, axial_force: float) -> ControlCommand:
-        """One command for one force sample (every phase). Reacts on the triggering sample itself."""
+    def on_force(self, t: float, axial_force: float, now: float | None = None) -> ControlCommand:
+        """One command for one force sample (every phase). Reacts on the triggering sample itself.
+
+        ``now``: the receiver's clock on the stamps' time base (None without one), to tell a sample
+        from the future and a restarted source."""
         valid = math.isfinite(t) and isinstance(axial_force, (int, float)) and math.isfinite(axial_force)
-        if valid and self.last_force_time is not None and t <= self.last_force_time:
-            # Duplicated delivery (same stamp) or out of order (a replay, a clock jump): acting
-            # on it twice or backwards in time would double-count it in the detector's rate.
-            valid = False
-            if t == self.last_force_time:
-                self.duplicate_force += 1
-            else:
-                self.out_of_order_force += 1
+        if valid:
+            verdict = self.force_stamps.check(t, now)
+            if verdict in REJECTED:
+                # Duplicated delivery (same stamp), out of order (a swap, a replay) or from the
+                # future: acting on it twice, backwards in time or adopting a wrong time base would
+                # corrupt the detector's rate and every staleness check after it.
+                valid = False
+                if verdict == FUTURE:
+                    ahead = t - now if now is not None and now > 0.0 else t - (self.last_force_time or 0.0)
+                    self.time_base_error = (f'a foot force sample stamped {t:.3f} s, {ahead:.3f} s ahead of '
+                                            f"{'the clock' if now else 'the stream'}, rejected "
+                                            f'({self.future_force} so far)')
+            elif verdict in (RESYNC_BACK, RESYNC_FORWARD):
+                self._resync_time_base(t)
         if not valid:
             self.rejected['force'] += 1
             if not self._drop_finished:
@@ -325,6 +349,43 @@ class BufferController:
             self.active_strategy.observe_force(t, float(axial_force))
             return self._command(t)
         return self._hold()
+
+    @property
+    def duplicate_force(self) -> int:
+        """Force samples stamped as the last accepted one."""
+        return self.force_stamps.counts[DUPLICATE]
+
+    @property
+    def out_of_order_force(self) -> int:
+        """Force samples older than the last accepted one (not a restart)."""
+        return self.force_stamps.counts[OUT_OF_ORDER]
+
+    @property
+    def future_force(self) -> int:
+        """Force samples too far ahead of the clock (or an unconfirmed jump forward)."""
+        return self.force_stamps.counts[FUTURE]
+
+    @property
+    def time_base_resyncs(self) -> int:
+        counts = self.force_stamps.counts
+        return counts[RESYNC_BACK] + counts[RESYNC_FORWARD]
+
+    def _resync_time_base(self, t: float) -> None:
+        # Everything timed on the old base restarts on the new one: the other streams' last stamps
+        # (so their staleness counts from now, not from an old time ahead of it) and the detectors'
+        # windows. A drop in flight cannot go on: its plan and fall estimate ran on the old time.
+        self.time_base_error = self.force_stamps.last_resync.describe('foot force')
+        if self.last_joint_time is not None and self.last_joint_time > t:
+            self.last_joint_time = t
+        if self.last_imu_time is not None and self.last_imu_time > t:
+            self.last_imu_time = t
+        was = self._phase_before_fault if self._phase == Phase.FAULT else self._phase
+        if was in _IN_FLIGHT:
+            self._fault(f'{self.time_base_error} during {was.value}')      # until reset()
+        else:
+            self.contact.reset()
+            self.free_fall.reset()
+            self.speed.reset()
 
     def check_inputs(self, t: float) -> ControlCommand | None:
         """Staleness check from a timer; on a new FAULT returns the zero-velocity hold to publish."""
@@ -418,7 +479,9 @@ class BufferController:
             'touchdown_speed_source': self.touchdown_speed_source,
             'rejected_force': self.rejected['force'], 'rejected_joint_state': self.rejected['joint_state'],
             'rejected_imu': self.rejected['imu'], 'duplicate_force': self.duplicate_force,
-            'out_of_order_force': self.out_of_order_force, 'fault_recoveries': self.fault_recoveries,
+            'out_of_order_force': self.out_of_order_force, 'future_force': self.future_force,
+            'time_base_resyncs': self.time_base_resyncs, 'time_base_error': self.time_base_error,
+            'fault_recoveries': self.fault_recoveries,
             'plan_fallbacks': self.fallbacks, 'fallback_reason': self.fallback_reason,
             'rejected_touchdowns': self.contact.rejected_candidates,
             'drop_rejected_force': self.drop_rejected_force,

@@ -24,6 +24,9 @@ CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('arm_on_free_fall', 'bool', 'free fall seen on the IMU arms the touchdown trigger'),
     ParamSpec('input_timeout', 'double', 'force or joint data older than this -> FAULT', 0.001, 10.0,
               unit='s'),
+    ParamSpec('max_stamp_lead', 'double',
+              'a force stamp this far ahead of the clock is from the future (rejected); a stream this '
+              'far ahead of the clock restarted (time base resynchronised)', 0.001, 1e6, unit='s'),
     ParamSpec('recover_on_fresh_input', 'bool',
               'a FAULT from stale input clears when both streams are fresh again (else: only ~/reset)'),
     ParamSpec('joint_limit_margin', 'double', 'stop a joint this far before its limit', 0.0, 0.5,
