@@ -73,6 +73,10 @@ class TrialData:
     metadata: dict = field(default_factory=dict)
     link_masses: tuple[float, float, float] | None = None   # [kg] hip, thigh, shank (CoM travel)
     contact_tangential: Series | None = None   # ground-truth tangential force (world x) [N]
+    # What reading the bag found wrong with the trial: short tags ('truncated', 'recovered',
+    # 'free-running') and one sentence each, carried into the metrics, the table and the report.
+    flags: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     @property
     def weight(self) -> float:
@@ -124,6 +128,7 @@ class TrialMetrics:
     trigger_lead: float | None = None           # [s] how long before
     weight: float = 0.0
     notes: list = field(default_factory=list)
+    flags: list = field(default_factory=list)   # TrialData.flags: the bag or the trial is not whole
 
     def as_dict(self) -> dict:
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -346,7 +351,8 @@ def analyse(data: TrialData, transient_window: float = TRANSIENT_WINDOW,
     force, force_source = force_series(data)
     m = TrialMetrics(strategy=data.strategy, drop_height=data.drop_height, force_source=force_source,
                      touchdown_time=td, touchdown_speed=None, touchdown_speed_source='',
-                     peak_force=None, peak_force_W=None, weight=W)
+                     peak_force=None, peak_force_W=None, weight=W,
+                     flags=list(data.flags), notes=list(data.warnings))
     if td is None or force is None:
         m.notes.append('no touchdown found (no contact force above the threshold)')
         return m

@@ -70,11 +70,10 @@ def _number(text: str):
 
 
 def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigures:
-    from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
     from .analysis import touchdown
-    from .bag_reader import bag_custom_data, read_trial_bag
+    from .bag_reader import bag_custom_data, bag_messages, read_trial_bag
     from .trial_metadata import decode_custom_data
 
     path = Path(bag)
@@ -90,27 +89,28 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigure
     store = get_typestore(Stores.ROS2_JAZZY)
     lateness, first_command, falling_at = [], None, None
     phases, bridge, controller = [], None, None
-    with Reader(path) as reader:
-        wanted = [c for c in reader.connections if c.topic in (
-            '/foot_force', '/leg_velocity_controller/commands', '/leg_effort_controller/commands',
-            '/buffer_controller/phase', '/diagnostics')]
-        for connection, log_time, raw in reader.messages(connections=wanted):
-            t_log = log_time * 1e-9
-            msg = store.deserialize_cdr(raw, connection.msgtype)
-            if connection.topic == '/foot_force':
-                lateness.append(t_log - _seconds(msg.header.stamp))
-            elif connection.topic == '/buffer_controller/phase':
-                phases.append((t_log, msg.data))
-            elif connection.topic == '/diagnostics':
-                for status in msg.status:
-                    values = {kv.key: kv.value for kv in status.values}
-                    if status.name.endswith('physics') and 'step_rate' in values:
-                        bridge = values
-                    elif status.name.endswith('controller') and 'drop_rejected_force' in values:
-                        controller = values
-            elif td is not None and first_command is None and t_log >= td - 1e-9 and \
-                    any(abs(v) > 0.0 for v in msg.data):
-                first_command = t_log
+    wanted = ('/foot_force', '/leg_velocity_controller/commands', '/leg_effort_controller/commands',
+              '/buffer_controller/phase', '/diagnostics')
+    messages, _, _ = bag_messages(path)      # a damaged bag: what can be read (the report flags it)
+    for topic, msgtype, log_time, raw in messages:
+        if topic not in wanted:
+            continue
+        t_log = log_time * 1e-9
+        msg = store.deserialize_cdr(raw, msgtype)
+        if topic == '/foot_force':
+            lateness.append(t_log - _seconds(msg.header.stamp))
+        elif topic == '/buffer_controller/phase':
+            phases.append((t_log, msg.data))
+        elif topic == '/diagnostics':
+            for status in msg.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if status.name.endswith('physics') and 'step_rate' in values:
+                    bridge = values
+                elif status.name.endswith('controller') and 'drop_rejected_force' in values:
+                    controller = values
+        elif td is not None and first_command is None and t_log >= td - 1e-9 and \
+                any(abs(v) > 0.0 for v in msg.data):
+            first_command = t_log
     for t, phase in phases:
         if phase == 'FALLING' and falling_at is None:
             falling_at = t

@@ -1,9 +1,15 @@
-"""Recover a trial bag whose recorder was killed (SIGKILL, power loss): ``trial_bag_recover TRIAL_DIR``.
+"""Recover a damaged trial bag: ``trial_bag_recover TRIAL_DIR``.
 
-The recorder checkpoints (writes its pending MCAP chunk and ``recording.json``) every ``checkpoint_period``;
-a killed recorder leaves an MCAP without summary and no metadata.yaml. This reads every complete record
-the file holds (the independent ``mcap`` stream reader, stopping at the truncated tail), writes a complete
-bag in its place (the damaged file is kept as ``<name>.crashed.mcap``) and says how much was lost.
+Two ways a bag gets damaged: its recorder was killed (SIGKILL, power loss: an MCAP without summary and
+no metadata.yaml; the recorder checkpoints its pending chunk and ``recording.json`` every
+``checkpoint_period``), or a closed bag's MCAP was cut afterwards (metadata.yaml present, the file
+truncated). The bag is verified first (``bag_check``: end magic, summary, message counts against
+metadata.yaml); only a bag that passes is left alone. Otherwise this reads every complete record the
+file holds (the independent ``mcap`` stream reader, stopping at the cut), writes a complete bag in its
+place (the damaged file is kept as ``<name>.crashed.mcap``, a damaged bag's metadata.yaml as
+``metadata.damaged.yaml``) and says how much was lost: messages, and the time span from the last
+message read to the end metadata.yaml had recorded. The recovered bag's metadata says all this
+(``recovery.*`` custom data), so trial_report marks the trial.
 """
 from __future__ import annotations
 
@@ -11,16 +17,12 @@ import argparse
 import json
 import os
 import shutil
-import struct
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
-
 from .bag import PROGRESS_FILE, TrialBag, typestore_with
+from .bag_check import METADATA, BagCheck, bag_metadata, check_bag, read_readable
 
 
 @dataclass
@@ -32,19 +34,40 @@ class RecoveryResult:
     checkpoint_wall_time: float | None = None
     truncated: bool = False
     note: str = ''
+    check: BagCheck | None = None      # what the verification found before recovering
+
+    @property
+    def expected_messages(self) -> int | None:
+        return self.check.expected_messages if self.check is not None else None
 
     @property
     def known_lost(self) -> int | None:
-        if self.received_at_last_checkpoint is None:
+        known = self.expected_messages if self.expected_messages is not None else self.received_at_last_checkpoint
+        if known is None:
             return None
-        return max(0, self.received_at_last_checkpoint - self.recovered)
+        return max(0, known - self.recovered)
+
+    @property
+    def lost_span(self) -> tuple[float, float] | None:
+        return self.check.lost_span if self.check is not None else None
 
     def summary(self) -> str:
         lines = [f'{self.path}: recovered {self.recovered} messages'
                  + (' (file was truncated)' if self.truncated else '')]
+        if self.check is not None and self.check.complete:
+            return f'{self.path}: {self.note}'
+        if self.check is not None and self.check.problems:
+            lines.append('  damaged: ' + '; '.join(self.check.problems))
         for topic, count in sorted(self.per_topic.items()):
             lines.append(f'  {topic}: {count}')
-        if self.received_at_last_checkpoint is not None:
+        if self.expected_messages is not None:
+            lines.append(f'  {METADATA} had recorded {self.expected_messages} messages; {self.known_lost} of '
+                         'them could not be read back')
+            span = self.lost_span
+            if span is not None:
+                lines.append(f'  lost span: {span[1] - span[0]:.3f} s, from the last message read to the '
+                             f'recorded end of the bag')
+        elif self.received_at_last_checkpoint is not None:
             lines.append(f'  the recorder had {self.received_at_last_checkpoint} messages on disk at its last '
                          f'checkpoint; {self.known_lost} of them could not be read back')
             lines.append('  messages received after that checkpoint (at most one checkpoint period of '
@@ -58,43 +81,43 @@ class RecoveryResult:
 
 def read_damaged_mcap(path: str | os.PathLike):
     """(schemas, channels, messages, truncated) from whatever complete records the file holds."""
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    messages: list[Message] = []
-    truncated = False
-    with open(path, 'rb') as stream:
-        reader = StreamReader(stream, emit_chunks=False, validate_crcs=True)
-        try:
-            for record in reader.records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append(record)
-        except (McapError, EOFError, ValueError, OSError, struct.error):
-            truncated = True
-    return schemas, channels, messages, truncated
+    return read_readable(path)
 
 
 def recover(trial_dir: str | os.PathLike) -> RecoveryResult:
     trial = Path(trial_dir)
-    if (trial / 'metadata.yaml').is_file():
-        return RecoveryResult(str(trial), note='bag is complete (metadata.yaml present); nothing to do')
+    if not trial.is_dir():
+        raise FileNotFoundError(f'{trial}: no such bag folder')
+    check = check_bag(trial)
+    if check.complete:
+        return RecoveryResult(str(trial), check=check, note=f'bag is {check.describe()}; nothing to do')
     progress = {}
     if (trial / PROGRESS_FILE).is_file():
         progress = json.loads((trial / PROGRESS_FILE).read_text('utf-8'))
-    candidates = sorted(p for p in trial.glob('*.mcap') if not p.name.endswith('.crashed.mcap'))
+    try:
+        closed = bag_metadata(trial)           # the bag had been closed: its file was damaged later
+    except ValueError:
+        closed = {}
+    listed = [trial / str(p) for p in (closed.get('relative_file_paths') or ()) if (trial / str(p)).is_file()]
+    candidates = listed or sorted(p for p in trial.glob('*.mcap') if not p.name.endswith('.crashed.mcap'))
     if not candidates:
         raise FileNotFoundError(f'{trial}: no .mcap file to recover')
     damaged = candidates[0]
     schemas, channels, messages, truncated = read_damaged_mcap(damaged)
-    result = RecoveryResult(str(trial), truncated=truncated,
+    result = RecoveryResult(str(trial), truncated=truncated, check=check,
                             received_at_last_checkpoint=progress.get('messages_on_disk'),
                             checkpoint_wall_time=progress.get('checkpoint_wall_time'))
     custom = dict(progress.get('custom_data', {}))
-    custom['recovery.note'] = 'recovered by trial_bag_recover after the recorder died'
+    custom.update(closed.get('custom_data') or {})
+    custom['recovery.note'] = ('recovered by trial_bag_recover: ' + '; '.join(check.problems))
     custom['recovery.truncated'] = str(truncated).lower()
+    if check.expected_messages is not None:
+        custom['recovery.expected_messages'] = str(check.expected_messages)
+        custom['recovery.lost_messages'] = str(max(0, check.expected_messages - len(messages)))
+    if check.expected_end_ns is not None:
+        custom['recovery.expected_end_ns'] = str(check.expected_end_ns)
+    if messages:
+        custom['recovery.last_message_ns'] = str(max(m.log_time for m in messages))
 
     staging = trial.parent / f'.{trial.name}.recovering'
     if staging.exists():
@@ -121,8 +144,10 @@ def recover(trial_dir: str | os.PathLike) -> RecoveryResult:
     new_mcap = staging / f'{staging.name}.mcap'
     final_mcap = trial / f'{trial.name}.mcap'
     new_mcap.rename(final_mcap)
-    metadata = (staging / 'metadata.yaml').read_text('utf-8').replace(staging.name + '.mcap', final_mcap.name)
-    (trial / 'metadata.yaml').write_text(metadata, 'utf-8')
+    metadata = (staging / METADATA).read_text('utf-8').replace(staging.name + '.mcap', final_mcap.name)
+    if (trial / METADATA).is_file():
+        (trial / METADATA).rename(trial / 'metadata.damaged.yaml')
+    (trial / METADATA).write_text(metadata, 'utf-8')
     progress_out = json.loads((staging / PROGRESS_FILE).read_text('utf-8'))
     progress_out.update({'recovered': True, 'known_lost': result.known_lost, 'truncated': truncated})
     (trial / PROGRESS_FILE).write_text(json.dumps(progress_out, indent=1, sort_keys=True), 'utf-8')

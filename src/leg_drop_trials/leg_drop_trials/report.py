@@ -59,6 +59,8 @@ def _cell(key: str, value, fmt: str) -> str:
 def _row(m: TrialMetrics) -> dict:
     row = m.as_dict()
     row['height'] = m.drop_height
+    if m.flags:             # a damaged bag or a trial that did not run as set up: visible in the table
+        row['strategy'] = f"{m.strategy} [{', '.join(m.flags)}]"
     return row
 
 
@@ -185,20 +187,38 @@ def write_trials_csv(path, trials: list[TrialData], metrics: list[TrialMetrics])
         for data, m in zip(trials, metrics):
             row = m.as_dict()
             row['notes'] = '; '.join(str(n) for n in m.notes)
+            row['flags'] = ';'.join(m.flags)
             row.update(load_cell_peak_force=load_cell_peak(data),
                        calibration_range_max=calibrated_range_max(data), source=data.source)
             writer.writerow({k: ('' if v is None else v) for k, v in row.items()})
     return str(path)
 
 
+def trial_warnings(trials: list[TrialData], warnings: list[str] | None = None) -> list[str]:
+    """The report's warnings: the set's (``warnings``: mixed rigs), then each flagged trial's."""
+    lines = [f'* {w}' for w in (warnings or ())]
+    for data in trials:
+        if data.flags:
+            lines.append(f"* **{data.strategy}** [{', '.join(data.flags)}] `{data.source}`: "
+                         + '; '.join(data.warnings))
+    return lines
+
+
 def write_report(folder, trials: list[TrialData], metrics: list[TrialMetrics], title: str = 'Drop trials',
-                 intro: str = '', extra_summary: dict | None = None) -> dict[str, str]:
-    """report.md, summary.json and the figures into ``folder``; returns their paths."""
+                 intro: str = '', extra_summary: dict | None = None,
+                 warnings: list[str] | None = None) -> dict[str, str]:
+    """report.md, summary.json and the figures into ``folder``; returns their paths. ``warnings``: about
+    the set of trials (mixed rigs), listed first with every trial a bag check flagged."""
     os.makedirs(folder, exist_ok=True)
     figures = write_figures(folder, trials, metrics)
     lines = [f'# {title}', '']
     if intro:
         lines += [intro, '']
+    flagged = trial_warnings(trials, warnings)
+    if flagged:
+        lines += ['## Warnings', '', 'Read these before the figures: a trial marked in the table '
+                  '([truncated], [recovered], [free-running]) lost data or did not run as set up.', '',
+                  *flagged, '']
     lines += [format_table(metrics, markdown=True), '', 'Every figure of every trial, in SI units: '
               '[trials.csv](trials.csv).', '', DEFINITIONS, '## Trials', '']
     for data, m in zip(trials, metrics):
@@ -207,12 +227,12 @@ def write_report(folder, trials: list[TrialData], metrics: list[TrialMetrics], t
                      f'{_cell("", m.touchdown_speed, "{:.3f}")} m/s ({m.touchdown_speed_source or "-"}); '
                      f'travel from {m.hip_travel_source or "-"}; data: `{data.source}`'
                      + (f"; notes: {'; '.join(m.notes)}" if m.notes else ''))
-    warnings = calibration_warnings(trials)
-    if warnings:
+    beyond_range = calibration_warnings(trials)
+    if beyond_range:
         lines += ['', '## Load cell beyond its calibrated range', '',
                   'The calibration (Eq. 14) was fitted on the loads of its table only; above them the '
                   'line is an extrapolation (the force figures above come from '
-                  'the ground truth in simulation, from the load cell on the robot).', ''] + warnings
+                  'the ground truth in simulation, from the load cell on the robot).', ''] + beyond_range
     lines += ['', '## Figures', '']
     for name, file_name in figures.items():
         lines += [f'### {name.replace("_", " ")}', '', f'![{name}]({file_name})', '']
@@ -222,6 +242,9 @@ def write_report(folder, trials: list[TrialData], metrics: list[TrialMetrics], t
     csv_path = write_trials_csv(os.path.join(folder, 'trials.csv'), trials, metrics)
     summary_path = os.path.join(folder, 'summary.json')
     with open(summary_path, 'w', encoding='utf-8') as stream:
-        json.dump(summary(trials, metrics, extra_summary), stream, indent=1, sort_keys=False)
+        extra = dict(extra_summary or {})
+        if warnings:
+            extra['warnings'] = list(warnings)
+        json.dump(summary(trials, metrics, extra), stream, indent=1, sort_keys=False)
     return {'report': report_path, 'summary': summary_path, 'trials_csv': csv_path,
             **{k: os.path.join(folder, v) for k, v in figures.items()}}

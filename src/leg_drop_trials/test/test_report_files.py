@@ -40,6 +40,8 @@ def test_trials_csv_has_every_figure_of_every_trial(report):
             value = expected[name]
             if name == 'notes':
                 assert row[name] == '; '.join(value)
+            elif name == 'flags':
+                assert row[name] == ';'.join(value)
             elif value is None:
                 assert row[name] == ''
             elif isinstance(value, float):

@@ -118,11 +118,13 @@ def test_trial_report_on_a_robot_bag(tmp_path, capsys):
         assert (out / figure).stat().st_size > 5000 and f']({figure})' in report
 
 
-def test_trial_report_refuses_an_incomplete_bag(tmp_path, capsys):
+def test_trial_report_refuses_an_empty_folder_saying_what_is_missing(tmp_path, capsys):
     crashed = tmp_path / 'killed'
     crashed.mkdir()
     with pytest.raises(SystemExit) as stop:
         trial_report([str(crashed), '--output', str(tmp_path / 'report')])
     assert stop.value.code == 1
-    assert 'trial_bag_recover' in capsys.readouterr().err
+    error = capsys.readouterr().err
+    # Not "try trial_bag_recover": there is nothing to recover.
+    assert 'an empty folder: no metadata.yaml and no .mcap file' in error and 'trial_bag_recover' not in error
     assert not (tmp_path / 'report').exists()
