@@ -31,6 +31,7 @@ force_sensor_driver:
       interface: virtual       # python-can interface (socketcan on the robot)
       channel: adc0
       bitrate: 1000000
+      port: 43114              # udp_multicast only (tests, bench): UDP port of the group, not the motors' 43113
       frame_id: 0x120          # arbitration id of the ADC frame
       extended_id: false
       byte_offset: 0           # where the sample starts in the data field

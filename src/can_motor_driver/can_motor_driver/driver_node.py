@@ -88,7 +88,7 @@ class CanMotorDriver(Node):
         self.create_service(Trigger, '~/disable', self._disable)
         self.create_service(Trigger, '~/set_zero', self._set_zero)
         self.create_service(Trigger, '~/clear_faults', self._clear_faults)
-        self.create_timer(p['watchdog_period'], self._watchdog)
+        self.create_timer(p['watchdog_period'], self.watchdog)
         self.create_timer(self._joint_state_period, self._publish_if_pending)
         self._diagnostics = DiagnosticsPublisher(self, self._reports, p['diagnostics_period'],
                                                  hardware_id=f'{self.bus_config.interface}:{self.bus_config.channel}')
@@ -149,7 +149,9 @@ class CanMotorDriver(Node):
             if received_ns:
                 self._latency_ns.append(time.time_ns() - received_ns)
 
-    def _watchdog(self) -> None:
+    def watchdog(self) -> None:
+        """Every ``watchdog_period``: command timeout -> hold, keepalives, motor-mode tracking (its timer;
+        leg_buffer_stack calls it from its own loop, where the executor's timers get few turns)."""
         while self._bus_events:
             self.get_logger().warning(self._bus_events.popleft())
         with self._lock:

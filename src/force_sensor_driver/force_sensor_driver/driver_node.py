@@ -95,8 +95,14 @@ class ForceSensorDriver(Node):
         import can
 
         from .can_source import CanVoltageSource
+        kwargs = {'interface': p['can.interface'], 'channel': p['can.channel']}
+        if p['can.interface'] == 'udp_multicast':
+            # Classic CAN frames, the group's own port: python-can's default (43113) is the motors' bus.
+            kwargs.update(port=p['can.port'], fd=False)
+        elif p['can.interface'] != 'virtual':
+            kwargs['bitrate'] = p['can.bitrate']
         try:
-            bus = can.Bus(interface=p['can.interface'], channel=p['can.channel'], bitrate=p['can.bitrate'])
+            bus = can.Bus(**kwargs)
         except (can.CanError, ImportError, ValueError, OSError) as error:
             raise ParameterValidationError(
                 f"parameter 'can.interface' = {p['can.interface']!r} / 'can.channel' = "

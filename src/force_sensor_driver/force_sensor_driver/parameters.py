@@ -81,6 +81,7 @@ DRIVER_PARAMS = CALIBRATION_PARAMS + CALIBRATED_RANGE_PARAMS + FIT_PARAMS + Para
     ParamSpec('can.interface', 'string', 'python-can interface (socketcan on the robot)'),
     ParamSpec('can.channel', 'string', 'python-can channel'),
     ParamSpec('can.bitrate', 'integer', 'CAN bit rate', 10000, 8000000, unit='bit/s'),
+    ParamSpec('can.port', 'integer', 'UDP port of the multicast group (udp_multicast only)', 1, 65535),
     ParamSpec('can.frame_id', 'integer', 'arbitration id of the ADC frame', 0, MAX_EXTENDED_ID),
     ParamSpec('can.extended_id', 'bool', '29-bit arbitration id'),
     ParamSpec('can.byte_offset', 'integer', 'first byte of the sample in the data field', 0, 7),

@@ -152,9 +152,13 @@ class LegBufferStack:
                 node, [s for s in subscriptions if s in node._subscriptions],
                 [g for g in guards if g in node._guards]))
         try:
-            next_turn = 0.0
+            next_turn = next_tick = 0.0
             timeout = int(HOT_WAIT * 1e9)
             check_inputs = self.controller.check_inputs
+            # The CAN driver's watchdog (command timeout -> hold, keepalives that keep the motors in
+            # motor mode) at its own period: one executor callback per SERVICE_PERIOD is far too few.
+            watchdog = self.motor.watchdog if self.motor is not None else None
+            tick_period = self.motor.safety.tick_period if self.motor is not None else 0.0
             while context.ok():
                 wait_set.clear_entities()
                 for subscription in subscriptions:
@@ -174,6 +178,9 @@ class LegBufferStack:
                         if guard.handle.pointer in triggered:
                             guard.callback()
                 now = time.monotonic()
+                if watchdog is not None and now >= next_tick:
+                    next_tick = now + tick_period
+                    watchdog()
                 if now >= next_turn:
                     next_turn = now + SERVICE_PERIOD
                     executor.spin_once(timeout_sec=0.0)
@@ -195,7 +202,9 @@ class LegBufferStack:
     def _on_command(self, command) -> None:
         if self.motor is not None:
             self.motor.apply_command(command.mode, command.values)
-        self._sample_to_command.add(time.perf_counter_ns() - self._entered)
+        if self._entered:       # a sample's command (not the staleness check's FAULT hold)
+            self._sample_to_command.add(time.perf_counter_ns() - self._entered)
+            self._entered = 0
 
     # -- health ----------------------------------------------------------------------------------
     def _health(self) -> list[StatusReport]:
