@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -89,45 +90,105 @@ def fit_calibration(masses: Sequence[float], voltages: Sequence[float],
 
 MASS_COLUMN = 'mass_kg'
 VOLTAGE_COLUMN = 'voltage_v'
+# A column is found by its quantity, whatever the case and however the unit is attached:
+# mass_kg, Mass [kg], mass (kg), mass/kg, MASS; voltage_v, Voltage [V], voltage (V). No unit means
+# the one the fit is in; another unit is refused rather than silently scaled.
+COLUMNS = {'mass': ('mass', 'kg'), 'voltage': ('voltage', 'v')}
+_HEADER = re.compile(r'^\s*(?P<name>[a-z][a-z ]*?)\s*(?:[_/ ]\s*(?P<unit>[a-z]+)|\[\s*(?P<bracket>[^\]]*?)\s*\]'
+                     r'|\(\s*(?P<paren>[^)]*?)\s*\))?\s*$')
+
+
+def _column(cell: str) -> tuple[str | None, str | None]:
+    """(quantity, unit) of a header cell: ``'Mass [kg]'`` -> ``('mass', 'kg')``, else (None, None)."""
+    match = _HEADER.match(cell.lower())
+    if match is None:
+        return None, None
+    name = match['name'].strip()
+    unit = match['unit'] or match['bracket'] or match['paren']
+    return (name, unit) if name in COLUMNS else (None, None)
+
+
+def _decode(path: str) -> str:
+    try:
+        with open(path, 'rb') as stream:
+            data = stream.read()
+    except OSError as error:
+        raise CalibrationDataError(f'{path}: cannot open: {error.strerror}') from error
+    try:
+        return data.decode('utf-8-sig')         # a byte-order mark (Excel's "CSV UTF-8") is not data
+    except UnicodeDecodeError as error:
+        line = data[:error.start].count(b'\n') + 1
+        raise CalibrationDataError(
+            f'{path}:{line}: not UTF-8 text (byte 0x{data[error.start]:02x}); save the file as UTF-8 CSV') \
+            from None
 
 
 def read_measurements(path: str) -> tuple[np.ndarray, np.ndarray]:
-    """Read (mass, voltage) rows from a CSV with columns ``mass_kg`` and ``voltage_v``.
+    """Read (mass [kg], voltage [V]) rows from a CSV with a mass and a voltage column.
 
-    Lines starting with ``#`` are comments. Errors name the file and line.
+    Lines starting with ``#`` are comments; a UTF-8 byte-order mark is skipped. The header names the
+    columns (``mass_kg``, ``voltage_v``, any case, the unit attached as ``_kg``, `` [kg]`` or
+    `` (kg)``). Every row has exactly the header's number of cells: a decimal comma (``10,1``) would
+    otherwise split one number into two. Errors name the file and line.
     """
+    text = _decode(path)
     masses, voltages = [], []
-    try:
-        stream = open(path, newline='', encoding='utf-8')
-    except OSError as error:
-        raise CalibrationDataError(f'{path}: cannot open: {error.strerror}') from error
-    with stream:
-        rows = ((number, line) for number, line in enumerate(stream, start=1)
-                if line.strip() and not line.lstrip().startswith('#'))
-        header_number, header_line = next(rows, (None, None))
-        if header_line is None:
-            raise CalibrationDataError(f'{path}: empty file (expected a header {MASS_COLUMN},{VOLTAGE_COLUMN})')
-        header = [name.strip() for name in next(csv.reader([header_line]))]
-        missing = [c for c in (MASS_COLUMN, VOLTAGE_COLUMN) if c not in header]
-        if missing:
+    lines = ((number, line) for number, line in enumerate(text.splitlines(), start=1)
+             if line.strip() and not line.lstrip().startswith('#'))
+    header_number, header_line = next(lines, (None, None))
+    if header_line is None:
+        raise CalibrationDataError(f'{path}: empty file (expected a header {MASS_COLUMN},{VOLTAGE_COLUMN})')
+    header = [name.strip() for name in next(csv.reader([header_line]))]
+    found: dict[str, int] = {}
+    for index, cell in enumerate(header):
+        quantity, unit = _column(cell)
+        if quantity is None:
+            continue
+        expected = COLUMNS[quantity][1]
+        if unit is not None and unit.lower() != expected:
             raise CalibrationDataError(
-                f'{path}:{header_number}: missing column(s) {", ".join(missing)} in header {header}')
-        mass_index, voltage_index = header.index(MASS_COLUMN), header.index(VOLTAGE_COLUMN)
-        for number, line in rows:
-            cells = [cell.strip() for cell in next(csv.reader([line]))]
-            if len(cells) <= max(mass_index, voltage_index):
-                raise CalibrationDataError(f'{path}:{number}: expected {len(header)} columns, got {len(cells)}')
-            try:
-                mass, volts = float(cells[mass_index]), float(cells[voltage_index])
-            except ValueError:
-                raise CalibrationDataError(
-                    f'{path}:{number}: not a number in {cells!r}') from None
-            if not (math.isfinite(mass) and math.isfinite(volts)):
-                raise CalibrationDataError(f'{path}:{number}: non-finite value in {cells!r}')
-            if mass < 0:
-                raise CalibrationDataError(f'{path}:{number}: negative mass {mass}')
-            masses.append(mass)
-            voltages.append(volts)
+                f'{path}:{header_number}: column {cell!r} is in {unit}; give {quantity} in {expected} '
+                f'(header {MASS_COLUMN},{VOLTAGE_COLUMN})')
+        if quantity in found:
+            raise CalibrationDataError(f'{path}:{header_number}: two {quantity} columns in header {header}')
+        found[quantity] = index
+    missing = [column for quantity, column in (('mass', MASS_COLUMN), ('voltage', VOLTAGE_COLUMN))
+               if quantity not in found]
+    if missing:
+        raise CalibrationDataError(
+            f'{path}:{header_number}: missing column(s) {", ".join(missing)} in header {header}')
+    mass_index, voltage_index = found['mass'], found['voltage']
+    current = [header_number]          # the line the csv reader is on (one reader: 1e6 rows in seconds)
+
+    def numbered():
+        for current[0], line in lines:
+            yield line
+    rows = csv.reader(numbered(), strict=True)
+    while True:
+        try:
+            row = next(rows, None)
+        except csv.Error as error:
+            raise CalibrationDataError(f'{path}:{current[0]}: not a CSV row ({error})') from None
+        if row is None:
+            break
+        number = current[0]
+        cells = [cell.strip() for cell in row]
+        if len(cells) != len(header):
+            decimal_comma = len(cells) > len(header)
+            raise CalibrationDataError(
+                f'{path}:{number}: {len(cells)} cells {cells!r}, the header has {len(header)}'
+                + (' (a decimal comma? write 10.1, not 10,1)' if decimal_comma else ''))
+        try:
+            mass, volts = float(cells[mass_index]), float(cells[voltage_index])
+        except ValueError:
+            raise CalibrationDataError(
+                f'{path}:{number}: not a number in {cells!r}') from None
+        if not (math.isfinite(mass) and math.isfinite(volts)):
+            raise CalibrationDataError(f'{path}:{number}: non-finite value in {cells!r}')
+        if mass < 0:
+            raise CalibrationDataError(f'{path}:{number}: negative mass {mass}')
+        masses.append(mass)
+        voltages.append(volts)
     if len(set(voltages)) < 2:
         raise CalibrationDataError(
             f'{path}: {len(voltages)} measurement(s) at {len(set(voltages))} distinct voltage(s); '
