@@ -14,6 +14,11 @@ import pytest
 import yaml
 
 STRATEGIES = ('none', 'velocity_planning')
+# The default rig's peak contact force through the node processes [N] (README, the default run's
+# baseline) and how far one run may be from it; the paper's force ratio target (bench, Fig. 17).
+DEFAULT_RIG_PEAKS = {'none': 1460.3, 'velocity_planning': 554.8}
+PEAK_TOLERANCE = 0.02
+PAPER_FORCE_RATIO = 0.671
 STARTED = dt.datetime.now(dt.timezone.utc)
 
 
@@ -62,6 +67,37 @@ def read_independently(bag_dir):
     return metadata, by_topic
 
 
+SIM_TOPICS = ('/sim/foot_contact_wrench', '/joint_states', '/foot_force', '/imu', '/sim/hip_odometry')
+SIM_STEP = 0.001          # [s] the bridge's physics step (config/sim.yaml physics.time_step)
+TRIAL_DURATION = 1.0      # [s] drop_trial records this long after the release (its --duration default)
+MAX_HIP_STEP = 0.005      # [m] per sim step: 5 m/s, more than 3 x the 1.39 m/s of a 100 mm drop
+
+
+def stamp_of(message) -> float:
+    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+
+
+def assert_one_complete_rig(name, by_topic):
+    """What one rig publishes, every step once, from the release to the end of the trial: checked on
+    the recorded messages against the physics (the step, the trial's duration, one body's motion), not
+    against the bag's own metadata: two rigs on one domain, a gap or a duplicate all fail here."""
+    hip_stamps = np.array([stamp_of(m) for _, _, m in by_topic['/sim/hip_odometry']])
+    hip = np.array([m.pose.pose.position.z for _, _, m in by_topic['/sim/hip_odometry']])
+    order = np.argsort(hip_stamps, kind='stable')
+    jumps = np.flatnonzero(np.abs(np.diff(hip[order])) > MAX_HIP_STEP)
+    # one body: the hip moves no faster than physics allows, but once, when the rig is placed at the
+    # drop height for the release
+    assert len(jumps) == 1, (name, 'hip jumps at', hip_stamps[order][jumps][:5])
+    release = hip_stamps[order][jumps[0] + 1]
+    for topic in SIM_TOPICS:
+        stamps = np.array(sorted(stamp_of(m) for _, _, m in by_topic[topic]))
+        stamps = stamps[stamps >= release - 1e-9]
+        steps = np.round(np.diff(stamps) / SIM_STEP).astype(int)
+        assert np.all(steps == 1), (name, topic, 'steps of', dict(zip(*np.unique(steps, return_counts=True))))
+        assert stamps[0] - release < 1.5 * SIM_STEP, (name, topic, 'starts late', stamps[0], release)
+        assert stamps[-1] - release >= TRIAL_DURATION - 1.5 * SIM_STEP, (name, topic, 'ends early', stamps[-1])
+
+
 def test_bags_complete_and_readable(node_run):
     run_dir, output = node_run
     bags = sorted(p for p in run_dir.iterdir() if (p / 'metadata.yaml').exists())
@@ -86,13 +122,8 @@ def test_bags_complete_and_readable(node_run):
         # The latched metadata topic is in the bag too, with the same content as custom_data.
         (_, _, latched), = by_topic['/trial_recorder/metadata']
         assert json.loads(latched.data) == custom
-        # Nothing lost during the trial: every sim step from the drop to the end is in the bag.
-        for topic in ('/sim/foot_contact_wrench', '/joint_states', '/foot_force', '/imu', '/sim/hip_odometry'):
-            stamps = np.array(sorted(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-                                     for _, _, m in by_topic[topic]))
-            assert len(stamps) > 1000, (bag.name, topic)
-            steps = np.round(np.diff(stamps) / 0.001).astype(int)
-            assert np.all(steps[-1000:] == 1), (bag.name, topic, np.unique(steps[-1000:]))
+        # Nothing lost, nothing doubled, one rig: every sim step from before the drop to the end.
+        assert_one_complete_rig(bag.name, by_topic)
         phases = [m.data for _, _, m in by_topic['/buffer_controller/phase']]
         assert 'BUFFERING' in phases, phases
         # The params file reached the buffer_controller process: it started (and was reset) ARMED.
@@ -101,21 +132,54 @@ def test_bags_complete_and_readable(node_run):
     assert_clean_node_logs(run_dir)
 
 
+def test_the_bag_check_catches_two_rigs_in_one_bag(node_run):
+    """The check above can fail: the two trials' messages merged into one stream, as two rigs on one
+    domain recorded them (the cross-talk of two runs at once), are refused."""
+    run_dir, _ = node_run
+    bags = sorted(p for p in run_dir.iterdir() if (p / 'metadata.yaml').exists())
+    merged = {}
+    for bag in bags:
+        for topic, messages in read_independently(bag)[1].items():
+            merged.setdefault(topic, []).extend(messages)
+    for messages in merged.values():
+        messages.sort(key=lambda item: item[0])             # by log time, as a recorder would write them
+    with pytest.raises(AssertionError):
+        assert_one_complete_rig('two rigs', merged)
+    # and one sample lost from an otherwise complete bag
+    _, by_topic = read_independently(bags[0])
+    del by_topic['/imu'][len(by_topic['/imu']) // 2]
+    with pytest.raises(AssertionError, match='steps of'):
+        assert_one_complete_rig(bags[0].name, by_topic)
+
+
 def test_report_and_velocity_planning_below_no_buffer(node_run):
     run_dir, output = node_run
     summary = json.loads((run_dir / 'summary.json').read_text())
     peaks = {t['strategy']: t['peak_force'] for t in summary['trials']}
     assert set(peaks) == set(STRATEGIES)
-    assert peaks['velocity_planning'] < peaks['none']
+    # The README's claim for the default rig (datasheet actuator, lockstep, node processes): none
+    # 1460.3 N, velocity_planning 554.8 N, 0.380 x; the paper's bench target is <= 0.671 x.
+    for strategy, expected in DEFAULT_RIG_PEAKS.items():
+        assert peaks[strategy] == pytest.approx(expected, rel=PEAK_TOLERANCE), (strategy, peaks)
+    ratio = peaks['velocity_planning'] / peaks['none']
+    assert ratio <= PAPER_FORCE_RATIO, ratio
+    assert ratio == pytest.approx(DEFAULT_RIG_PEAKS['velocity_planning'] / DEFAULT_RIG_PEAKS['none'],
+                                  abs=0.01), ratio
     velocity = next(t for t in summary['trials'] if t['strategy'] == 'velocity_planning')
     for key in ('peak_force_W', 'peak_force_vs_none', 'peak_hip_acceleration_g', 'peak_knee_torque',
                 'hip_travel', 'knee_stroke', 'detection_latency_phase', 'lower_bound',
                 'ratio_to_bound', 'com_travel', 'lower_bound_com'):
         assert velocity[key] is not None, key
-    # The cubic stops with S'(T) = 3 m/s^2 and then holds: the leg rings on the pad for longer than the
-    # 1 s recording, and the summary says so rather than inventing a settle time.
-    assert velocity['settle_time'] is not None or any(
-        'not settled' in note for note in velocity['notes']), velocity['notes']
+    # A settle time and the "not settled" note exclude each other, and which one a trial gets is known:
+    # the held leg settles on its pad within the 1 s recording; after the cubic the datasheet
+    # actuator's zero-velocity hold (MIT kp = 0) lets the loaded knee creep to its limit (README), so
+    # the contact force is still changing at the end and the summary says so rather than inventing a time.
+    trials = {t['strategy']: t for t in summary['trials']}
+    for trial in trials.values():
+        not_settled = any('not settled' in note for note in trial['notes'])
+        assert (trial['settle_time'] is None) == not_settled, (trial['strategy'], trial['settle_time'], trial['notes'])
+    assert trials['none']['settle_time'] is not None and 0.0 < trials['none']['settle_time'] < TRIAL_DURATION
+    assert trials['velocity_planning']['settle_time'] is None, trials['velocity_planning']
     assert velocity['ratio_to_bound'] >= 1.0           # no strategy beats physics
     report = (run_dir / 'report.md').read_text()
     for figure in ('contact_force.png', 'knee_torque.png', 'hip_velocity.png', 'knee_velocity.png'):
@@ -138,15 +202,25 @@ def test_inprocess_matches_node_set_within_two_percent(node_run):
 
 
 def test_trial_report_on_the_bags(node_run, tmp_path):
+    """trial_report's peaks against the bags read by another reader (mcap + mcap_ros2) and the plain
+    definition: the largest normal contact force on /sim/foot_contact_wrench."""
     run_dir, _ = node_run
-    bags = sorted(str(p) for p in run_dir.iterdir() if (p / 'metadata.yaml').exists())
+    bags = sorted(p for p in run_dir.iterdir() if (p / 'metadata.yaml').exists())
     out = tmp_path / 'report'
-    result = subprocess.run(['trial_report', *bags, '--output', str(out)], capture_output=True, text=True,
-                            timeout=120)
+    result = subprocess.run(['trial_report', *map(str, bags), '--output', str(out)], capture_output=True,
+                            text=True, timeout=120)
     assert result.returncode == 0, result.stderr
-    again = json.loads((out / 'summary.json').read_text())
-    original = json.loads((run_dir / 'summary.json').read_text())
-    assert [t['peak_force'] for t in again['trials']] == [t['peak_force'] for t in original['trials']]
+    reported = {t['strategy']: t for t in json.loads((out / 'summary.json').read_text())['trials']}
+    independent = {}
+    for bag in bags:
+        metadata, by_topic = read_independently(bag)
+        strategy = metadata['custom_data']['trial.strategy']
+        independent[strategy] = max(m.wrench.force.z for _, _, m in by_topic['/sim/foot_contact_wrench'])
+    assert set(reported) == set(independent) == set(STRATEGIES)
+    for strategy, peak in independent.items():
+        assert reported[strategy]['peak_force'] == pytest.approx(peak, rel=1e-9), strategy
+    assert reported['velocity_planning']['peak_force_vs_none'] == pytest.approx(
+        independent['velocity_planning'] / independent['none'], rel=1e-9)
     assert (out / 'contact_force.png').exists()
 
 

@@ -102,6 +102,23 @@ def test_recorder_signalled_mid_trial_leaves_a_complete_bag(tmp_path, ros_domain
     assert set(recorded) <= {stamp for _, stamp, _ in trial.record.forces}
 
 
+def assert_gap_free_prefix(recorded, seen, everything):
+    """What is recovered is a gap-free prefix of the stream (the tail after the last checkpoint is lost):
+    every recorded sample is one the probe saw (``everything``), the recorded ones are a contiguous run
+    of that stream with none missing in between, and the run starts no later than the first sample
+    the probe saw after the wiring (``seen``: the window the loss is counted in)."""
+    stream = sorted(set(everything))
+    recorded = sorted(recorded)
+    assert len(set(recorded)) == len(recorded), 'a sample recorded twice'
+    made_up = set(recorded) - set(stream)
+    assert not made_up, f'{len(made_up)} recorded samples the probe never saw'
+    first = stream.index(recorded[0])
+    run = stream[first:first + len(recorded)]
+    gaps = sorted(set(run) - set(recorded))
+    assert run == recorded, f'{len(gaps)} samples missing inside the recovered part (first at {gaps[:1]})'
+    assert recorded[0] <= min(seen), 'the recovered part starts after samples it should hold'
+
+
 def test_recorder_sigkill_then_recover_says_what_was_lost(tmp_path, ros_domain, node_env):
     with FaultTrial(tmp_path / 'recorder', ros_domain) as trial:
         kill_mid_buffer(trial, 'trial_recorder', signal.SIGKILL, delay=0.1)
@@ -116,8 +133,7 @@ def test_recorder_sigkill_then_recover_says_what_was_lost(tmp_path, ros_domain, 
     assert 'recovered' in result.stdout and 'could not be read back' in result.stdout, result.stdout
     recorded = bag_stamps(bag, '/foot_force')
     assert recorded, result.stdout
-    # What is recovered is a gap-free prefix of what the recorder was sent (the tail is lost).
-    assert sorted(recorded) == sorted(seen)[:len(recorded)] or set(recorded) <= set(seen + recorded)
+    assert_gap_free_prefix(recorded, seen, [stamp for _, stamp, _ in trial.record.forces])
     lost = len(set(seen) - set(recorded))
     # checkpoint_period 0.1 s wall in the harness: at most a few checkpoint periods of samples.
     assert lost <= 100, (lost, len(seen), result.stdout)

@@ -17,6 +17,7 @@ accepted: parameters and params files are used, everything else (remaps, log lev
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import queue
 import signal
@@ -31,48 +32,30 @@ from leg_common.leg_config import LEG_PARAMS
 from leg_common.node_main import EXIT_BAD_PARAMETER
 from leg_common.param_spec import ParameterValidationError
 from leg_common.params_file import ParamsFileError
+from leg_common.ros_arguments import split_ros_args
 
 from .bus import isolation_problem, open_bus, to_frame, to_message
 from .emulator_core import EmulatorCore
 from .parameters import BUS_PARAMS, EMULATOR_PARAMS, MOTOR_PARAMS, load_driver, load_emulator
 
 
-ROS_FLAGS_WITH_VALUE = ('-r', '--remap', '--log-level', '-e', '--enclave', '--log-config-file')
-
-
-def split_ros_args(argv: list[str]) -> tuple[list[str], list[str], list[str]]:
-    """(own arguments, ``name=value`` parameters, params files) from a command line that may carry
-    ``--ros-args ... [--]`` sections."""
-    own, params, files = [], [], []
-    i = 0
-    while i < len(argv):
-        if argv[i] != '--ros-args':
-            own.append(argv[i])
-            i += 1
-            continue
-        i += 1
-        while i < len(argv) and argv[i] not in ('--', '--ros-args'):
-            flag = argv[i]
-            value = argv[i + 1] if i + 1 < len(argv) else None
-            if flag in ('-p', '--param') and value is not None:
-                name, _, text = value.partition(':=')
-                params.append(f'{name}={text}')
-                i += 2
-            elif flag == '--params-file' and value is not None:
-                files.append(value)
-                i += 2
-            elif flag in ROS_FLAGS_WITH_VALUE:
-                i += 2
-            else:
-                i += 1
-        if i < len(argv) and argv[i] == '--':
-            i += 1
-    return own, params, files
+def _non_negative(text: str) -> float:
+    """An argparse type: a finite number >= 0 (a usage error otherwise, never a traceback)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number of seconds, got {text!r}') from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f'expected a finite number >= 0, got {text!r}')
+    return value
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    own, ros_params, ros_files = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog='can_motor_emulator', description=__doc__.split('\n')[0])
+    try:
+        ros = split_ros_args(argv)
+    except ParamsFileError as error:
+        parser.error(str(error))
     parser.add_argument('--params-file', action='append', default=[], help='params file (like the driver)')
     parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME=VALUE',
                         help='override one parameter (YAML value), e.g. -p bus.channel=239.74.163.2')
@@ -81,16 +64,21 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help='reply with a motor id nobody configured')
     parser.add_argument('--fault', action='append', default=[], metavar='JOINT',
                         help='report a fault (over current) in every reply until cleared')
-    parser.add_argument('--error-frames', type=float, default=0.0, metavar='PERIOD',
-                        help='send a controller error frame every PERIOD seconds')
-    parser.add_argument('--bus-off-frames', type=float, default=0.0, metavar='PERIOD',
-                        help='send a bus-off error frame every PERIOD seconds')
+    parser.add_argument('--error-frames', type=_non_negative, default=0.0, metavar='PERIOD',
+                        help='send a controller error frame every PERIOD seconds (0: never)')
+    parser.add_argument('--bus-off-frames', type=_non_negative, default=0.0, metavar='PERIOD',
+                        help='send a bus-off error frame every PERIOD seconds (0: never)')
     parser.add_argument('--control', metavar='PATH', help='read fault commands from this file or FIFO too '
                         '(one per line, like stdin; a FIFO is reopened when its writer closes)')
-    parser.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0: never)')
-    args = parser.parse_args(own)     # bad arguments: usage and exit code 2, no traceback
-    args.params_file += ros_files
-    args.param += ros_params
+    parser.add_argument('--duration', type=_non_negative, default=0.0,
+                        help='stop after this many seconds (0: never)')
+    args = parser.parse_args(ros.own)     # bad arguments: usage and exit code 2, no traceback
+    if args.control is not None and not (os.path.isfile(args.control)
+                                         or os.path.exists(args.control) and stat.S_ISFIFO(
+                                             os.stat(args.control).st_mode)):
+        parser.error(f'--control {args.control}: no such file or FIFO')
+    args.params_file += ros.params_files
+    args.param += [f'{name}={value}' for name, value in ros.parameters]
     return args
 
 
@@ -98,7 +86,7 @@ def load(args: argparse.Namespace) -> tuple:
     overrides = {}
     for item in args.param:
         name, sep, value = item.replace(':=', '=', 1).partition('=')
-        if not sep:
+        if not sep or not name.strip():
             raise ParameterValidationError(f"-p {item!r}: expected NAME=VALUE")
         try:
             overrides[name] = yaml.safe_load(value)

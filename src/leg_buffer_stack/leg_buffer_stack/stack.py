@@ -41,7 +41,7 @@ from rclpy.parameter import Parameter
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, StatusReport
-from leg_common.node_main import EXIT_BAD_PARAMETER
+from leg_common.node_main import EXIT_BAD_PARAMETER, init_ros, refuse
 from leg_common.param_spec import ParameterValidationError
 from leg_common.params_file import ParamsFileError
 from leg_common.ros_params import declare_parameters
@@ -226,7 +226,10 @@ class LegBufferStack:
 
 
 def run(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
+    try:
+        init_ros(NODE_NAME, sys.argv if args is None else args)   # a bad params file: named, exit 2
+    except ParamsFileError as error:
+        return refuse(NODE_NAME, error)
     stack = None
     try:
         try:

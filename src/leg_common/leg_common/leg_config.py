@@ -10,7 +10,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .param_spec import ParameterSet, ParamSpec, less_than, within
+from .param_spec import ParameterSet, ParamSpec, distinct, less_than, within
 
 JOINT_COUNT = 2
 
@@ -34,6 +34,8 @@ LEG_PARAMS = ParameterSet((
     ParamSpec('joints.effort_limit', 'double_array', 'joint torque limits', 0.01, 10000.0,
               length=JOINT_COUNT, unit='N m'),
 ), validators=(
+    # Every joint list on every topic is indexed by name: a repeated name makes two joints one.
+    distinct('joints.names', 'every joint list is indexed by these names'),
     less_than('joints.position_min', 'joints.position_max', 'for every joint'),
     within('joints.touchdown_position', 'joints.position_min', 'joints.position_max'),
 ))

@@ -2,7 +2,9 @@
 
 * ``--ros-args`` are parsed by ``rclpy.init``;
 * a bad parameter or params file stops the node before anything is published: the message names the
-  parameter and its allowed range, exit code 2;
+  parameter and its allowed range, or the params file and line (a file rcl cannot read is checked
+  before ``rclpy.init``, which would raise its C error stack), exit code 2; a params file section for
+  no node of the project (a misspelled node name) is warned about, naming the file and line;
 * SIGINT (KeyboardInterrupt) and SIGTERM (ExternalShutdownException) end the spin cleanly, between two
   callbacks (``stop_signals``), and run the node's ``on_shutdown()`` (leave motor mode, close the bag, ...), exit code 0.
 * SingleThreadedExecutor only: the MultiThreadedExecutor drops messages at kHz rates (rclpy#1223).
@@ -15,12 +17,14 @@ import sys
 from typing import Callable
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
+import rclpy.logging
+from rclpy._rclpy_pybind11 import RCLError, UnknownROSArgsError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from .param_spec import ParameterValidationError
-from .params_file import ParamsFileError
+from .params_file import ParamsFileError, known_sections, unknown_entries
+from .ros_arguments import check_ros_args
 from .stop_signals import install_stop_signals
 from .sros2 import enclave_args
 
@@ -31,17 +35,53 @@ def _snake_case(name: str) -> str:
     return re.sub(r'(?<!^)(?=[A-Z])', '_', name).lower()
 
 
+class RosArgumentsError(ParamsFileError):
+    """ROS arguments that rcl refused (the text is rcl's)."""
+
+
+def init_ros(name: str, argv: list[str]) -> None:
+    """``rclpy.init(argv)`` after checking its parameters and params files the way the nodes' own
+    values are checked (ParamsFileError names the argument or the file and line), then a warning for
+    each params file section that no node of the project reads."""
+    parsed = check_ros_args(argv)
+    try:
+        rclpy.init(args=argv)
+    except UnknownROSArgsError as error:
+        raise RosArgumentsError(f'unknown ROS arguments {error}') from None
+    except RCLError as error:     # what the checks above do not catch: rcl's own YAML rules
+        text = re.sub(r',? at /\S+:\d+', '', ' '.join(str(error).split()))   # rcl's C source positions
+        raise RosArgumentsError(f'the ROS arguments were refused: {text}') from None
+    if parsed.params_files:
+        logger = rclpy.logging.get_logger(parsed.node_name or name)
+        try:
+            known = known_sections()
+        except ParamsFileError:
+            return                # an installation without config/ refuses elsewhere, naming it
+        known.setdefault(parsed.node_name or name, set())
+        for path in parsed.params_files:
+            for problem in unknown_entries(path, known, sections_only=True):
+                logger.warning(f'{problem}: ignored')
+
+
+def refuse(name: str, error: Exception) -> int:
+    print(f'[{name}] refusing to start: {error}', file=sys.stderr, flush=True)
+    return EXIT_BAD_PARAMETER
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     name = getattr(factory, 'NODE_NAME', None) or _snake_case(getattr(factory, '__name__', 'node'))
     # With ROS_SECURITY_ENABLE=true every node takes its own SROS2 enclave (docs/reliability.md).
-    rclpy.init(args=[*(sys.argv if args is None else args), *enclave_args(name, os.environ)])
+    try:
+        init_ros(name, [*(sys.argv if args is None else args), *enclave_args(name, os.environ)])
+    except ParamsFileError as error:
+        rclpy.try_shutdown()
+        return refuse(name, error)
     node = None
     try:
         try:
             node = factory()
         except (ParameterValidationError, ParamsFileError) as error:
-            print(f'[{name}] refusing to start: {error}', file=sys.stderr, flush=True)
-            return EXIT_BAD_PARAMETER
+            return refuse(name, error)
         # SIGINT/SIGTERM end the spin between two callbacks: a KeyboardInterrupt raised inside rclpy's
         # take (pybind11) surfaced as "RuntimeError: Unable to convert call argument" with a traceback.
         install_stop_signals(node)

@@ -181,6 +181,21 @@ def non_zero(name: str) -> Validator:
                      lambda v: None if v[name] != 0 else _invalid(v, name, 'non-zero'))
 
 
+def distinct(name: str, why: str = '') -> Validator:
+    """Every element of the array ``values[name]`` once (names that index something)."""
+    def check(v):
+        seen, repeated = set(), []
+        for item in v[name]:
+            if item in seen and item not in repeated:
+                repeated.append(item)
+            seen.add(item)
+        if not repeated:
+            return None
+        return _invalid(v, name, 'each element once',
+                        f"{', '.join(repr(r) for r in repeated)} repeated" + (f'; {why}' if why else ''))
+    return Validator(f'distinct({name})', (name,), check)
+
+
 def rule(name: str, parameters: Sequence[str], check: Callable[[Mapping[str, Any]], str | None]) -> Validator:
     """A custom named rule (``check`` returns the reason, naming the parameter, or None)."""
     return Validator(name, tuple(parameters), check)

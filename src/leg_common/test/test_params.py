@@ -119,3 +119,82 @@ def test_a_flat_view_is_filled_by_field_name_and_must_match_the_spec():
         view.low[0] = 5.0                                   # read-only array
     with pytest.raises(TypeError, match='do not match'):
         ParameterSet(CONTACT.params[2:3]).view(CONTACT.resolve(GOOD), Limits)
+
+
+# -- params files people write: errors with the line, names no node reads, ROS arguments ------------
+from leg_common.leg_config import LEG_PARAMS  # noqa: E402
+from leg_common.params_file import unknown_entries  # noqa: E402
+from leg_common.ros_arguments import check_ros_args, split_ros_args  # noqa: E402
+
+
+@pytest.mark.parametrize('content, message', [
+    ('n:\n  ros__parameters:\n    a: [1,\n', r'bad.yaml, line 4, column 1: not valid YAML'),
+    ('n:\n\tros__parameters:\n', r'bad.yaml, line 2, column 1: .*\(a tab: YAML indents with spaces only\)'),
+    ('- n\n', r'bad.yaml, line 1: the top level must map node names to ros__parameters, found a list'),
+    ('a: 1\nn: 3\n', r"bad.yaml, line 1: section 'a' must be a mapping with ros__parameters, found the value '1'"),
+    ('n:\n  ros__parameters: [1]\n', r"bad.yaml, line 2: 'n.ros__parameters' must be a mapping, found a list"),
+])
+def test_a_params_file_error_names_the_line(tmp_path, content, message):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(content)
+    with pytest.raises(ParamsFileError, match=message):
+        load_params_file(bad)
+
+
+def test_a_params_file_that_is_not_utf8_names_the_line(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_bytes(b'n:\n  ros__parameters:\n    a: "\xe9"\n')
+    with pytest.raises(ParamsFileError, match=r'bad.yaml, line 3: not UTF-8'):
+        load_params_file(bad)
+
+
+def test_unknown_sections_and_keys_are_named_with_the_line(tmp_path):
+    known = {'buffer_controller': {'strategy', 'contact.force_threshold'}, 'leg_sim_bridge': {'drop.height'}}
+    path = tmp_path / 'rig.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    drop: {heigth: 0.1, height: 0.1}\n'
+                    'buffer_controler:\n  ros__parameters:\n    strategy: none\n'
+                    'buffer_controller:\n  ros__parameters:\n    strategy: none\n    use_sim_time: true\n'
+                    '    contact: {force_treshold: 1.0}\n')
+    assert unknown_entries(path, known) == [
+        f"params file {path}, line 1: 'drop.heigth' in section '/**' is not a parameter of any node "
+        "(did you mean 'drop.height'?)",
+        f"params file {path}, line 4: section 'buffer_controler' is for no node of this project "
+        "(did you mean 'buffer_controller'?)",
+        f"params file {path}, line 7: 'contact.force_treshold' in section 'buffer_controller' is not a "
+        "parameter of buffer_controller (did you mean 'contact.force_threshold'?)"]
+    assert unknown_entries(path, known, sections_only=True) == [unknown_entries(path, known)[1]]
+
+
+def test_repeated_joint_names_are_refused_by_the_leg_rule():
+    values = load_leg_values()
+    values['joints.names'] = ['hip_joint', 'hip_joint']
+    with pytest.raises(ParameterValidationError, match=r"'joints.names'.*'hip_joint' repeated.*distinct"):
+        LEG_PARAMS.resolve(values)
+
+
+def load_leg_values():
+    from leg_common.params_file import config_path
+    return node_parameters([config_path('leg.yaml')], 'any_node')
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['x', '--ros-args', '-p', 'strategy'], "-p 'strategy': expected NAME:=VALUE"),
+    (['x', '--ros-args', '-p', ':=1'], 'the parameter name is empty'),
+    (['x', '--ros-args', '-p', 'a:=[1,'], 'the value is not YAML'),
+    (['x', '--ros-args', '--params-file'], '--params-file at the end of the ROS arguments'),
+    (['x', '--ros-args', '-r', '--', 'own'], '-r at the end of the ROS arguments'),
+])
+def test_ros_arguments_rcl_would_refuse_are_named(argv, message):
+    with pytest.raises(ParamsFileError, match=message):
+        split_ros_args(argv)
+
+
+def test_ros_arguments_are_split_and_params_files_read(tmp_path):
+    good = tmp_path / 'good.yaml'
+    good.write_text('/**:\n  ros__parameters:\n    a: 1\n')
+    parsed = check_ros_args(['prog', '--mine', '--ros-args', '-p', 'a:=2', '--params-file', str(good), '-r',
+                             '__node:=other', '--log-level', 'debug', '--', '--also-mine'])
+    assert parsed.own == ['prog', '--mine', '--also-mine'] and parsed.parameters == [('a', '2')]
+    assert parsed.params_files == [str(good)] and parsed.node_name == 'other'
+    with pytest.raises(ParamsFileError, match='cannot read params file'):
+        check_ros_args(['prog', '--ros-args', '--params-file', str(tmp_path / 'missing.yaml')])

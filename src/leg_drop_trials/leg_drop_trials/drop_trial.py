@@ -26,7 +26,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
 from leg_common.param_spec import ParameterValidationError
-from leg_common.params_file import ParamsFileError
+from leg_common.params_file import ParamsFileError, known_sections, unknown_entries
 from leg_common.processes import (MAX_DOMAIN_ID, NoFreeDomain, clean_domain_shared_memory, discovery_profile,
                                   kill_all, lease_domains)
 
@@ -271,8 +271,13 @@ def main(argv: list[str] | None = None) -> None:
                     f"strategy {strategy!r} is unknown (allowed: {', '.join(STRATEGIES)})")
         for height in args.height_list:
             resolved_parameters(args.strategy_list[0], height, args.params_file)
+        # A value no node reads (a misspelled section or key) would leave the trial on the default:
+        # refused here, where the user is, rather than a warning in one node's log.
+        unused = [problem for path in args.params_file for problem in unknown_entries(path, known_sections())]
     except (ParameterValidationError, ParamsFileError) as error:
         fail(str(error), 2)
+    if unused:
+        fail('refusing params files with values no node reads:\n  ' + '\n  '.join(unused), 2)
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
     run_dir = os.path.abspath(os.path.join(args.output, f'{stamp}_drop_trial'))
     try:

@@ -3,12 +3,16 @@
 ``render_strip(rig, path, ...)`` drops the rig, steps it with ``controller(sample) -> (mode,
 command)`` (default: joints held, the no-buffer landing) and saves a PNG strip of ``frames``
 snapshots over ``duration`` seconds, each titled with its time and the contact force.
-CLI: ``leg_sim_render -o landing.png [--frames 8] [--duration 0.35] [--knee-velocity 3]``.
+CLI: ``leg_sim_render -o landing.png [--frames 8] [--duration 0.35] [--knee-velocity 3]``; a value out of
+range is a usage error (exit 2), SIGINT/SIGTERM stop it (exit 130/143) with no picture half written.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import signal
+import sys
 from typing import Callable
 
 import numpy as np
@@ -62,23 +66,82 @@ def render_strip(rig: DropRig, path: str | os.PathLike, frames: int = 8, duratio
         axis.set_title(f't = {s.time - start:.3f} s\nF = {s.contact_force_world[2]:.0f} N',
                        fontsize=8)
     figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
+    # A temporary file renamed over ``path``: a stopped run or a full disk leaves no half picture.
+    tmp = f'{os.fspath(path)}.tmp'
+    try:
+        figure.savefig(tmp, dpi=100, format='png')
+        os.replace(tmp, path)
+    finally:
+        plt.close(figure)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
     return shown
 
 
+FRAMES = (1, 64)
+DURATION = (0.001, 10.0)       # [s] of sim time after the release: 10,000 steps at most
+
+
+def _number(low: float | None = None, high: float | None = None):
+    """An argparse type: a finite number within [low, high] (a usage error otherwise)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
+        if not math.isfinite(value) or (low is not None and value < low) or (high is not None and value > high):
+            bounds = f'within [{low:g}, {high:g}]' if low is not None and high is not None else \
+                f'>= {low:g}' if low is not None else 'finite'
+            raise argparse.ArgumentTypeError(f'expected a number {bounds}, got {text!r}')
+        return value
+    return parse
+
+
+def _frames(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a whole number, got {text!r}') from None
+    if not FRAMES[0] <= value <= FRAMES[1]:
+        raise argparse.ArgumentTypeError(f'expected {FRAMES[0]}..{FRAMES[1]} frames, got {value}')
+    return value
+
+
+class _Stopped(Exception):
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _stop(signum, frame):
+    raise _Stopped(signum)
+
+
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description='PNG strip of a drop trial of the sim rig')
+    from leg_common.param_spec import ParameterValidationError
+    from leg_common.params_file import ParamsFileError
+
+    parser = argparse.ArgumentParser(prog='leg_sim_render', description='PNG strip of a drop trial of the sim rig')
     parser.add_argument('-o', '--output', default='leg_sim_drop.png')
-    parser.add_argument('--frames', type=int, default=8)
-    parser.add_argument('--duration', type=float, default=0.35, help='[s] after the release')
-    parser.add_argument('--drop-height', type=float, default=None, help='[m] default: sim.yaml')
-    parser.add_argument('--knee-velocity', type=float, default=0.0,
-                        help='[rad/s] knee velocity from touchdown for --buffer-time (0: held)')
-    parser.add_argument('--buffer-time', type=float, default=0.15, help='[s]')
+    parser.add_argument('--frames', type=_frames, default=8, help=f'{FRAMES[0]}..{FRAMES[1]} (default 8)')
+    parser.add_argument('--duration', type=_number(*DURATION), default=0.35,
+                        help=f'[s] after the release, {DURATION[0]:g}..{DURATION[1]:g} (default 0.35)')
+    parser.add_argument('--drop-height', type=_number(), default=None,
+                        help='[m] default: sim.yaml (drop.height, its range is checked)')
+    parser.add_argument('--knee-velocity', type=_number(), default=0.0,
+                        help='[rad/s] knee velocity from touchdown for --buffer-time (0: held; at most the '
+                             "knee's joints.velocity_limit)")
+    parser.add_argument('--buffer-time', type=_number(0.0, DURATION[1]), default=0.15, help='[s]')
     parser.add_argument('--params-file', action='append', default=[],
                         help='params file applied after the installed config (repeatable)')
     args = parser.parse_args(argv)
+    output = os.path.abspath(args.output)
+    if os.path.isdir(output) or not os.path.isdir(os.path.dirname(output)):
+        parser.error(f'-o {args.output}: ' + ('is a directory' if os.path.isdir(output)
+                                              else 'its folder does not exist'))
+    # Explicit handlers: a process started in the background by a script inherits SIGINT ignored.
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
     touchdown: list[float] = []
 
     def controller(sample: RigSample) -> tuple[str, np.ndarray]:
@@ -88,6 +151,26 @@ def main(argv: list[str] | None = None) -> None:
             return 'velocity', np.array([0.0, args.knee_velocity])
         return 'velocity', np.zeros(2)
 
-    with DropRig.from_config(args.params_file) as rig:
-        render_strip(rig, args.output, args.frames, args.duration, controller, args.drop_height)
+    overrides = {} if args.drop_height is None else {'drop.height': args.drop_height}
+    try:
+        # The drop height through the rig's spec: a height outside drop.height's range is refused
+        # (1e9 m put the leg where the renderer's rasteriser never finished).
+        rig = DropRig.from_config(args.params_file, overrides)
+    except (ParameterValidationError, ParamsFileError) as error:
+        parser.exit(2, f'leg_sim_render: {error}\n')
+    except _Stopped as stop:
+        sys.exit(128 + stop.signum)
+    try:
+        with rig:
+            limit = float(rig.leg.velocity_limit[1])
+            if abs(args.knee_velocity) > limit:
+                parser.exit(2, f'leg_sim_render: --knee-velocity {args.knee_velocity:g} is beyond the knee\'s '
+                               f'joints.velocity_limit {limit:g} rad/s\n')
+            print(f'rendering {args.frames} frames of {args.duration:g} s', flush=True)
+            render_strip(rig, output, args.frames, args.duration, controller)
+    except _Stopped as stop:
+        print(f'leg_sim_render: stopped by {stop}, nothing written', file=sys.stderr, flush=True)
+        sys.exit(128 + stop.signum)
+    except OSError as error:
+        parser.exit(2, f'leg_sim_render: cannot write {args.output}: {error.strerror or error}\n')
     print(args.output)

@@ -138,17 +138,26 @@ def write_urdf(path: str, leg: LegConfig, sim: SimConfig, frames: bool = False) 
 
 def main(argv: list[str] | None = None) -> None:
     """``leg_sim_urdf [-o rig.urdf] [--params-file my.yaml ...]``: print or write the generated URDF."""
+    from leg_common.param_spec import ParameterValidationError
+    from leg_common.params_file import ParamsFileError
+
     from .sim_config import load_rig_config
 
-    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser = argparse.ArgumentParser(prog='leg_sim_urdf', description=main.__doc__)
     parser.add_argument('-o', '--output', help='file to write (default: stdout)')
     parser.add_argument('--params-file', action='append', default=[],
                         help='params file applied after the installed config (repeatable)')
     parser.add_argument('--description', action='store_true',
                         help='the robot_description: with the rail, foot and foot_load_cell frames')
     args = parser.parse_args(argv)
-    leg, sim = load_rig_config(args.params_file)
-    if args.output:
-        write_urdf(args.output, leg, sim, args.description)
-    else:
+    try:
+        leg, sim = load_rig_config(args.params_file)
+    except (ParameterValidationError, ParamsFileError) as error:
+        parser.exit(2, f'leg_sim_urdf: {error}\n')
+    if not args.output:
         sys.stdout.write(build_urdf(leg, sim, args.description))
+        return
+    try:
+        write_urdf(args.output, leg, sim, args.description)
+    except OSError as error:
+        parser.exit(2, f'leg_sim_urdf: cannot write -o {args.output}: {error.strerror or error}\n')
