@@ -9,11 +9,11 @@ time, typed, on the latched ~/state (docs/interfaces.md).
 """
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import threading
 import time
-from collections import deque
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -115,7 +115,10 @@ class LegSimBridge(Node):
         self.commands = JointCommandLimiter(self.leg.joint_names, self.leg.velocity_limit, self.leg.effort_limit)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._step_rate = RateMeter(window=1.0)
-        self._latencies: deque[float] = deque(maxlen=JITTER_WINDOW)
+        # Step lateness [s], the last JITTER_WINDOW in a preallocated ring: the diagnostics' percentiles
+        # then cost ~0.2 ms, where converting a 10,000-entry deque took ~1 ms of a real-time turn.
+        self._latencies = np.zeros(JITTER_WINDOW)
+        self._latency_count = 0
         self._timing = LockstepTiming()
         self._saturated = 0
         self._holding = True                   # watchdog: joints held until a command comes
@@ -399,7 +402,7 @@ class LegSimBridge(Node):
                 now = time.monotonic()
                 if self._pacer.due(now) == 0:
                     continue
-                self._latencies.append(now - self._pacer.scheduled())
+                self._add_latency(now - self._pacer.scheduled())
                 try:
                     self._advance()
                 except RCLError:
@@ -423,6 +426,10 @@ class LegSimBridge(Node):
             self._pace_realtime(executor, take_pending)
 
     def _pace_realtime(self, executor, take_pending) -> None:
+        # Start-up's objects out of the collector's reach: a full collection of them stalled a step
+        # by up to 17 ms (realtime trials on an idle machine; 3.5-7 ms after the freeze).
+        gc.collect()
+        gc.freeze()
         self._pacer.start(time.monotonic())
         next_turn = 0.0
         while self.context.ok() and self._running:
@@ -441,7 +448,7 @@ class LegSimBridge(Node):
                 now = time.monotonic()
                 if self._pacer.due(now) == 0:
                     continue
-                self._latencies.append(now - self._pacer.scheduled())
+                self._add_latency(now - self._pacer.scheduled())
                 self._advance()
                 self._pacer.took()
 
@@ -492,10 +499,14 @@ class LegSimBridge(Node):
             source=self._handshake.state if self.mode == LOCKSTEP else 'realtime'))
 
     # -- health -------------------------------------------------------------------------------
+    def _add_latency(self, seconds: float) -> None:
+        self._latencies[self._latency_count % JITTER_WINDOW] = seconds
+        self._latency_count += 1
+
     def jitter(self) -> dict:
-        if not self._latencies:
+        if not self._latency_count:
             return {}
-        values = np.asarray(self._latencies) * 1000.0
+        values = self._latencies[:min(self._latency_count, JITTER_WINDOW)] * 1000.0
         return {'step_jitter_p50_ms': float(np.percentile(values, 50)),
                 'step_jitter_p99_ms': float(np.percentile(values, 99)),
                 'step_jitter_max_ms': float(values.max()), 'jitter_samples': len(values)}
