@@ -474,6 +474,12 @@ class LegSimBridge(Node):
             self._hold_until_commanded()
             self._released_at = sample.time
             self._publish_state()
+            if self.mode != LOCKSTEP:
+                # A trial's pace counts from its release: the wall clock restarts here (the drop itself
+                # took ~25 ms of this turn, which the next steps would otherwise race to make up) and so
+                # does the step-lateness window reported in /diagnostics.
+                self._pacer.start(time.monotonic())
+                self._latency_count = 0
         response.success = True
         response.message = (f'released at t={sample.time:.3f} s with the foot '
                             f'{sample.foot_height * 1000:.1f} mm above the ground'
