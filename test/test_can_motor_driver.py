@@ -605,7 +605,7 @@ def test_bad_parameters_exit_2_naming_the_parameter(start_node, executable, args
 
 
 @pytest.mark.parametrize('args, expected', [
-    (['--duration', 'soon'], "argument --duration: invalid float value: 'soon'"),
+    (['--duration', 'soon'], "argument --duration: expected a number of seconds, got 'soon'"),
     (['-p', 'motors.v_max=[1.0,'], "-p 'motors.v_max=[1.0,': the value is not YAML"),
     (['--no-such-flag'], 'unrecognized arguments: --no-such-flag'),
 ])

@@ -16,7 +16,7 @@ import yaml
 STRATEGIES = ('none', 'velocity_planning')
 # The default rig's peak contact force through the node processes [N] (README, the default run's
 # baseline) and how far one run may be from it; the paper's force ratio target (bench, Fig. 17).
-DEFAULT_RIG_PEAKS = {'none': 1460.3, 'velocity_planning': 554.8}
+DEFAULT_RIG_PEAKS = {'none': 1472.0, 'velocity_planning': 512.7}
 PEAK_TOLERANCE = 0.02
 PAPER_FORCE_RATIO = 0.671
 STARTED = dt.datetime.now(dt.timezone.utc)
@@ -157,8 +157,9 @@ def test_report_and_velocity_planning_below_no_buffer(node_run):
     summary = json.loads((run_dir / 'summary.json').read_text())
     peaks = {t['strategy']: t['peak_force'] for t in summary['trials']}
     assert set(peaks) == set(STRATEGIES)
-    # The README's claim for the default rig (datasheet actuator, lockstep, node processes): none
-    # 1460.3 N, velocity_planning 554.8 N, 0.380 x; the paper's bench target is <= 0.671 x.
+    # The README's claim for the default rig (datasheet actuator with the velocity mode's position term,
+    # lockstep, node processes): none 1472.0 N, velocity_planning 512.7 N, 0.348 x; the paper's bench
+    # target is <= 0.671 x.
     for strategy, expected in DEFAULT_RIG_PEAKS.items():
         assert peaks[strategy] == pytest.approx(expected, rel=PEAK_TOLERANCE), (strategy, peaks)
     ratio = peaks['velocity_planning'] / peaks['none']
@@ -171,15 +172,15 @@ def test_report_and_velocity_planning_below_no_buffer(node_run):
                 'ratio_to_bound', 'com_travel', 'lower_bound_com'):
         assert velocity[key] is not None, key
     # A settle time and the "not settled" note exclude each other, and which one a trial gets is known:
-    # the held leg settles on its pad within the 1 s recording; after the cubic the datasheet
-    # actuator's zero-velocity hold (MIT kp = 0) lets the loaded knee creep to its limit (README), so
-    # the contact force is still changing at the end and the summary says so rather than inventing a time.
+    # both settle within the 1 s recording (the held leg on its pad; after the cubic the velocity mode's
+    # position term holds the knee, where with kp = 0 it crept to its limit and never settled).
     trials = {t['strategy']: t for t in summary['trials']}
     for trial in trials.values():
         not_settled = any('not settled' in note for note in trial['notes'])
         assert (trial['settle_time'] is None) == not_settled, (trial['strategy'], trial['settle_time'], trial['notes'])
-    assert trials['none']['settle_time'] is not None and 0.0 < trials['none']['settle_time'] < TRIAL_DURATION
-    assert trials['velocity_planning']['settle_time'] is None, trials['velocity_planning']
+    for strategy in STRATEGIES:
+        assert trials[strategy]['settle_time'] is not None, trials[strategy]
+        assert 0.0 < trials[strategy]['settle_time'] < TRIAL_DURATION, trials[strategy]
     assert velocity['ratio_to_bound'] >= 1.0           # no strategy beats physics
     report = (run_dir / 'report.md').read_text()
     for figure in ('contact_force.png', 'knee_torque.png', 'hip_velocity.png', 'knee_velocity.png'):
@@ -449,14 +450,16 @@ def test_a_drop_from_zero_height_runs(tmp_path):
 
 def test_a_full_disk_is_named_the_bag_closed_and_the_run_stopped(tmp_path, run_env):
     """--output on a 3 MB file system (tmpfs in a mount namespace of its own): the recorder runs out of
-    space mid-trial, closes its bag with what it has, and drop_trial stops the run saying why."""
+    space mid-trial, closes its bag with what it has, and drop_trial stops the run saying why. The recorder
+    takes every topic here (--recorder-only): with the bridge's part bag, whose reserve is set aside at
+    start-up, this disk is full before the drop (then the bridge's refusal is named as a full disk)."""
     import shutil
     if os.geteuid() != 0 or not shutil.which('unshare'):
         pytest.skip('needs root for a small tmpfs in a mount namespace')
     domain, env = run_env
     disk = tmp_path / 'small_disk'
     disk.mkdir()
-    script = (f'mount -t tmpfs -o size=3m tmpfs {disk} && {{ drop_trial --strategies none,velocity_planning '
+    script = (f'mount -t tmpfs -o size=3m tmpfs {disk} && {{ drop_trial --recorder-only --strategies none,velocity_planning '
               f'--jobs 1 --duration 2.0 --domain-base {domain} --output {disk}/runs; code=$?; '
               f'cp -r {disk}/runs {tmp_path}/copy; exit $code; }}')
     result = subprocess.run(['unshare', '-m', 'bash', '-c', script], env=env, capture_output=True, text=True,

@@ -25,6 +25,9 @@ from .bag import TrialBag, typestore_with
 from .bag_reader import bag_custom_data
 
 MERGING_DIR = '.merging'
+# Messages per MCAP chunk of a merged bag (~60 KB, like the recorder's checkpointed chunks): recovery reads
+# a damaged file chunk by chunk, so one 1 MiB chunk would lose the whole trial to a cut.
+CHUNK_MESSAGES = 1000
 
 
 class MergeError(RuntimeError):
@@ -87,6 +90,8 @@ def merge_part_bags(trial_bag: str | os.PathLike, parts: Sequence[str | os.PathL
         for log_time, _, topic, publish_time, data in heapq.merge(
                 *streams, key=lambda m: (m[0], -m[1])):
             bag.write(topic, log_time, data, publish_time)
+            if bag.received % CHUNK_MESSAGES == 0:
+                bag.checkpoint(fsync=False)     # chunks as small as a recording's: a cut file loses little
         written = bag.received
     if written != expected:
         shutil.rmtree(merged_path)

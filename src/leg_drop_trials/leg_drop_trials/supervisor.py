@@ -337,8 +337,11 @@ class TrialSupervisor:
     def _check_alive(self) -> None:
         for key, process in self.processes.items():
             if process.poll() is not None:
-                raise self._failed(TrialFailed(f'{key} exited with code {process.poll()}:\n'
-                                               + _tail(process.output())))
+                output = process.output()
+                # A node that could not open its bag on a full disk (the bridge's part bag sets its
+                # reserve aside at start-up): the run's disk is full, not this trial's nodes broken.
+                kind = DiskFull if 'No space left on device' in output else TrialFailed
+                raise self._failed(kind(f'{key} exited with code {process.poll()}:\n' + _tail(output)))
 
     def _check_stop(self) -> None:
         if self.stop.is_set():
