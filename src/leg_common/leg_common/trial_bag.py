@@ -241,6 +241,12 @@ class _BackgroundWriter(Writer):
     STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _BackgroundMcapStorage}
 
 
+def ament_share_dirs() -> list[str]:
+    """<prefix>/share of every ament prefix, where .msg files of types not in the typestore live."""
+    return [os.path.join(prefix, 'share') for prefix in
+            os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if prefix]
+
+
 def typestore_with(msgtypes: Iterable[str], share_dirs: Iterable[str] = ()):
     """The Jazzy typestore, plus any type not in it read from ``<share>/<pkg>/msg/<Type>.msg``."""
     store = get_typestore(Stores.ROS2_JAZZY)

@@ -21,7 +21,7 @@ import yaml
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 
-from .bag import TrialBag, typestore_with
+from .bag import TrialBag, ament_share_dirs, typestore_with
 from .bag_reader import bag_custom_data
 
 MERGING_DIR = '.merging'
@@ -32,11 +32,6 @@ CHUNK_MESSAGES = 1000
 
 class MergeError(RuntimeError):
     pass
-
-
-def _share_dirs() -> list[str]:
-    return [os.path.join(prefix, 'share') for prefix in
-            os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if prefix]
 
 
 def _connections(path: Path) -> list:
@@ -80,7 +75,7 @@ def merge_part_bags(trial_bag: str | os.PathLike, parts: Sequence[str | os.PathL
     if merged_path.exists():
         shutil.rmtree(merged_path)
     staging.mkdir(exist_ok=True)
-    store = typestore_with(sorted({c.msgtype for c in topics.values()}), _share_dirs())
+    store = typestore_with(sorted({c.msgtype for c in topics.values()}), ament_share_dirs())
     streams = [_messages(index, path) for index, source in enumerate(sources) for path in _mcap_files(source)]
     with TrialBag(merged_path, bag_custom_data(primary), typestore=store) as bag:
         for topic, connection in topics.items():

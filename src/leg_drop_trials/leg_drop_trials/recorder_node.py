@@ -31,7 +31,7 @@ from leg_common.ros_params import declare_parameters
 from leg_common.stop_signals import install_stop_signals
 from leg_common.take import take_pending
 
-from .bag import TrialBag, to_bag_qos, typestore_with
+from .bag import TrialBag, ament_share_dirs, to_bag_qos, typestore_with
 from .cdr import stamp_ns
 from .clock_map import SimClockMap
 from .naming import TrialExistsError, new_trial_path, refuse_existing
@@ -95,7 +95,7 @@ class TrialRecorder(Node):
                    'recorder.publish_time': 'header.stamp where the type has a Header, else receive time'})
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         self._store = typestore_with([t for t in self._wanted.values() if t] + [METADATA_TYPE],
-                                     _share_dirs())
+                                     ament_share_dirs())
         try:
             self.bag = TrialBag(path, self._custom, typestore=self._store)
         except OSError as error:
@@ -167,7 +167,7 @@ class TrialRecorder(Node):
             try:
                 msg_type = message_class(type_name)
                 if type_name not in self._store.fielddefs:
-                    self._store = typestore_with([type_name], _share_dirs())
+                    self._store = typestore_with([type_name], ament_share_dirs())
                     self.bag._store = self._store
             except (ImportError, AttributeError, KeyError, ValueError) as error:
                 self._errors += 1
@@ -345,12 +345,6 @@ def _say(line: str) -> None:
         print(line, flush=True)
     except OSError:
         pass
-
-
-def _share_dirs() -> list[str]:
-    """<prefix>/share of every ament prefix, where .msg files of types not in the typestore live."""
-    return [os.path.join(prefix, 'share') for prefix in
-            os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if prefix]
 
 
 main = make_main(TrialRecorder)

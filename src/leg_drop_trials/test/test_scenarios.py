@@ -63,7 +63,7 @@ def test_a_bad_scenario_file_is_refused_naming_the_entry(tmp_path, change, messa
 
 
 def test_the_sweep_gives_the_same_figures_on_a_process_pool_and_on_dask(tmp_path, monkeypatch):
-    distributed = pytest.importorskip('distributed')
+    import distributed  # a pinned requirement: missing is a failure, not a skip
     monkeypatch.setenv('LEG_NO_PROGRESS', '1')
     path = write(tmp_path, SMALL)
     local = run_sweep(path, tmp_path / 'local', jobs=2)
@@ -91,7 +91,7 @@ def test_a_terminated_sweep_leaves_no_worker_behind(tmp_path):
     import subprocess
     import sys
     import time
-    psutil = pytest.importorskip('psutil')
+    import psutil  # pulled in by distributed (pinned): missing is a failure, not a skip
     path = write(tmp_path, {**SMALL, 'count': 6, 'duration': 6.0})   # a task outlasts the wait
     env = {**os.environ, 'LEG_NO_PROGRESS': '1'}
     run = subprocess.Popen([sys.executable, '-c', 'from leg_drop_trials.drop_trial import main; main()',
