@@ -28,7 +28,7 @@ THIRD_PARTY = {
     'pybullet_utils': 'python3-pybullet-pip', 'rosbags': 'python3-rosbags-pip',
     'mcap': 'mcap-ros2-support', 'mcap_ros2': 'mcap-ros2-support', 'pytest': 'python3-pytest',
     'websockets': 'python3-websockets', 'scipy': 'python3-scipy', 'tqdm': 'python3-tqdm',
-    'foxglove': None, 'distributed': None,
+    'psutil': 'python3-psutil', 'foxglove': None, 'distributed': None,
 }
 # ROS packages whose Python module has the package's name.
 ROS = {'rclpy', 'launch', 'launch_ros', 'ament_index_python', 'builtin_interfaces', 'rcl_interfaces',

@@ -4,6 +4,7 @@ script), and refuses a drop height the rig's spec does not allow (1e9 m rendered
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import time
@@ -41,16 +42,22 @@ def test_leg_sim_render_bad_arguments_are_usage_errors(tmp_path, arguments, mess
     assert not (tmp_path / 'strip.png').exists()
 
 
-def test_leg_sim_render_stops_on_sigint_even_when_started_with_it_ignored(tmp_path):
+@pytest.mark.parametrize('delay', [0.1, 0.3, 0.6])
+def test_leg_sim_render_stops_on_sigint_even_when_started_with_it_ignored(tmp_path, delay):
     """A background job of a non-interactive script inherits SIGINT ignored: the tool installs its own
-    handler, stops between two steps, writes no half picture and exits 130."""
-    strip = tmp_path / 'strip.png'
+    handler, stops between two steps, writes no half picture and exits 130 -- also when the signal lands
+    in library code. A fresh matplotlib config folder makes matplotlib build its font cache (as on a new
+    machine: CI) inside ``try/except Exception`` blocks; a handler that raised there was swallowed and the
+    render exited 0 (seen in CI; 2 of 4 runs here at 0.3 s)."""
+    strip = tmp_path / 'out' / 'strip.png'
+    strip.parent.mkdir()
+    environment = dict(os.environ, MPLCONFIGDIR=str(tmp_path / 'matplotlib'))
     process = subprocess.Popen(['leg_sim_render', '--duration', '10', '--frames', '64', '-o', str(strip)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
         assert 'rendering' in process.stdout.readline()       # the rig is up, the steps begin
-        time.sleep(0.3)
+        time.sleep(delay)
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=60)
     finally:
@@ -59,7 +66,7 @@ def test_leg_sim_render_stops_on_sigint_even_when_started_with_it_ignored(tmp_pa
             process.wait()
     assert process.returncode == 130, err
     assert 'stopped by SIGINT' in err and 'Traceback' not in err, err
-    assert not list(tmp_path.iterdir())                       # nothing written, no temporary file
+    assert not list(strip.parent.iterdir())                   # nothing written, no temporary file
 
 
 @pytest.mark.parametrize('arguments, message', [

@@ -36,6 +36,7 @@
        rosdep pip keys; requirements.txt pins their versions. -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-psutil</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -132,8 +132,9 @@ def arrival(message) -> float:
     return time.monotonic() - max(0.0, time.time() - message.timestamp)
 
 
-class _Stop(Exception):
-    pass
+class _Stop(BaseException):
+    """A BaseException (like KeyboardInterrupt): an ``except Exception`` in python-can or our own code must
+    not swallow the stop (leg_sim_render lost SIGINT that way inside matplotlib)."""
 
 
 def _raise_stop(signum, frame):

@@ -42,8 +42,9 @@ def snapshot(rig: DropRig, width: int = 320, height: int = 320) -> np.ndarray:
 
 def render_strip(rig: DropRig, path: str | os.PathLike, frames: int = 8, duration: float = 0.35,
                  controller: Controller = hold, drop_height: float | None = None,
-                 size: int = 240) -> list[RigSample]:
-    """Drop, step, save the strip; returns the samples of the frames."""
+                 size: int = 240, check_stop: Callable[[], None] = lambda: None) -> list[RigSample]:
+    """Drop, step, save the strip; returns the samples of the frames. ``check_stop`` is called before
+    every step and before the picture is written; it raises to stop (nothing is written then)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -54,6 +55,7 @@ def render_strip(rig: DropRig, path: str | os.PathLike, frames: int = 8, duratio
     at = set(np.linspace(0, steps, frames).round().astype(int).tolist())
     images, shown = [], []
     for k in range(steps + 1):
+        check_stop()
         if k in at:
             images.append(snapshot(rig, size, size))
             shown.append(sample)
@@ -69,6 +71,7 @@ def render_strip(rig: DropRig, path: str | os.PathLike, frames: int = 8, duratio
     # A temporary file renamed over ``path``: a stopped run or a full disk leaves no half picture.
     tmp = f'{os.fspath(path)}.tmp'
     try:
+        check_stop()
         figure.savefig(tmp, dpi=100, format='png')
         os.replace(tmp, path)
     finally:
@@ -107,14 +110,28 @@ def _frames(text: str) -> int:
     return value
 
 
-class _Stopped(Exception):
+class _Stopped(BaseException):
+    """A BaseException, like KeyboardInterrupt: library code's ``except Exception`` must not eat it."""
+
     def __init__(self, signum: int):
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
 
 
+_stop_signals: list[int] = []
+
+
 def _stop(signum, frame):
-    raise _Stopped(signum)
+    # Only recorded here; the stop is raised at the next check between two steps. A handler that raised
+    # at whatever bytecode it interrupted was swallowed when that was inside a library's
+    # ``try/except Exception`` (matplotlib's font manager builds its cache that way on a first run), and the
+    # render went on to exit 0.
+    _stop_signals.append(signum)
+
+
+def _check_stop() -> None:
+    if _stop_signals:
+        raise _Stopped(_stop_signals[0])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -158,16 +175,15 @@ def main(argv: list[str] | None = None) -> None:
         rig = DropRig.from_config(args.params_file, overrides)
     except (ParameterValidationError, ParamsFileError) as error:
         parser.exit(2, f'leg_sim_render: {error}\n')
-    except _Stopped as stop:
-        sys.exit(128 + stop.signum)
     try:
         with rig:
+            _check_stop()
             limit = float(rig.leg.velocity_limit[1])
             if abs(args.knee_velocity) > limit:
                 parser.exit(2, f'leg_sim_render: --knee-velocity {args.knee_velocity:g} is beyond the knee\'s '
                                f'joints.velocity_limit {limit:g} rad/s\n')
             print(f'rendering {args.frames} frames of {args.duration:g} s', flush=True)
-            render_strip(rig, output, args.frames, args.duration, controller)
+            render_strip(rig, output, args.frames, args.duration, controller, check_stop=_check_stop)
     except _Stopped as stop:
         print(f'leg_sim_render: stopped by {stop}, nothing written', file=sys.stderr, flush=True)
         sys.exit(128 + stop.signum)
