@@ -1,11 +1,13 @@
 """Shared helpers of the benchmark scripts: percentiles and the results files in bench/results/."""
 from __future__ import annotations
 
+import contextlib
 import datetime
 import json
 import os
 import platform
 import subprocess
+import sys
 
 import numpy as np
 
@@ -55,3 +57,23 @@ def write_results(name: str, title: str, columns: list[str], rows: list[dict], n
              '|' + '---|' * len(columns)]
     lines += ['| ' + ' | '.join(cell(row.get(c, '')) for c in columns) + ' |' for row in rows]
     return write_report(name, '\n'.join(lines), {'title': title, 'meta': meta, 'rows': rows, **(extra or {})})
+
+
+def load_average() -> str:
+    """The 1/5/15-minute load averages (the machine is shared: every figure says its load)."""
+    return ' / '.join(f'{value:.2f}' for value in os.getloadavg())
+
+
+@contextlib.contextmanager
+def busy_load():
+    """A CPU load for the block: one busy-looping process pinned to each core, at normal priority."""
+    processes = []
+    try:
+        for cpu in sorted(os.sched_getaffinity(0)):
+            code = f'import os\nos.sched_setaffinity(0, {{{cpu}}})\nwhile True:\n    pass\n'
+            processes.append(subprocess.Popen([sys.executable, '-c', code]))
+        yield processes
+    finally:
+        for process in processes:
+            process.kill()
+            process.wait()

@@ -22,7 +22,8 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_support import write_results  # noqa: E402
 
-BASELINE = {'none': 1756.6, 'velocity_planning': 598.3, 'vmc': 974.4, 'sigmoid': 596.2, 'min_peak_force': 311.9}
+# The default rig's node-set peaks [N] (README, datasheet actuator with the velocity mode's position term).
+BASELINE = {'none': 1472.0, 'velocity_planning': 512.7, 'vmc': 1007.0, 'sigmoid': 513.0, 'min_peak_force': 495.6}
 
 
 def uptime() -> str:

@@ -54,7 +54,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'bench'))
-from bench_support import write_report  # noqa: E402
+from bench_support import busy_load, write_report  # noqa: E402
 # bench/can_motor_driver.py shares the package's name: keep bench/ off the path for the imports below.
 sys.path[:] = [p for p in sys.path if Path(p or '.').resolve() != Path(__file__).resolve().parent]
 
@@ -256,12 +256,12 @@ class Load:
         self.processes: list = []
         self._stop = threading.Event()
         self._thread = None
+        self._busy = None
 
     def start(self) -> None:
         if self.kind == 'busy':
-            for cpu in sorted(os.sched_getaffinity(0)):
-                code = f'import os\nos.sched_setaffinity(0, {{{cpu}}})\nwhile True:\n    pass\n'
-                self.processes.append(subprocess.Popen([sys.executable, '-c', code]))
+            self._busy = busy_load()
+            self._busy.__enter__()
         elif self.kind == 'drop_trial':
             self._thread = threading.Thread(target=self._trials, daemon=True)
             self._thread.start()
@@ -283,6 +283,9 @@ class Load:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(30)
+        if self._busy is not None:
+            self._busy.__exit__(None, None, None)
+            self._busy = None
         for process in self.processes:
             if isinstance(process, subprocess.Popen):
                 process.kill()

@@ -173,6 +173,10 @@ class Probe:
 
     def stream(self, values, duration: float, topic: str = 'velocity', period: float = 0.002) -> int:
         publisher = self.velocity if topic == 'velocity' else self.effort
+        # A service answering (enable) says nothing of the topics: under load the driver's command
+        # subscription can match later than the stream lasts, and every command of it is lost.
+        assert wait_until(lambda: publisher.get_subscription_count() > 0, 20.0, spin=self.spin), \
+            f'no subscriber on the {topic} commands'
         end = time.monotonic() + duration
         count = 0
         while time.monotonic() < end:

@@ -1,0 +1,161 @@
+"""Repeated runs under a CPU load: is the main job's lockstep figure the same every time, and how often
+does a test fail that once failed intermittently?
+
+    scripts/bench bench/repeat_under_load.py main-job --count 20
+    scripts/bench bench/repeat_under_load.py tests --count 50 NODEID [NODEID ...]
+
+The load: one busy-looping process pinned to each core, at the same priority as the run, for the whole
+benchmark (``--no-load`` to compare). ``main-job`` runs the default five-strategy ``drop_trial`` (what
+``scripts/setup`` runs) ``--count`` times and reports per strategy the distinct peak forces, their spread,
+how many trials drop_trial set aside as invalid and re-ran, and every run's exit code
+(bench/results/repeat_main_job.md/.json). ``tests`` runs each pytest node id ``--count`` times in a fresh
+pytest process and reports passes and failures, with the tail of each failure's output
+(bench/results/repeat_tests.md/.json; the full outputs under log/bench/repeat/).
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+from bench_support import busy_load, load_average, write_report  # noqa: E402
+
+LOG_DIR = os.path.join(ROOT, 'log', 'bench', 'repeat')
+
+
+def run_main_job(count: int, load: bool) -> dict:
+    runs = []
+    before = load_average()
+    with busy_load() if load else contextlib.nullcontext():
+        for n in range(count):
+            output = tempfile.mkdtemp(prefix=f'repeat_main_job_{n}_')
+            started = time.monotonic()
+            result = subprocess.run(['drop_trial', '--output', output, '--domain-base', '60'],
+                                    capture_output=True, text=True)
+            wall = time.monotonic() - started
+            folders = glob.glob(os.path.join(output, '*_drop_trial'))
+            peaks, invalid = {}, 0
+            if folders:
+                with open(os.path.join(folders[0], 'summary.json'), encoding='utf-8') as stream:
+                    summary = json.load(stream)
+                peaks = {t['strategy']: t['peak_force'] for t in summary['trials']}
+                invalid = len(glob.glob(os.path.join(folders[0], 'invalid', '*')))
+            runs.append({'run': n, 'returncode': result.returncode, 'wall_s': round(wall, 1), 'peaks': peaks,
+                         'set_aside_invalid': invalid, 'load': load_average(),
+                         'stderr_tail': result.stderr[-1500:] if result.returncode else ''})
+            print(f'run {n}: rc {result.returncode}, {wall:.0f} s, invalid re-run {invalid}, '
+                  + ', '.join(f'{s} {p:.1f}' for s, p in peaks.items()), flush=True)
+    strategies = sorted({s for r in runs for s in r['peaks']})
+    per_strategy = {}
+    for strategy in strategies:
+        values = [r['peaks'][strategy] for r in runs if strategy in r['peaks']]
+        per_strategy[strategy] = {'runs': len(values), 'distinct': len({round(v, 6) for v in values}),
+                                  'min': min(values), 'max': max(values),
+                                  'spread_relative': (max(values) - min(values)) / min(values)}
+    return {'count': count, 'load': 'one busy loop per core' if load else 'none', 'load_before': before,
+            'load_after': load_average(), 'runs': runs, 'per_strategy': per_strategy}
+
+
+def main_job_markdown(data: dict) -> str:
+    lines = ['# The default drop_trial, repeated under a CPU load', '',
+             f"{data['count']} runs of `drop_trial` (5 strategies, 100 mm, node set, lockstep), load: "
+             f"{data['load']}; load average before {data['load_before']}, after {data['load_after']}.", '',
+             'Command: `scripts/bench bench/repeat_under_load.py main-job --count '
+             f"{data['count']}`", '',
+             '| strategy | runs | distinct peaks | min [N] | max [N] | spread |', '|---|---|---|---|---|---|']
+    for strategy, s in data['per_strategy'].items():
+        lines.append(f"| {strategy} | {s['runs']} | {s['distinct']} | {s['min']:.3f} | {s['max']:.3f} | "
+                     f"{s['spread_relative']:.2e} |")
+    failed = [r for r in data['runs'] if r['returncode'] != 0]
+    rerun = sum(r['set_aside_invalid'] for r in data['runs'])
+    lines += ['', f"Exit codes: {len(data['runs']) - len(failed)} × 0, {len(failed)} non-zero. Trials drop_trial "
+              f'set aside as invalid and ran again: {rerun} in {len(data["runs"]) * 5}.', '',
+              '| run | rc | wall [s] | invalid re-runs | load average after |', '|---|---|---|---|---|']
+    lines += [f"| {r['run']} | {r['returncode']} | {r['wall_s']} | {r['set_aside_invalid']} | {r['load']} |"
+              for r in data['runs']]
+    for r in failed:
+        lines += ['', f"Run {r['run']} stderr (tail):", '', '```', r['stderr_tail'], '```']
+    return '\n'.join(lines)
+
+
+def run_tests(node_ids: list[str], count: int, load: bool) -> dict:
+    os.makedirs(LOG_DIR, exist_ok=True)
+    results = {}
+    before = load_average()
+    with busy_load() if load else contextlib.nullcontext():
+        for node_id in node_ids:
+            outcomes = []
+            for n in range(count):
+                name = node_id.replace('/', '_').replace(':', '_').replace('[', '_').replace(']', '')
+                # The test's tmp_path kept for a failure (its bags, logs and summaries), removed on a pass.
+                basetemp = os.path.join(LOG_DIR, f'{name}.{n}.tmp')
+                started = time.monotonic()
+                result = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider',
+                                         '--basetemp', basetemp, node_id], capture_output=True, text=True, cwd=ROOT)
+                wall = time.monotonic() - started
+                passed = result.returncode == 0
+                entry = {'run': n, 'passed': passed, 'wall_s': round(wall, 1), 'load': load_average()}
+                if passed:
+                    shutil.rmtree(basetemp, ignore_errors=True)
+                else:
+                    path = os.path.join(LOG_DIR, f'{name}.{n}.log')
+                    with open(path, 'w', encoding='utf-8') as stream:
+                        stream.write(result.stdout + result.stderr)
+                    entry['log'] = os.path.relpath(path, ROOT)
+                    entry['tail'] = (result.stdout + result.stderr)[-2000:]
+                outcomes.append(entry)
+                print(f'{node_id} run {n}: {"pass" if passed else "FAIL"} ({wall:.0f} s)', flush=True)
+            results[node_id] = outcomes
+    return {'count': count, 'load': 'one busy loop per core' if load else 'none', 'load_before': before,
+            'load_after': load_average(), 'tests': results}
+
+
+def tests_markdown(data: dict) -> str:
+    lines = ['# Once-intermittent tests, repeated under a CPU load', '',
+             f"Each test {data['count']} times in a fresh pytest process, load: {data['load']}; load average "
+             f"before {data['load_before']}, after {data['load_after']}.", '',
+             'Command: `scripts/bench bench/repeat_under_load.py tests --count '
+             f"{data['count']} NODEID ...`", '',
+             '| test | runs | passed | failed | median wall [s] |', '|---|---|---|---|---|']
+    for node_id, outcomes in data['tests'].items():
+        walls = sorted(o['wall_s'] for o in outcomes)
+        passed = sum(o['passed'] for o in outcomes)
+        lines.append(f'| `{node_id}` | {len(outcomes)} | {passed} | {len(outcomes) - passed} | '
+                     f'{walls[len(walls) // 2]} |')
+    for node_id, outcomes in data['tests'].items():
+        for o in outcomes:
+            if not o['passed']:
+                lines += ['', f"`{node_id}` run {o['run']} ({o['log']}), tail:", '', '```', o['tail'], '```']
+    return '\n'.join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('what', choices=['main-job', 'tests'])
+    parser.add_argument('node_ids', nargs='*', help='pytest node ids (tests)')
+    parser.add_argument('--count', type=int, default=20)
+    parser.add_argument('--no-load', action='store_true', help='no busy loops beside the runs')
+    args = parser.parse_args()
+    if args.what == 'main-job':
+        data = run_main_job(args.count, not args.no_load)
+        path = write_report('repeat_main_job', main_job_markdown(data), data)
+    else:
+        if not args.node_ids:
+            parser.error('tests: give at least one pytest node id')
+        data = run_tests(args.node_ids, args.count, not args.no_load)
+        path = write_report('repeat_tests', tests_markdown(data), data)
+    print(path)
+
+
+if __name__ == '__main__':
+    main()
