@@ -23,7 +23,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_support import write_results  # noqa: E402
 
 # The default rig's node-set peaks [N] (README, datasheet actuator with the velocity mode's position term).
-BASELINE = {'none': 1472.0, 'velocity_planning': 512.7, 'vmc': 1007.0, 'sigmoid': 513.0, 'min_peak_force': 495.6}
+BASELINE = {'none': 1472.0, 'velocity_planning': 504.0, 'vmc': 1007.0, 'sigmoid': 504.3, 'min_peak_force': 495.5}
 
 
 def uptime() -> str:

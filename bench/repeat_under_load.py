@@ -28,9 +28,21 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from bench_support import busy_load, load_average, write_report  # noqa: E402
+from bench_support import RESULTS_DIR, busy_load, load_average, write_report  # noqa: E402
 
 LOG_DIR = os.path.join(ROOT, 'log', 'bench', 'repeat')
+
+
+def main_job_summary(runs: list[dict], count: int, load: bool, before: str) -> dict:
+    strategies = sorted({s for r in runs for s in r['peaks']})
+    per_strategy = {}
+    for strategy in strategies:
+        values = [r['peaks'][strategy] for r in runs if strategy in r['peaks']]
+        per_strategy[strategy] = {'runs': len(values), 'distinct': len({round(v, 6) for v in values}),
+                                  'min': min(values), 'max': max(values),
+                                  'spread_relative': (max(values) - min(values)) / min(values)}
+    return {'count': count, 'done': len(runs), 'load': 'one busy loop per core' if load else 'none',
+            'load_before': before, 'load_after': load_average(), 'runs': runs, 'per_strategy': per_strategy}
 
 
 def run_main_job(count: int, load: bool) -> dict:
@@ -55,20 +67,15 @@ def run_main_job(count: int, load: bool) -> dict:
                          'stderr_tail': result.stderr[-1500:] if result.returncode else ''})
             print(f'run {n}: rc {result.returncode}, {wall:.0f} s, invalid re-run {invalid}, '
                   + ', '.join(f'{s} {p:.1f}' for s, p in peaks.items()), flush=True)
-    strategies = sorted({s for r in runs for s in r['peaks']})
-    per_strategy = {}
-    for strategy in strategies:
-        values = [r['peaks'][strategy] for r in runs if strategy in r['peaks']]
-        per_strategy[strategy] = {'runs': len(values), 'distinct': len({round(v, 6) for v in values}),
-                                  'min': min(values), 'max': max(values),
-                                  'spread_relative': (max(values) - min(values)) / min(values)}
-    return {'count': count, 'load': 'one busy loop per core' if load else 'none', 'load_before': before,
-            'load_after': load_average(), 'runs': runs, 'per_strategy': per_strategy}
+            shutil.rmtree(output, ignore_errors=True)
+            data = main_job_summary(runs, count, load, before)
+            write_report('repeat_main_job', main_job_markdown(data), data)     # a stopped run keeps its rows
+    return data
 
 
 def main_job_markdown(data: dict) -> str:
     lines = ['# The default drop_trial, repeated under a CPU load', '',
-             f"{data['count']} runs of `drop_trial` (5 strategies, 100 mm, node set, lockstep), load: "
+             f"{data['done']} of {data['count']} runs of `drop_trial` (5 strategies, 100 mm, node set, lockstep), load: "
              f"{data['load']}; load average before {data['load_before']}, after {data['load_after']}.", '',
              'Command: `scripts/bench bench/repeat_under_load.py main-job --count '
              f"{data['count']}`", '',
@@ -93,9 +100,9 @@ def run_tests(node_ids: list[str], count: int, load: bool) -> dict:
     results = {}
     before = load_average()
     with busy_load() if load else contextlib.nullcontext():
-        for node_id in node_ids:
-            outcomes = []
-            for n in range(count):
+        for n in range(count):              # rounds: a stopped run has covered every test alike
+            for node_id in node_ids:
+                outcomes = results.setdefault(node_id, [])
                 name = node_id.replace('/', '_').replace(':', '_').replace('[', '_').replace(']', '')
                 # The test's tmp_path kept for a failure (its bags, logs and summaries), removed on a pass.
                 basetemp = os.path.join(LOG_DIR, f'{name}.{n}.tmp')
@@ -115,14 +122,15 @@ def run_tests(node_ids: list[str], count: int, load: bool) -> dict:
                     entry['tail'] = (result.stdout + result.stderr)[-2000:]
                 outcomes.append(entry)
                 print(f'{node_id} run {n}: {"pass" if passed else "FAIL"} ({wall:.0f} s)', flush=True)
-            results[node_id] = outcomes
-    return {'count': count, 'load': 'one busy loop per core' if load else 'none', 'load_before': before,
-            'load_after': load_average(), 'tests': results}
+                data = {'count': count, 'load': 'one busy loop per core' if load else 'none (what else runs)',
+                        'load_before': before, 'load_after': load_average(), 'tests': results}
+                write_report('repeat_tests', tests_markdown(data), data)       # a stopped run keeps its rows
+    return data
 
 
 def tests_markdown(data: dict) -> str:
     lines = ['# Once-intermittent tests, repeated under a CPU load', '',
-             f"Each test {data['count']} times in a fresh pytest process, load: {data['load']}; load average "
+             f"Each test up to {data['count']} times (in rounds) in a fresh pytest process, load: {data['load']}; load average "
              f"before {data['load_before']}, after {data['load_after']}.", '',
              'Command: `scripts/bench bench/repeat_under_load.py tests --count '
              f"{data['count']} NODEID ...`", '',
@@ -147,14 +155,13 @@ def main() -> None:
     parser.add_argument('--no-load', action='store_true', help='no busy loops beside the runs')
     args = parser.parse_args()
     if args.what == 'main-job':
-        data = run_main_job(args.count, not args.no_load)
-        path = write_report('repeat_main_job', main_job_markdown(data), data)
+        run_main_job(args.count, not args.no_load)
+        print(os.path.join(RESULTS_DIR, 'repeat_main_job.md'))
     else:
         if not args.node_ids:
             parser.error('tests: give at least one pytest node id')
-        data = run_tests(args.node_ids, args.count, not args.no_load)
-        path = write_report('repeat_tests', tests_markdown(data), data)
-    print(path)
+        run_tests(args.node_ids, args.count, not args.no_load)
+        print(os.path.join(RESULTS_DIR, 'repeat_tests.md'))
 
 
 if __name__ == '__main__':

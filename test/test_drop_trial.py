@@ -16,7 +16,7 @@ import yaml
 STRATEGIES = ('none', 'velocity_planning')
 # The default rig's peak contact force through the node processes [N] (README, the default run's
 # baseline) and how far one run may be from it; the paper's force ratio target (bench, Fig. 17).
-DEFAULT_RIG_PEAKS = {'none': 1472.0, 'velocity_planning': 512.7}
+DEFAULT_RIG_PEAKS = {'none': 1472.0, 'velocity_planning': 504.0}
 PEAK_TOLERANCE = 0.02
 PAPER_FORCE_RATIO = 0.671
 STARTED = dt.datetime.now(dt.timezone.utc)
@@ -158,7 +158,7 @@ def test_report_and_velocity_planning_below_no_buffer(node_run):
     peaks = {t['strategy']: t['peak_force'] for t in summary['trials']}
     assert set(peaks) == set(STRATEGIES)
     # The README's claim for the default rig (datasheet actuator with the velocity mode's position term,
-    # lockstep, node processes): none 1472.0 N, velocity_planning 512.7 N, 0.348 x; the paper's bench
+    # lockstep, node processes): none 1472.0 N, velocity_planning 504.0 N, 0.342 x; the paper's bench
     # target is <= 0.671 x.
     for strategy, expected in DEFAULT_RIG_PEAKS.items():
         assert peaks[strategy] == pytest.approx(expected, rel=PEAK_TOLERANCE), (strategy, peaks)
@@ -189,17 +189,19 @@ def test_report_and_velocity_planning_below_no_buffer(node_run):
     assert '0.671' in report and 'velocity_planning' in output   # paper's numbers, table printed
 
 
-def test_inprocess_matches_node_set_within_two_percent(node_run):
+def test_inprocess_matches_node_set(node_run):
+    """Lockstep through the node processes is the in-process loop: the same samples, the same commands on
+    the same steps, so the same peak to round-off. (Before the bridge took the release as a sample of
+    its own the node set lagged a step at the release: 1.7 % on the cubic, inside the 2 % this test
+    allowed then, and 9.6 % on stopping_guidance on a 3 x stiffer pad.)"""
+    from leg_drop_trials.analysis import analyse
     from leg_drop_trials.inprocess import run_trial
 
     run_dir, _ = node_run
     summary = json.loads((run_dir / 'summary.json').read_text())
     for trial in summary['trials']:
-        fast = run_trial(trial['strategy'], trial['drop_height'])
-        from leg_drop_trials.analysis import analyse
-        peak = analyse(fast).peak_force
-        assert abs(peak - trial['peak_force']) <= 0.02 * trial['peak_force'], (
-            trial['strategy'], peak, trial['peak_force'])
+        peak = analyse(run_trial(trial['strategy'], trial['drop_height'])).peak_force
+        assert peak == pytest.approx(trial['peak_force'], rel=1e-9), (trial['strategy'], peak, trial['peak_force'])
 
 
 def test_trial_report_on_the_bags(node_run, tmp_path):

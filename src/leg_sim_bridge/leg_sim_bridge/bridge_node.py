@@ -149,6 +149,7 @@ class LegSimBridge(Node):
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
         self._state_pub = self.create_publisher(TimeReference, '~/state', STATE_QOS)
         self._released_at = 0.0
+        self._drop_requested = False     # ~/drop: the next step is the release (_release)
 
         # One lock around the rig and the command state: the executor thread steps in lockstep,
         # the pacing thread in realtime mode and while free-running.
@@ -328,7 +329,11 @@ class LegSimBridge(Node):
 
     # -- stepping -----------------------------------------------------------------------------
     def _advance(self) -> None:
-        """One physics step with the current command (or hold, if the watchdog says so)."""
+        """One physics step with the current command (or hold, if the watchdog says so); the step after
+        a drop request is the release itself."""
+        if self._drop_requested:
+            self._release()
+            return
         sim_time = self.rig.time
         self._holding = (self._last_command_sim is None
                          or sim_time - self._last_command_sim > self.command_timeout)
@@ -338,6 +343,25 @@ class LegSimBridge(Node):
             sample = self.rig.step(self._command_mode, self._command)
         self._publish(sample)
         self._step_rate.tick(time.monotonic())
+
+    def _release(self) -> None:
+        """The release as a sample of its own, one step after the last: the leg placed at the drop
+        height at rest, the IMU reading free fall. The loop answers it like any sample and that answer
+        drives the first step of the fall -- as on the rig, where the controller sees the release, and as
+        in the in-process path. (Placing the leg inside the drop call instead let the answer to the last
+        standing sample drive the first fall step and hid the release sample from the loop: the
+        controller's fall integration started a step late, 1.7 % on the cubic's peak and 9.6 % on
+        stopping_guidance's on a 3 x stiffer pad, node set against in-process.)"""
+        self._drop_requested = False
+        self.rig.time += self.rig.time_step       # a step's slot: the stamps keep increasing
+        sample = self.rig.drop()
+        self._hold_until_commanded()
+        self._last_command_sim = None             # the first fall step takes the answer to this sample
+        self._released_at = sample.time
+        self._publish(sample)
+        self._publish_state()
+        self.get_logger().info(f'released at t={sample.time:.3f} s with the foot '
+                               f'{sample.foot_height * 1000:.1f} mm above the ground')
 
     def _on_command(self, mode: str, message: Float64MultiArray) -> None:
         with self._lock:
@@ -470,10 +494,10 @@ class LegSimBridge(Node):
                 self.get_logger().warning(response.message)
                 return response
             self._apply_pending_sim()
-            sample = self.rig.drop()
-            self._hold_until_commanded()
-            self._released_at = sample.time
-            self._publish_state()
+            # Released at the next step (``_release``): in lockstep when the loop has answered the sample
+            # in flight, in realtime at the next step on the wall clock.
+            self._drop_requested = True
+            release_time = self.rig.time + self.rig.time_step
             if self.mode != LOCKSTEP:
                 # A trial's pace counts from its release: the wall clock restarts here (the drop itself
                 # took ~25 ms of this turn, which the next steps would otherwise race to make up) and so
@@ -481,16 +505,16 @@ class LegSimBridge(Node):
                 self._pacer.start(time.monotonic())
                 self._latency_count = 0
         response.success = True
-        response.message = (f'released at t={sample.time:.3f} s with the foot '
-                            f'{sample.foot_height * 1000:.1f} mm above the ground'
+        response.message = (f'released at t={release_time:.3f} s (the next step) with the foot '
+                            f'{self.sim.drop_height * 1000:.1f} mm above the ground'
                             + (' (realtime mode: the physics free-runs on the wall clock, not in lockstep '
                                'with the loop)' if self.mode != LOCKSTEP else ''))
-        self.get_logger().info(response.message)
-        return response
+        return response         # logged by _release when the step is taken
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock:
             self._apply_pending_sim()
+            self._drop_requested = False          # a reset cancels a release not yet taken
             sample = self.rig.reset()
             self._hold_until_commanded()
         response.success = True
