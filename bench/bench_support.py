@@ -64,6 +64,12 @@ def load_average() -> str:
     return ' / '.join(f'{value:.2f}' for value in os.getloadavg())
 
 
+def _die_with_parent() -> None:
+    import ctypes
+    import signal
+    ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))      # 1 = PR_SET_PDEATHSIG
+
+
 @contextlib.contextmanager
 def busy_load():
     """A CPU load for the block: one busy-looping process pinned to each core, at normal priority."""
@@ -71,7 +77,8 @@ def busy_load():
     try:
         for cpu in sorted(os.sched_getaffinity(0)):
             code = f'import os\nos.sched_setaffinity(0, {{{cpu}}})\nwhile True:\n    pass\n'
-            processes.append(subprocess.Popen([sys.executable, '-c', code]))
+            # PR_SET_PDEATHSIG: a busy loop dies with the benchmark, also when that is killed outright.
+            processes.append(subprocess.Popen([sys.executable, '-c', code], preexec_fn=_die_with_parent))
         yield processes
     finally:
         for process in processes:

@@ -45,11 +45,15 @@ def main_job_summary(runs: list[dict], count: int, load: bool, before: str) -> d
             'load_before': before, 'load_after': load_average(), 'runs': runs, 'per_strategy': per_strategy}
 
 
-def run_main_job(count: int, load: bool) -> dict:
+def run_main_job(count: int, load: bool, resume: bool) -> dict:
     runs = []
     before = load_average()
+    if resume and os.path.exists(os.path.join(RESULTS_DIR, 'repeat_main_job.json')):
+        with open(os.path.join(RESULTS_DIR, 'repeat_main_job.json'), encoding='utf-8') as stream:
+            previous = json.load(stream)
+        runs, before = previous['runs'], previous['load_before']
     with busy_load() if load else contextlib.nullcontext():
-        for n in range(count):
+        for n in range(len(runs), count):
             output = tempfile.mkdtemp(prefix=f'repeat_main_job_{n}_')
             started = time.monotonic()
             result = subprocess.run(['drop_trial', '--output', output, '--domain-base', '60'],
@@ -67,7 +71,14 @@ def run_main_job(count: int, load: bool) -> dict:
                          'stderr_tail': result.stderr[-1500:] if result.returncode else ''})
             print(f'run {n}: rc {result.returncode}, {wall:.0f} s, invalid re-run {invalid}, '
                   + ', '.join(f'{s} {p:.1f}' for s, p in peaks.items()), flush=True)
-            shutil.rmtree(output, ignore_errors=True)
+            reference = runs[0]['peaks'] if runs[:-1] else {}
+            odd = result.returncode != 0 or invalid or any(abs(peaks.get(k, 0.0) - v) > 1e-6 * v for k, v in reference.items())
+            if odd:              # kept for the diagnosis: bags, node logs, report
+                kept = os.path.join(LOG_DIR, f'main_job_{n}')
+                shutil.move(output, kept)
+                runs[-1]['kept'] = os.path.relpath(kept, ROOT)
+            else:
+                shutil.rmtree(output, ignore_errors=True)
             data = main_job_summary(runs, count, load, before)
             write_report('repeat_main_job', main_job_markdown(data), data)     # a stopped run keeps its rows
     return data
@@ -89,7 +100,7 @@ def main_job_markdown(data: dict) -> str:
               f'set aside as invalid and ran again: {rerun} in {len(data["runs"]) * 5}.', '',
               '| run | rc | wall [s] | invalid re-runs | load average after |', '|---|---|---|---|---|']
     lines += [f"| {r['run']} | {r['returncode']} | {r['wall_s']} | {r['set_aside_invalid']} | {r['load']} |"
-              for r in data['runs']]
+              + (f" kept: {r['kept']}" if r.get('kept') else '') for r in data['runs']]
     for r in failed:
         lines += ['', f"Run {r['run']} stderr (tail):", '', '```', r['stderr_tail'], '```']
     return '\n'.join(lines)
@@ -153,9 +164,10 @@ def main() -> None:
     parser.add_argument('node_ids', nargs='*', help='pytest node ids (tests)')
     parser.add_argument('--count', type=int, default=20)
     parser.add_argument('--no-load', action='store_true', help='no busy loops beside the runs')
-    args = parser.parse_args()
+    parser.add_argument('--resume', action='store_true', help='main-job: continue the runs of the results file')
+    args = parser.parse_intermixed_args()       # node ids before or after the options
     if args.what == 'main-job':
-        run_main_job(args.count, not args.no_load)
+        run_main_job(args.count, not args.no_load, args.resume)
         print(os.path.join(RESULTS_DIR, 'repeat_main_job.md'))
     else:
         if not args.node_ids:

@@ -524,13 +524,15 @@ def test_odrive_commands_are_not_capped_by_mit_ranges(start_node, probe, tap, bu
                emulator_extra=['-p', f'{odrive[0]}={odrive[1]}', '-p', f'{gear[0]}={gear[1]}',
                                '-p', 'emulator.start_position=[-1.5, 1.0]'])
     assert probe.call('/can_motor_driver/enable').success
-    probe.stream([18.0, 0.0], 0.1)                    # 54 rad/s at the motor, above the MIT v_max (15)
 
     def fastest():
         return max([odrive_codec.decode_pair(bytes(f.data))[0] for f in tap.snapshot()
                     if f.arbitration_id == odrive_codec.arbitration_id(1, odrive_codec.SET_INPUT_VEL)], default=0.0)
 
-    assert wait_until(lambda: fastest() > 8.0, 10.0), fastest()
+    # 54 rad/s at the motor, above the MIT v_max (15). Streamed until the frame shows: a driver whose
+    # motor state is stale (its replies delayed past reply_timeout on a loaded machine) holds instead of
+    # driving, as it must, and a fixed 0.1 s stream then sent nothing but holds (seen under load).
+    assert wait_until(lambda: probe.stream([18.0, 0.0], 0.02) and fastest() > 8.0, 20.0), fastest()
     assert fastest() == pytest.approx(54.0 / (2 * math.pi), rel=1e-3)     # 8.59 turn/s, not 2.39 (15 rad/s)
 
 

@@ -479,3 +479,22 @@ def test_a_full_disk_is_named_the_bag_closed_and_the_run_stopped(tmp_path, run_e
     assert progress['complete'] and progress['stopped_errno'] == 28
     parameters, = run_dir.glob('logs/*/trial_parameters.json')
     assert json.loads(parameters.read_text())['strategy'] == 'none'     # whole, never a 0-byte file
+
+
+def test_a_lockstep_trial_whose_buffer_never_engaged_is_rerun_then_fails_naming_it(tmp_path, run_env):
+    """Lockstep rules out a buffer that never engages after the touchdown: such a trial (here the
+    controller is never armed, so it holds the joints throughout and gives the unbuffered peak) is set
+    aside, run once more, and the run fails naming why -- it was reported as a valid cubic trial with
+    the 'none' peak (seen twice in 20 runs under a CPU load)."""
+    domain, env = run_env
+    params = tmp_path / 'never_armed.yaml'
+    params.write_text(yaml.safe_dump({'buffer_controller': {'ros__parameters': {'arm_on_free_fall': False}}}))
+    result = subprocess.run(['drop_trial', '--strategies', 'velocity_planning', '--jobs', '1', '--duration', '0.4',
+                             '--domain-base', str(domain), '--output', str(tmp_path / 'out'),
+                             '--params-file', str(params)], env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 1, result.stdout[-3000:] + result.stderr[-3000:]
+    output = result.stdout + result.stderr
+    assert 'the buffer never engaged after the touchdown' in output, output[-3000:]
+    assert 'running it again' in output, output[-3000:]
+    run_dir, = (tmp_path / 'out').glob('*_drop_trial')
+    assert len(list((run_dir / 'invalid').iterdir())) == 2          # both attempts kept, neither reported

@@ -356,3 +356,45 @@ def test_odrive_non_finite_estimates_are_decode_errors(odrive_specs):
     hip = loop.core.motors[0]
     assert hip.decode_errors > 100 and 'non-finite' in hip.last_decode_error and not hip.mode_lost
     assert loop.core.joint_state(loop.now).names == ['knee_joint']
+
+
+def test_after_a_stall_past_the_reply_timeout_the_state_is_published_whole(mit_specs):
+    """A driver stalled longer than reply_timeout (a loaded machine) finds every motor stale until it has
+    read the replies queued meanwhile: the first one read must not make a joint_states of that joint alone
+    (it did: counting only the fresh motors, the hip's reply 'completed' the update); the knee's, read
+    next, completes it with both joints."""
+    # Motors and driver with a 1 s CAN timeout: the stall is past the reply timeout, not the firmware's.
+    loop = Loop(mit_specs, **{'emulator.firmware_timeout': 1.0})
+    core = loop.core
+    core.safety = core.safety.replace(firmware_timeout=1.0)
+    loop.deliver(core.enable(0.0))
+    core.joint_state(0.0)                                  # published: nothing pending
+    stalled = 0.3                                          # 300 ms later, past reply_timeout (0.1 s)
+    hip_frames, knee_frames = [], []
+    for frame in core.tick(stalled):
+        target = hip_frames if frame.arbitration_id == 1 else knee_frames
+        target.extend(loop.emulator.handle(frame, stalled))
+    assert hip_frames and knee_frames
+    for reply in hip_frames:
+        core.on_frame(reply, stalled)
+    assert not core.complete_update(stalled)               # the knee's reply is still to be read
+    for reply in knee_frames:
+        core.on_frame(reply, stalled)
+    assert core.complete_update(stalled)
+    assert core.joint_state(stalled).names == ['hip_joint', 'knee_joint']
+
+
+def test_a_motor_that_went_silent_is_left_out_at_the_period(mit_specs):
+    # Motors and driver with a 1 s CAN timeout: the stall is past the reply timeout, not the firmware's.
+    loop = Loop(mit_specs, **{'emulator.firmware_timeout': 1.0})
+    core = loop.core
+    core.safety = core.safety.replace(firmware_timeout=1.0)
+    loop.deliver(core.enable(0.0))
+    core.joint_state(0.0)
+    later = 0.5
+    for frame in core.tick(later):
+        if frame.arbitration_id == 1:                      # the knee does not answer any more
+            for reply in loop.emulator.handle(frame, later):
+                core.on_frame(reply, later)
+    assert not core.complete_update(later) and core.pending_update()
+    assert core.joint_state(later).names == ['hip_joint']

@@ -52,6 +52,7 @@ class LoopFigures:
     nominal_rate_hz: float | None = None
     rig_kept_pace: bool = True
     notes: list[str] = field(default_factory=list)
+    phases: list[str] = field(default_factory=list)       # the controller's phases, in order
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -111,6 +112,7 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigure
         elif td is not None and first_command is None and t_log >= td - 1e-9 and \
                 any(abs(v) > 0.0 for v in msg.data):
             first_command = t_log
+    figures.phases = [phase for _, phase in phases]
     for t, phase in phases:
         if phase == 'FALLING' and falling_at is None:
             falling_at = t

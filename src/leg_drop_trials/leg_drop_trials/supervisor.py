@@ -68,6 +68,11 @@ class LockstepLost(TrialFailed):
     """The machine stalled a node: the trial ran partly on the wall clock (retried once)."""
 
 
+class LockstepResultInvalid(LockstepLost):
+    """The bag of a lockstep trial shows what lockstep rules out: a buffer strategy that never engaged
+    after the touchdown, commands applied steps late, force samples the controller rejected (retried once, like a lost lockstep; a second time the run fails naming it)."""
+
+
 class StrangerOnDomain(TrialFailed):
     """A contract topic had a publisher the node table does not name: the data may be mixed."""
 
@@ -258,7 +263,27 @@ class TrialSupervisor:
                                            + _tail(recorder.output())))
         if self.bridge_part is not None:
             self._merge_bridge_part()
+        self._check_lockstep_result()
         return self.bag
+
+    def _check_lockstep_result(self) -> None:
+        """A lockstep trial is deterministic: what the bag shows must be the loop's answer to every step.
+        (Seen under a CPU load: sigmoid and min_peak_force trials whose controller never left IDLE gave
+        the unbuffered peak, 1472.0 N, and were reported valid.)"""
+        if self.spec.timing != 'lockstep':
+            return
+        from .loop_timing import loop_figures
+        figures = loop_figures(self.bag)
+        problems = []
+        if self.spec.strategy != 'none' and figures.touchdown_time is not None and figures.engage_ms is None:
+            problems.append('the buffer never engaged after the touchdown (controller phases '
+                            f'{" -> ".join(figures.phases) or "none recorded"})')
+        if figures.engage_steps:
+            problems.append(f'the first buffer command came {figures.engage_steps} steps after the touchdown')
+        if figures.rejected_force:
+            problems.append(f'the controller rejected {figures.rejected_force} force samples of the drop')
+        if problems:
+            raise self._failed(LockstepResultInvalid('lockstep trial not valid: ' + '; '.join(problems)))
 
     def _merge_bridge_part(self) -> None:
         bridge = self.processes.get('leg_sim_bridge')
