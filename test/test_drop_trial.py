@@ -498,3 +498,23 @@ def test_a_lockstep_trial_whose_buffer_never_engaged_is_rerun_then_fails_naming_
     assert 'running it again' in output, output[-3000:]
     run_dir, = (tmp_path / 'out').glob('*_drop_trial')
     assert len(list((run_dir / 'invalid').iterdir())) == 2          # both attempts kept, neither reported
+
+
+def test_on_a_pad_the_controller_is_not_told_the_guidance_leads_the_cubic_through_the_nodes(tmp_path, run_env):
+    """The robust-buffer issue's node-set test: the sim pad 3 x stiffer than buffer_controller.yaml's
+    assumption, the node processes in lockstep. stopping_guidance plans from the measured state, not the
+    pad: 821.6 N against the cubic's 1190.6 N (0.690 x; the same as in-process since the bridge takes the
+    release as a step of its own -- before, 900.9 N through the nodes), and its foot never leaves the
+    ground after the touchdown (the cubic's does, 5 ms)."""
+    domain, env = run_env
+    params = tmp_path / 'stiff_pad.yaml'
+    params.write_text(yaml.safe_dump({'leg_sim_bridge': {'ros__parameters': {'contact': {'stiffness': 3.0e5}}}}))
+    result = subprocess.run(['drop_trial', '--mode', 'nodes', '--strategies', 'velocity_planning,stopping_guidance',
+                             '--jobs', '2', '--domain-base', str(domain), '--output', str(tmp_path / 'out'),
+                             '--params-file', str(params)], env=env, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    run_dir, = (tmp_path / 'out').glob('*_drop_trial')
+    trials = {t['strategy']: t for t in json.loads((run_dir / 'summary.json').read_text())['trials']}
+    cubic, guidance = trials['velocity_planning'], trials['stopping_guidance']
+    assert guidance['peak_force'] <= 0.75 * cubic['peak_force'], (guidance['peak_force'], cubic['peak_force'])
+    assert guidance['airborne_time'] == 0.0, guidance['airborne_time']

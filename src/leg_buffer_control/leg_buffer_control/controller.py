@@ -99,7 +99,8 @@ def make_strategy(leg: LegConfig, config: Config, kinematics: LegKinematics) -> 
     if name == 'stopping_guidance':
         return StoppingGuidanceStrategy(kinematics, leg, config.stopping_guidance,
                                         config.actuator.peak_torque, config.actuator.velocity_kd,
-                                        config.joint_limit_margin, config.command_lead_time)
+                                        config.joint_limit_margin, config.command_lead_time,
+                                        config.actuator.velocity_kp)
     if name == 'vmc':
         vmc = config.vmc
         supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if vmc.gravity_compensation else 0.0

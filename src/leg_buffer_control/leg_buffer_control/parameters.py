@@ -20,9 +20,10 @@ START_PHASES = ('IDLE', 'ARMED')
 CONFIRMATIONS = ('none', 'imu', 'imu_or_joints')
 STANCE_CONTROLS = ('joint_rates', 'task_impedance')
 # The actuator figures the stopping guidance plans against (config/actuator.yaml, shared with the sim
-# and the CAN driver): its peak torque and the MIT velocity-mode gain.
+# and the CAN driver): its peak torque and the MIT velocity-mode gains (kd on the rate, kp on the drive's
+# integrated reference).
 _ACTUATOR = tuple(spec for spec in ACTUATOR_PARAMS
-                  if spec.name in ('actuator.peak_torque', 'actuator.velocity_kd'))
+                  if spec.name in ('actuator.peak_torque', 'actuator.velocity_kd', 'actuator.velocity_kp'))
 
 CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('strategy', 'string', 'buffer strategy after touchdown', choices=STRATEGIES),

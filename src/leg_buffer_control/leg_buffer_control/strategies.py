@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from leg_common.actuator import VelocityReference
 from leg_common.leg_model import LegModel, UnreachableError
 
 from .guidance import (GuidanceStroke, com_share, com_velocity, guidance_stroke, hold_torques,
@@ -303,11 +304,19 @@ class StoppingGuidanceStrategy(Strategy):
     END_TRAVEL = 0.002        # [m] CoM travel left at which the stop is complete
 
     def __init__(self, model: LegModel, leg, settings, peak_torque, velocity_gain: float,
-                 margin: float, command_lead_time: float):
+                 margin: float, command_lead_time: float, position_gain=(0.0, 0.0)):
         self.model, self.leg, self.settings = model, leg, settings
         self.mode = EFFORT if settings.stance_control == 'task_impedance' else VELOCITY
         self.peak_torque = np.asarray(peak_torque, float)
         self.velocity_gain = np.asarray(velocity_gain, float)     # per joint [hip, knee]
+        # The drive's velocity mode also holds the integral of what it is sent (kp on p_ref - q,
+        # leg_common.actuator): modelled here with the drive's own VelocityReference, one per joint.
+        self.position_gain = np.broadcast_to(np.asarray(position_gain, float), self.velocity_gain.shape).copy()
+        self._references = [VelocityReference(float(peak) / kp) if kp > 0.0 else None
+                            for peak, kp in zip(np.broadcast_to(self.peak_torque, self.position_gain.shape),
+                                                self.position_gain)]
+        self._sent: np.ndarray | None = None
+        self._sent_at: float | None = None
         self.margin = float(margin)
         self.command_lead_time = float(command_lead_time)
         self.supported_weight = (leg.hip_mass + leg.thigh_mass) * leg.gravity
@@ -357,6 +366,31 @@ class StoppingGuidanceStrategy(Strategy):
                                       self.peak_torque * s.torque_fraction, s.stroke_fraction)
         self._stopped_pose: np.ndarray | None = None
         self.last_force_demand = self.leg.weight
+        for reference, q in zip(self._references, position):   # the drive's reference: at the pose now
+            if reference is not None:
+                reference.reset(float(q))
+        self._sent, self._sent_at = None, None
+
+    def _through_drive(self, t: float, q: np.ndarray, rates: np.ndarray) -> np.ndarray:
+        """The velocity to send so that the drive's law τ = kp (p_ref − q) + kd (q̇_des − q̇) gives what
+        ``rates`` asks of a pure damping loop, kd (rates − q̇): its reference has integrated everything
+        sent since the touchdown, kp (p_ref − q) of torque the plan did not ask for, which is taken out
+        of the rate (− kp/kd (p_ref − q)). Without it the feed-forward rate τ_ff/kd wound into p_ref and
+        the stop came out stiffer than planned (default rig: 519 N, 1.03 × the cubic, against 364 N
+        with a damping-only drive)."""
+        if self._sent is None:
+            dt = 0.0
+            self._sent = np.zeros_like(rates)
+        else:
+            dt = max(0.0, t - self._sent_at)
+        command = np.array(rates, float)
+        for i, reference in enumerate(self._references):
+            if reference is None or self.velocity_gain[i] <= 0.0:
+                continue
+            drive_reference = reference.advance(float(self._sent[i]), dt, float(q[i]))
+            command[i] -= self.position_gain[i] / self.velocity_gain[i] * (drive_reference - q[i])
+        self._sent, self._sent_at = command, t
+        return command
 
     def observe_imu(self, t, vertical_specific_force):
         if self._last_imu is not None and t > self._last_imu:
@@ -382,7 +416,7 @@ class StoppingGuidanceStrategy(Strategy):
         if self._stopped_pose is None and (v_cm >= -self.STOPPED_SPEED or remaining <= self.END_TRAVEL):
             self._stopped_pose = q.copy()
         if self._stopped_pose is not None:
-            return self._hold_step(q, qd)
+            return self._hold_step(t, q, qd)
         M, g = model.total_mass, leg.gravity
         demand = stopping_force(M, g, v_cm, remaining)
         self.last_force_demand = demand
@@ -401,9 +435,10 @@ class StoppingGuidanceStrategy(Strategy):
             # the torque the stance may use; the spin-up beyond it is clipped by the firmware.
             feed_forward = limit_torques(hold_torques(model, q, demand), self.peak_torque * s.torque_fraction)
             rates = rates + feed_forward / self.velocity_gain
+        rates = self._through_drive(t, q, rates)
         return StrategyStep((float(rates[0]), float(rates[1])), hip_rate, False)
 
-    def _hold_step(self, q, qd):
+    def _hold_step(self, t, q, qd):
         """Stand in the stopped pose: the supported weight fed forward, a position term against creep."""
         torques = hold_torques(self.model, q, self.supported_weight)
         error = self._stopped_pose - q
@@ -414,4 +449,5 @@ class StoppingGuidanceStrategy(Strategy):
         rates = self.settings.hold_stiffness * error
         if np.all(self.velocity_gain > 0.0):
             rates = rates + torques / self.velocity_gain
+        rates = self._through_drive(t, q, rates)
         return StrategyStep((float(rates[0]), float(rates[1])), 0.0, False)

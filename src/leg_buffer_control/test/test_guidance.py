@@ -199,3 +199,35 @@ def test_in_the_controller_the_fall_retracts_only_with_stopping_guidance_and_the
     c = make(strategy='min_peak_force')
     commands, _ = drop(c, after=10)
     assert all(np.all(cmd.values == 0.0) for cmd in commands if cmd.phase == Phase.FALLING)
+
+
+def test_through_a_drive_with_a_position_term_the_stance_gets_the_torque_it_asks_for():
+    """The drive integrates every velocity it is sent (kp on p_ref − q, leg_common.actuator): a rate that
+    carries a feed-forward torque (τ_ff / kd) winds into p_ref. Modelled with the drive's own law on a
+    joint held in place, the torque the drive makes must stay what a damping-only loop would make of
+    the same plan (kd × the uncompensated rate), step after step; without the compensation it grew by
+    kp ∫ τ_ff/kd dt (the test fails so with the compensation taken out)."""
+    from leg_common.actuator import VelocityReference
+
+    kp, kd = 1000.0, 40.0
+    damping_only = StoppingGuidanceStrategy(MODEL, Leg, Settings(), (120.0, 120.0), (kd, kd), 0.02, 0.001)
+    with_kp = StoppingGuidanceStrategy(MODEL, Leg, Settings(), (120.0, 120.0), (kd, kd), 0.02, 0.001, (kp, kp))
+    drives = [VelocityReference(120.0 / kp), VelocityReference(120.0 / kp)]
+    for s in (damping_only, with_kp):
+        s.start(0.0, Q0, -1.4)
+    for drive, q in zip(drives, Q0):
+        drive.reset(float(q))
+    held = np.zeros(2)                                    # the joints do not move (the worst case)
+    previous = None
+    for k in range(1, 21):
+        t = 0.001 * k
+        wanted = np.array(damping_only.step(t, Q0, held).values)
+        sent = np.array(with_kp.step(t, Q0, held).values)
+        if previous is not None:                         # the drive moved its reference by what it got
+            for i, drive in enumerate(drives):
+                drive.advance(float(previous[i]), 0.001, float(Q0[i]))
+        reference = np.array([d.position for d in drives])
+        torque = kp * (reference - Q0) + kd * (sent - held)
+        assert np.allclose(torque, kd * wanted, atol=1e-6), (k, torque, kd * wanted)
+        previous = sent
+    assert not np.allclose(sent, wanted)                 # it did take something out
