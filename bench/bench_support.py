@@ -64,7 +64,8 @@ def load_average() -> str:
     return ' / '.join(f'{value:.2f}' for value in os.getloadavg())
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
+    """In a child: the kernel kills it when its parent dies (a pool worker, a busy loop)."""
     import ctypes
     import signal
     ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))      # 1 = PR_SET_PDEATHSIG
@@ -78,7 +79,7 @@ def busy_load():
         for cpu in sorted(os.sched_getaffinity(0)):
             code = f'import os\nos.sched_setaffinity(0, {{{cpu}}})\nwhile True:\n    pass\n'
             # PR_SET_PDEATHSIG: a busy loop dies with the benchmark, also when that is killed outright.
-            processes.append(subprocess.Popen([sys.executable, '-c', code], preexec_fn=_die_with_parent))
+            processes.append(subprocess.Popen([sys.executable, '-c', code], preexec_fn=die_with_parent))
         yield processes
     finally:
         for process in processes:

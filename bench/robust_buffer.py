@@ -28,7 +28,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_support import write_results  # noqa: E402
+from bench_support import die_with_parent, write_results  # noqa: E402
 
 STRATEGIES = ('velocity_planning', 'min_peak_force', 'stopping_guidance')
 NOISE_10X = 0.03          # [V] 10 x the default load-cell noise (0.003 V, ~0.2 N)
@@ -86,7 +86,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         tasks = [(s, strategy, spec.duration, folder, 'set', {}) for s in scenarios for strategy in STRATEGIES]
         tasks += [(s, PLANNER, spec.duration, folder, 'noise10x', noise) for s in scenarios]
-        with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context('spawn')) as pool:
+        # Workers die with the benchmark (PR_SET_PDEATHSIG), also when it is killed outright.
+        with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context('spawn'),
+                                 initializer=die_with_parent) as pool:
             results = []
             for i, row in enumerate(pool.map(trial, tasks, chunksize=2)):
                 results.append(row)

@@ -49,16 +49,26 @@ class RosProbe:
             self.spin()
 
     # -- services -------------------------------------------------------------------------------
-    def call(self, service: str, timeout: float = 20.0):
-        """Call a std_srvs/Trigger service; the response."""
+    def call(self, service: str, timeout: float = 20.0, retry_after: float | None = None):
+        """Call a std_srvs/Trigger service; the response. ``retry_after``: for an idempotent service, send
+        the request again when no answer came within that many seconds -- wait_for_service only says the
+        request can reach the server, and a response sent before the server matched this client's
+        response reader is lost (seen once in a full run: the CAN driver logged the enable, the call
+        never answered)."""
         from std_srvs.srv import Trigger
         client = self._clients.get(service)
         if client is None:
             client = self._clients[service] = self.node.create_client(Trigger, service)
         assert client.wait_for_service(timeout_sec=timeout), f'{service} not available'
-        future = client.call_async(Trigger.Request())
-        assert self.spin_until(future.done, timeout), f'{service} did not answer'
-        return future.result()
+        deadline = time.monotonic() + timeout
+        futures = [client.call_async(Trigger.Request())]
+        while True:
+            wait = deadline - time.monotonic() if retry_after is None else \
+                min(retry_after, deadline - time.monotonic())
+            if self.spin_until(lambda: any(f.done() for f in futures), max(wait, 0.0)):
+                return next(f for f in futures if f.done()).result()
+            assert time.monotonic() < deadline, f'{service} did not answer'
+            futures.append(client.call_async(Trigger.Request()))
 
     def close(self) -> None:
         self.executor.shutdown()

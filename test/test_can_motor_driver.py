@@ -168,7 +168,9 @@ class Probe:
         self.diagnostics = ros_probe.collect_diagnostics()
         self.velocity = ros_probe.publisher('/leg_velocity_controller/commands', Float64MultiArray)
         self.effort = ros_probe.publisher('/leg_effort_controller/commands', Float64MultiArray)
-        self.spin, self.call, self.statuses = ros_probe.spin, ros_probe.call, ros_probe.statuses
+        self.spin, self.statuses = ros_probe.spin, ros_probe.statuses
+        # The driver's services (enable, disable, clear_faults) are idempotent: a lost response is asked again.
+        self.call = lambda service, timeout=20.0: ros_probe.call(service, timeout, retry_after=5.0)
         self._message = Float64MultiArray
 
     def stream(self, values, duration: float, topic: str = 'velocity', period: float = 0.002) -> int:

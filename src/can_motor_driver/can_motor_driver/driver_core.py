@@ -421,13 +421,14 @@ class DriverCore:
         return not motor.freshness.is_stale(now) and motor.position is not None and motor.healthy
 
     def complete_update(self, now: float) -> bool:
-        """Every healthy motor that has replied before has new state since the last publish (publish right
-        away). Not only the fresh ones: after the driver stalled past ``reply_timeout`` (a loaded machine)
+        """Every healthy motor has new state since the last publish (publish right away). Not only the
+        fresh ones: after the driver stalled past ``reply_timeout`` (a loaded machine)
         every motor looks stale until its queued reply is read, so counting the fresh ones published the
-        first motor's reply alone, a joint_states without the other joint, just before the complete one.
-        A motor that really went silent leaves the publish to the period (``pending_update``), which
-        reports the fresh joints only."""
-        expected = [m for m in self.motors if m.healthy and m.position is not None]
+        first motor's reply alone, a joint_states without the other joint, just before the complete one
+        (also at start-up, before the second motor's first reply: leg_buffer_stack's controller rejected
+        it and went to FAULT). A motor that really went silent leaves the publish to the period
+        (``pending_update``), which reports the fresh joints only."""
+        expected = [m for m in self.motors if m.healthy]
         return bool(expected) and all(m.updated for m in expected)
 
     def pending_update(self) -> bool:
