@@ -11,6 +11,7 @@ Every node of the graph is asked for its parameters once when it appears (``node
 from __future__ import annotations
 
 import importlib
+import itertools
 import json
 import os
 import time
@@ -50,6 +51,9 @@ def message_class(type_name: str):
     package, kind, name = type_name.split('/')
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
+
+DRAIN_BATCH = 256          # messages of each topic one executor turn takes at most
+SHUTDOWN_DRAIN_S = 2.0     # [s] longest the stop drains what arrived before the signal
 
 class TrialRecorder(Node):
     def __init__(self):
@@ -302,21 +306,35 @@ class TrialRecorder(Node):
             'rate': self._rate.rate(time.monotonic()), 'subscribed': len(subscribed),
             'waiting_for': ' '.join(missing), 'errors': self._errors})]
 
-    def _drain(self) -> int:
-        """Take what DDS still holds for us (messages that arrived before the signal)."""
+    def _drain(self, per_topic: int = DRAIN_BATCH) -> int:
+        """Take what DDS holds for us, at most ``per_topic`` messages of each topic. Bounded: with
+        streams published as fast as they are taken (a free-running bridge, a loaded machine) an
+        unbounded take never ended, the executor never came back to its stop guard, and a SIGINT went
+        unanswered until the recorder was killed, its bag without metadata (seen once in a full run)."""
         drained = 0
         for topic, subscription in self._recorded_subs.items():
             if subscription is None:
                 continue
-            for data, info in take_pending(subscription, raw=True):
+            for data, info in itertools.islice(take_pending(subscription, raw=True), per_topic):
                 subscription.callback(data, info)
                 drained += 1
+        return drained
+
+    def _drain_at_stop(self) -> int:
+        """What arrived before the signal: batches until one comes back empty or SHUTDOWN_DRAIN_S passed."""
+        deadline = time.monotonic() + SHUTDOWN_DRAIN_S
+        drained = 0
+        while time.monotonic() < deadline:
+            taken = self._drain()
+            drained += taken
+            if not taken:
+                break
         return drained
 
     def on_shutdown(self) -> None:
         if self._closed:
             return
-        drained = self._drain()
+        drained = self._drain_at_stop()
         self._write_mapped(force=True)
         if self.bag.closed:          # stopped early (disk full): nothing more can go in
             self._closed = True
