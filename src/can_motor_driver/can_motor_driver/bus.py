@@ -3,6 +3,12 @@
 No rclpy. The reader thread hands every received frame (with its receive time) to ``on_frame``; the
 driver node queues them for its executor thread. A failing bus (send errors, bus-off, a dead socket) is
 closed and reopened after ``reopen_period``, the wait doubling up to ``reopen_max_period`` while it fails.
+
+``polled=True`` (leg_buffer_stack's one-thread loop, on an interface with a socket: ``POLLABLE``): no
+reader thread; the caller waits on ``fileno()`` (select) and calls ``poll()`` to hand the frames that
+arrived to ``on_frame`` in its own thread, and ``service()`` now and then for the reopening. A second
+Python thread reading the bus cost the loop the GIL on every frame: with it the composed process
+answered fewer than half of 1 kHz ADC frames in time (bench/robot_path.py, docs/architecture.md).
 """
 from __future__ import annotations
 
@@ -62,6 +68,7 @@ def isolation_problem(config: BusConfig) -> str | None:
 
 
 RECEIVE_BUFFER = 8 * 1024 * 1024
+POLLABLE = ('socketcan', 'udp_multicast')     # python-can interfaces whose bus has a selectable fileno()
 
 
 def enlarge_receive_buffer(bus: can.BusABC) -> None:
@@ -116,8 +123,11 @@ class BusConnection:
     """One bus with a reader thread and automatic reopening. ``send`` is called from one thread."""
 
     def __init__(self, config: BusConfig, on_frame: Callable[[Frame, float], None],
-                 on_event: Callable[[str], None] | None = None):
+                 on_event: Callable[[str], None] | None = None, polled: bool = False):
         self.config = config
+        # Polled only where select() can wait on the bus; elsewhere (virtual) the reader thread stays.
+        self.polled = polled and config.interface in POLLABLE
+        self._next_reopen = 0.0
         self._on_frame = on_frame
         self._on_event = on_event or (lambda text: None)
         self._bus: can.BusABC | None = None
@@ -141,8 +151,65 @@ class BusConnection:
         return self._bus is not None and not self._broken.is_set()
 
     def start(self) -> None:
-        self._try_open()
-        self._thread.start()
+        if not self._try_open():
+            self._next_reopen = time.monotonic() + self._reopen_wait
+        if not self.polled:
+            self._thread.start()
+
+    def fileno(self) -> int:
+        """The open bus's file descriptor (polled mode), -1 while it is closed or broken."""
+        bus = self._bus
+        if bus is None or self._broken.is_set():
+            return -1
+        try:
+            return bus.fileno()
+        except (NotImplementedError, OSError, ValueError):
+            return -1
+
+    def poll(self) -> int:
+        """Polled mode: hand every frame already received to ``on_frame`` (never blocks); their count."""
+        bus = self._bus
+        count = 0
+        while bus is not None and not self._broken.is_set():
+            try:
+                message = bus.recv(timeout=0.0)
+            except (can.CanError, OSError, ValueError) as error:
+                self.receive_errors += 1
+                self.request_reopen(f'receive failed: {error}')
+                break
+            if message is None:
+                break
+            count += 1
+            self._deliver(message)
+        return count
+
+    def service(self, now: float) -> None:
+        """Polled mode, now and then: close a broken bus and reopen it when its wait has passed."""
+        if not self.polled or (self._bus is not None and not self._broken.is_set()):
+            return
+        if self._bus is not None:
+            self._on_event(f'closing the bus: {self.last_error}')
+            self._close()
+            self._next_reopen = now + self._reopen_wait
+            return
+        if now < self._next_reopen:
+            return
+        if self._try_open():
+            self._reopened()
+        else:
+            self._reopen_wait = min(2.0 * self._reopen_wait, self.config.reopen_max_period)
+            self._next_reopen = now + self._reopen_wait
+
+    def _reopened(self) -> None:
+        self.reopens += 1
+        self.last_problem = time.monotonic()
+        self._reopen_wait = self.config.reopen_period
+        self._on_event(f'bus {self.config.interface} {self.config.channel} reopened')
+
+    def _deliver(self, message: can.Message) -> None:
+        self.received += 1
+        stamp = message.timestamp if message.timestamp else time.time()
+        self._on_frame(to_frame(message), stamp)
 
     def _try_open(self) -> bool:
         try:
@@ -204,10 +271,7 @@ class BusConnection:
                 if self._stop.wait(self._reopen_wait):
                     break
                 if self._try_open():
-                    self.reopens += 1
-                    self.last_problem = time.monotonic()
-                    self._reopen_wait = self.config.reopen_period
-                    self._on_event(f'bus {self.config.interface} {self.config.channel} reopened')
+                    self._reopened()
                 else:
                     self._reopen_wait = min(2.0 * self._reopen_wait, self.config.reopen_max_period)
                 continue
@@ -221,9 +285,7 @@ class BusConnection:
                 continue
             if message is None:
                 continue
-            self.received += 1
-            stamp = message.timestamp if message.timestamp else time.time()
-            self._on_frame(to_frame(message), stamp)
+            self._deliver(message)
 
     def stop(self) -> None:
         self._stop.set()

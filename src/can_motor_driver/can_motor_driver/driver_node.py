@@ -4,11 +4,16 @@ Thin: parameters (``parameters.py``), topics, services, timers; the logic is ``d
 the bus is ``bus.BusConnection``. Replies are handled in the bus reader thread as they arrive (core under
 a lock, /joint_states published from there): waking the executor for each of ~4000 frames/s would cost
 more than the commands themselves. Commands, timers and services run in the SingleThreadedExecutor.
+
+Composed in leg_buffer_stack (``command_subscriptions=False, polled_bus=True``) there is no reader
+thread on a bus with a socket: the stack's loop waits on ``bus.fileno()`` and calls ``poll_bus()``, and
+every /joint_states also goes to ``joint_state_sink`` (the controller, in-process) before it is published.
 """
 from __future__ import annotations
 
 import collections
 import os
+import select
 import sys
 import threading
 import time
@@ -19,7 +24,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from leg_common.cdr_template import STAMP_FIELDS, CdrTemplate
 from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.fast_clock import FastClock
 from leg_common.health import ERROR, OK, WARN, StatusReport
 from leg_common.interfaces import EFFORT_COMMANDS, JOINT_STATES, VELOCITY_COMMANDS
 from leg_common.joint_command import EFFORT, VELOCITY, CommandRejected
@@ -48,9 +55,10 @@ def set_realtime_priority(priority: int) -> str | None:
 
 
 class CanMotorDriver(Node):
-    def __init__(self, command_subscriptions: bool = True):
+    def __init__(self, command_subscriptions: bool = True, polled_bus: bool = False):
         """``command_subscriptions=False``: commands come from ``apply_command`` calls in the same
-        process (leg_buffer_stack), not from the command topics."""
+        process (leg_buffer_stack), not from the command topics. ``polled_bus``: the caller reads the
+        bus (``poll_bus``) in its own thread where the interface allows it (``bus.polled`` says)."""
         super().__init__(NODE_NAME)
         # Two busy threads (executor, bus reader): hand the GIL over after 0.5 ms, not the default 5 ms,
         # so a command never waits for a whole switch interval.
@@ -72,13 +80,17 @@ class CanMotorDriver(Node):
         self.bus_offs = 0
         self._last_bus_off: float | None = None
         self._faulted: dict[str, str] = {}
+        # Called with each JointState before it is published (leg_buffer_stack: the controller in-process).
+        self.joint_state_sink = None
+        self._fast_clock = FastClock(self.get_clock())
+        self._joint_state_templates: dict[tuple, CdrTemplate] = {}
         problem = isolation_problem(self.bus_config)
         if problem:
             self.get_logger().warning(problem)
 
         qos = stream_qos(p['sensor_data_qos'])
         self._joint_states = self.create_publisher(JointState, JOINT_STATES.node_name(NODE_NAME), qos)
-        self.bus = BusConnection(self.bus_config, self._on_bus_frame, self._on_bus_event)
+        self.bus = BusConnection(self.bus_config, self._on_bus_frame, self._on_bus_event, polled=polled_bus)
         if command_subscriptions:
             self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
                                      lambda msg, info: self._on_command(VELOCITY, msg, info), qos)
@@ -124,6 +136,27 @@ class CanMotorDriver(Node):
 
     def _on_bus_event(self, text: str) -> None:   # reader thread
         self._bus_events.append(text)
+
+    def poll_bus(self) -> None:
+        """Polled bus: the frames that arrived, handled now in the caller's thread."""
+        self.bus.poll()
+
+    def _wait_for_replies(self, seconds: float) -> None:
+        """Let ``seconds`` pass while replies are handled (by the reader thread, or here when polled)."""
+        if not self.bus.polled:
+            time.sleep(seconds)
+            return
+        end = time.monotonic() + seconds
+        while True:
+            self.bus.poll()
+            left = end - time.monotonic()
+            if left <= 0.0:
+                return
+            fd = self.bus.fileno()
+            if fd < 0:
+                time.sleep(left)
+                return
+            select.select([fd], [], [], left)
 
     def _send(self, frames: list[Frame]) -> None:
         for frame in frames:
@@ -179,20 +212,38 @@ class CanMotorDriver(Node):
         self._last_publish = now
         if sample is None or not self.context.ok():
             return
-        msg = JointState()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.name = sample.names
-        msg.position = sample.position
-        msg.velocity = sample.velocity
-        msg.effort = sample.effort
+        sec, nanosec = divmod(self._fast_clock.now_ns(), 1_000_000_000)
+        if self.joint_state_sink is not None:
+            msg = JointState()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.name = sample.names
+            msg.position = sample.position
+            msg.velocity = sample.velocity
+            msg.effort = sample.effort
+            self.joint_state_sink(msg)
         try:
-            self._joint_states.publish(msg)
+            self._joint_states.publish(self._joint_state_cdr(sample).fill(
+                sec, nanosec, *sample.position, *sample.velocity, *sample.effort))
         except RuntimeError:
             # SIGINT/SIGTERM shut the context down while the bus reader thread was publishing (rclpy's
             # RCLError "publisher's context is invalid"): nothing to publish to any more, and the reader
             # thread must live on until on_shutdown() has sent the exit-motor-mode frames.
             if self.context.ok():
                 raise
+
+    def _joint_state_cdr(self, sample) -> CdrTemplate:
+        """The pre-serialised JointState for these joints (rclpy's conversion of a JointState cost
+        more than the reply it reports; one template per set of joints, as a silent motor is left out)."""
+        key = (tuple(sample.names), len(sample.position), len(sample.velocity), len(sample.effort))
+        template = self._joint_state_templates.get(key)
+        if template is None:
+            n = len(sample.position)
+            fields = STAMP_FIELDS + tuple((f'{array}[{i}]', 'float64') for array, size in (
+                ('position', n), ('velocity', key[2]), ('effort', key[3])) for i in range(size))
+            template = self._joint_state_templates[key] = CdrTemplate(JointState(
+                name=list(sample.names), position=[0.0] * n, velocity=[0.0] * key[2], effort=[0.0] * key[3]),
+                fields)
+        return template
 
     # ---- services -------------------------------------------------------------------------------
     def _enable_verified(self) -> tuple[bool, str]:
@@ -206,7 +257,7 @@ class CanMotorDriver(Node):
         self._send(frames)
         deadline = started + self.safety.enable_timeout
         while True:
-            time.sleep(min(self.safety.tick_period, max(deadline - time.monotonic(), 0.0)))
+            self._wait_for_replies(min(self.safety.tick_period, max(deadline - time.monotonic(), 0.0)))
             with self._lock:
                 now = time.monotonic()
                 frames = self.core.tick(now)

@@ -33,6 +33,8 @@ class LinearCalibration:
 
     def force(self, volts):
         """Voltage [V] -> axial force [N]."""
+        if type(volts) is float:        # one sample (the drivers' 1 kHz path): no numpy dispatch
+            return self.gain * volts + self.offset
         return self.gain * np.asarray(volts, dtype=float) + self.offset if np.ndim(volts) \
             else self.gain * float(volts) + self.offset
 

@@ -20,7 +20,9 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
+from leg_common.cdr_template import STAMP_FIELDS, CdrTemplate
 from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.fast_clock import FastClock
 from leg_common.health import ERROR, OK, WARN, Freshness, RateMeter, StatusReport
 from leg_common.interfaces import FOOT_FORCE, VOLTAGE
 from leg_common.node_main import make_main
@@ -48,8 +50,12 @@ def stamp_from_ns(nanoseconds: int) -> Time:
 
 
 class ForceSensorDriver(Node):
-    def __init__(self, **node_options):
+    def __init__(self, polled_can: bool = False, **node_options):
+        """``polled_can``: with ``source: can`` on an interface with a socket, no reader thread: the
+        caller waits on ``can_fileno()`` and calls ``poll_can()`` (leg_buffer_stack); otherwise the reader
+        thread wakes the executor through ``can_guard``."""
         super().__init__(NODE_NAME, **node_options)
+        self._polled_can = polled_can
         self.params = p = declare_parameters(self, DRIVER_PARAMS, CONFIG_FILES,
                                              on_change=self._on_parameters_set)
         self.core = make_sensor_core(p)
@@ -60,6 +66,10 @@ class ForceSensorDriver(Node):
         frame_format = make_frame_format(p)   # checked even for the topic source: a bad config is bad
         self._message = WrenchStamped()
         self._message.header.frame_id = p['frame_id']
+        # Published as pre-serialised CDR, byte for byte rclpy's (rclpy's conversion was the largest
+        # cost per sample in leg_buffer_stack's profile); the message object is for force_sink.
+        self._force_cdr = CdrTemplate(WrenchStamped(header=self._message.header),
+                                      STAMP_FIELDS + (('wrench.force.z', 'float64'),))
         self._unstamped = 0      # samples with a zero stamp (the controller then uses its own clock)
         self._time_base_event: float | None = None    # monotonic time of the last resync / future stamp
         # Called with each /foot_force before it is published (leg_buffer_stack: the controller in-process).
@@ -97,7 +107,7 @@ class ForceSensorDriver(Node):
     def _open_can(self, p: dict, frame_format: AdcFrameFormat):
         import can
 
-        from .can_source import CanVoltageSource
+        from .can_source import POLLABLE, CanVoltageSource
         kwargs = {'interface': p['can.interface'], 'channel': p['can.channel']}
         if p['can.interface'] == 'udp_multicast':
             # Classic CAN frames, the group's own port: python-can's default (43113) is the motors' bus.
@@ -110,18 +120,35 @@ class ForceSensorDriver(Node):
             raise ParameterValidationError(
                 f"parameter 'can.interface' = {p['can.interface']!r} / 'can.channel' = "
                 f"{p['can.channel']!r}: cannot open the bus: {error}") from None
+        clock = self._fast_clock = FastClock(self.get_clock())
+        if self._polled_can and p['can.interface'] in POLLABLE:
+            return CanVoltageSource(bus, frame_format, None, clock.now_ns, polled=True)
         self.can_guard = guard = self.create_guard_condition(self._drain_can)
-        clock = self.get_clock()
-        return CanVoltageSource(bus, frame_format, guard.trigger, lambda: clock.now().nanoseconds)
+        return CanVoltageSource(bus, frame_format, guard.trigger, clock.now_ns)
+
+    @property
+    def can_polled(self) -> bool:
+        """True when the caller reads the CAN source (``can_fileno``, ``poll_can``)."""
+        return self._can_source is not None and self._can_source.polled
+
+    def can_fileno(self) -> int:
+        return self._can_source.fileno()
+
+    def poll_can(self) -> None:
+        """Polled CAN source: the ADC frames that arrived, each handled to its /foot_force now."""
+        self._handle_can(self._can_source.poll())
 
     # --- samples ---
     def _on_voltage_message(self, message: Vector3Stamped) -> None:
         self.process_sample(message.vector.z, message.header.stamp)
 
     def _drain_can(self) -> None:
-        for volts, received_ns in self._can_source.drain():
+        self._handle_can(self._can_source.drain())
+
+    def _handle_can(self, samples) -> None:
+        for volts, received_ns in samples:
             # Stamped with this node's clock: the same clock tells a stamp from the future.
-            self.process_sample(volts, stamp_from_ns(received_ns), self.get_clock().now().nanoseconds * 1e-9)
+            self.process_sample(volts, stamp_from_ns(received_ns), self._fast_clock.now_s())
 
     def process_sample(self, volts: float, stamp: Time, clock_now: float | None = None) -> None:
         """One sample measured at ``stamp`` (its source's time) -> one /foot_force with that stamp.
@@ -151,7 +178,7 @@ class ForceSensorDriver(Node):
         message.wrench.force.z = reading.force
         if self.force_sink is not None:
             self.force_sink(message)
-        self._publisher.publish(message)
+        self._publisher.publish(self._force_cdr.fill(stamp.sec, stamp.nanosec, reading.force))
         self._calibrated.check(reading.force)
         if self._tare_future is not None and self.core.tare_result is not None:
             self._tare_future.set_result(self.core.tare_result)

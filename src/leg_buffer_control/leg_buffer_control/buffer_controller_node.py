@@ -18,7 +18,9 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from leg_common.cdr_template import STAMP_FIELDS, CdrTemplate
 from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.fast_clock import FastClock
 from leg_common.health import ERROR, OK, WARN, RateMeter, StatusReport
 from leg_common.interfaces import (EFFORT_COMMANDS, FOOT_FORCE, IMU, JOINT_STATES, PHASE, PLAN,
                                    VELOCITY_COMMANDS)
@@ -40,14 +42,16 @@ def stamp_seconds(stamp) -> float:
 class BufferControllerNode(Node):
     NODE_NAME = NODE_NAME        # the name in a start-up refusal, not the class's
 
-    def __init__(self, force_subscription: bool = True):
+    def __init__(self, force_subscription: bool = True, joint_state_subscription: bool = True):
         """``force_subscription=False``: the force samples come from ``on_force_message`` calls in the
-        same process (leg_buffer_stack), not from /foot_force."""
+        same process (leg_buffer_stack), not from /foot_force; ``joint_state_subscription=False``: the
+        joint states likewise from ``on_joint_state_message`` (the stack's CAN motor driver)."""
         super().__init__(NODE_NAME)
         self.params = p = declare_parameters(self, BUFFER_CONTROLLER_PARAMS, CONFIG_FILES,
                                              on_change=self._on_parameters_set)
         self.leg = leg_config(p)
         self.core = BufferController(self.leg, controller_config(p))
+        self._fast_clock = FastClock(self.get_clock())      # read per sample and per check: no Time objects
         self._joint_names = list(self.leg.joint_names)
         qos = stream_qos(p['sensor_data_qos'])
         # Names from the interface table: relative / private, remappable (-r foot_force:=...).
@@ -59,9 +63,10 @@ class BufferControllerNode(Node):
         self._plan_publisher = self.create_publisher(TwistStamped, PLAN.node_name(NODE_NAME), stream_qos())
         # Joint states and IMU first: when a step's samples are ready together, the executor serves
         # subscriptions in creation order, so the force callback sees this step's pose.
+        joint_states = (self.create_subscription(JointState, JOINT_STATES.node_name(NODE_NAME),
+                                                 self.on_joint_state_message, qos),) if joint_state_subscription else ()
         self.input_subscriptions = (
-            self.create_subscription(JointState, JOINT_STATES.node_name(NODE_NAME), self._on_joint_state, qos),
-            self.create_subscription(Imu, IMU.node_name(NODE_NAME), self._on_imu, qos))
+            *joint_states, self.create_subscription(Imu, IMU.node_name(NODE_NAME), self._on_imu, qos))
         self._force_topic = self.resolve_topic_name(FOOT_FORCE.node_name(NODE_NAME))
         if force_subscription:
             self.create_subscription(WrenchStamped, FOOT_FORCE.node_name(NODE_NAME), self.on_force_message, qos)
@@ -74,9 +79,13 @@ class BufferControllerNode(Node):
         self._commands = 0
         self._missing_joints = 0
         self._published_phase: Phase | None = None
-        self._command_message = Float64MultiArray()
-        self._plan_message = TwistStamped()
-        self._plan_message.header.frame_id = 'world'
+        # One command and one plan point per force sample: published as pre-serialised CDR (byte for
+        # byte rclpy's; rclpy's own conversion cost more than the controller core, cdr_template).
+        self._command_cdr = CdrTemplate(Float64MultiArray(data=[0.0, 0.0]),
+                                        (('data[0]', 'float64'), ('data[1]', 'float64')))
+        plan = TwistStamped()
+        plan.header.frame_id = 'world'
+        self._plan_cdr = CdrTemplate(plan, STAMP_FIELDS + (('twist.linear.z', 'float64'),))
         self._diagnostics = DiagnosticsPublisher(self, self._health, p['diagnostics_period'])
         self._publish_phase()
         self.get_logger().info(
@@ -94,7 +103,7 @@ class BufferControllerNode(Node):
     # -- inputs ----------------------------------------------------------------------------------
     def _stamp(self, header) -> float:
         t = stamp_seconds(header.stamp)
-        return t if t > 0.0 else self.get_clock().now().nanoseconds * 1e-9
+        return t if t > 0.0 else self._fast_clock.now_s()
 
     def take_pending_inputs(self) -> None:
         """Serve the joint states and IMU samples DDS already holds, oldest first (leg_buffer_stack calls
@@ -110,7 +119,7 @@ class BufferControllerNode(Node):
         before, future, resyncs = core.rejected['force'], core.future_force, core.time_base_resyncs
         # The node clock (sim time under use_sim_time) tells a stamp from the future and a restarted
         # source from a late sample.
-        command = core.on_force(t, message.wrench.force.z, self.get_clock().now().nanoseconds * 1e-9)
+        command = core.on_force(t, message.wrench.force.z, self._fast_clock.now_s())
         if core.time_base_resyncs != resyncs:
             self.get_logger().error(core.time_base_error)
         elif core.future_force != future:
@@ -121,7 +130,7 @@ class BufferControllerNode(Node):
                 f"duplicated or out of order; {core.rejected['force']} so far)", throttle_duration_sec=1.0)
         self._publish(command, message.header.stamp)
 
-    def _on_joint_state(self, message: JointState) -> None:
+    def on_joint_state_message(self, message: JointState) -> None:
         t = self._stamp(message.header)
         try:
             index = [message.name.index(name) for name in self._joint_names]
@@ -149,7 +158,7 @@ class BufferControllerNode(Node):
         self.core.on_imu(self._stamp(message.header), (a.x, a.y, a.z))
 
     def check_inputs(self) -> None:
-        command = self.core.check_inputs(self.get_clock().now().nanoseconds * 1e-9)
+        command = self.core.check_inputs(self._fast_clock.now_s())
         if command is not None:
             # Throttled: on an overloaded machine a 10 ms input_timeout can flip FAULT <-> running
             # hundreds of times a second, and a log line each (stderr + /rosout) makes it worse.
@@ -164,18 +173,15 @@ class BufferControllerNode(Node):
     def _publish(self, command: ControlCommand, stamp) -> None:
         if self.command_sink is not None:
             self.command_sink(command)
-        message = self._command_message
-        message.data = [float(command.values[0]), float(command.values[1])]
+        data = self._command_cdr.fill(float(command.values[0]), float(command.values[1]))
         if command.mode == VELOCITY:
-            self._velocity_publisher.publish(message)
+            self._velocity_publisher.publish(data)
         else:
-            self._effort_publisher.publish(message)
+            self._effort_publisher.publish(data)
         self._commands += 1
         if command.planned_hip_velocity is not None:
-            plan = self._plan_message
-            plan.header.stamp = stamp
-            plan.twist.linear.z = float(command.planned_hip_velocity)
-            self._plan_publisher.publish(plan)
+            self._plan_publisher.publish(self._plan_cdr.fill(stamp.sec, stamp.nanosec,
+                                                             float(command.planned_hip_velocity)))
         if command.phase != self._published_phase:
             self._publish_phase()
 

@@ -24,7 +24,14 @@ building rclpy's Python messages was the next largest cost) and runs the nodes' 
 controller's stale-input check (its timer's job, here after every wake-up); every ``SERVICE_PERIOD``
 (one executor turn costs about a millisecond here) it gives the
 executor a non-blocking turn for the rest (timers, services, diagnostics). One thread, so the cores
-never see two callbacks at once. Real-time options (``leg_common.realtime``) are applied after start-up,
+never see two callbacks at once.
+
+On the robot (``source: can`` on a socket interface, ``motor_driver:=true``) there is no reader thread
+either: the loop waits in ``select`` on the ADC board's and the motors' CAN sockets and reads both
+itself; the motor driver's joint states go to the controller in-process (no /joint_states hop), the
+IMU is taken from DDS before each sample. With a reader thread per bus (the first design) the three
+Python threads traded the GIL on every frame: the loop answered 1 kHz ADC frames p50 1.2 ms after
+they arrived and lost a third of them, and under SCHED_FIFO nine in ten (bench/results/robot_path.md). Real-time options (``leg_common.realtime``) are applied after start-up,
 when every thread exists. ``/diagnostics`` reports the sample-to-command time and the
 collections that ran while the leg was falling or buffering.
 """
@@ -69,15 +76,18 @@ class LegBufferStack:
         try:
             # The controller first: the executor serves its joint-state and IMU subscriptions before
             # the driver's voltage one when a step's samples are ready together.
-            self.controller = BufferControllerNode(force_subscription=False)
+            # With the CAN motor driver composed, its joint states go to the controller in-process.
+            self.controller = BufferControllerNode(force_subscription=False,
+                                                   joint_state_subscription=not p['motor_driver'])
             self.nodes.append(self.controller)
-            self.driver = ForceSensorDriver(parameter_overrides=wall)
+            self.driver = ForceSensorDriver(polled_can=True, parameter_overrides=wall)
             self.nodes.append(self.driver)
             self.motor = None
             if p['motor_driver']:
                 from can_motor_driver.driver_node import CanMotorDriver
-                self.motor = CanMotorDriver(command_subscriptions=False)
+                self.motor = CanMotorDriver(command_subscriptions=False, polled_bus=True)
                 self.nodes.append(self.motor)
+                self.motor.joint_state_sink = self.controller.on_joint_state_message
         except Exception:
             self.destroy_node()
             raise
@@ -85,6 +95,10 @@ class LegBufferStack:
         self._phase = self.controller.core.phase
         self._sample_to_command = LatencyRing()
         self._entered = 0
+        self._next_watchdog = 0.0
+        self._take_inputs_per_sample = True    # the socket loop takes them itself, just before
+        self._wakeups = [0, 0, 0]
+        self._executor_turns = LatencyRing(1000)
         self.driver.force_sink = self._on_force
         self.controller.command_sink = self._on_command
         self.gate = CollectorGate(CRITICAL_PHASES, p['gc_hold_while_buffering'])
@@ -126,23 +140,18 @@ class LegBufferStack:
 
     def spin(self, executor) -> None:
         """``leg_common.node_main`` runs this instead of ``executor.spin()``."""
-        from rclpy._rclpy_pybind11 import WaitSet
-
-        self.apply_realtime_options()      # now every thread (executor, DDS) exists
-
         from contextlib import ExitStack
 
         from leg_common import cdr_view
-        from leg_common.take import kept_from_executor, take_pending
+        from leg_common.take import kept_from_executor
 
+        self.apply_realtime_options()      # now every thread (executor, DDS) exists
         subscriptions, guards = self.hot_entities()
         decoders = []
         for subscription in subscriptions:
             kind = subscription.msg_type
             name = f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
             decoders.append(cdr_view.DECODERS[name])
-        context = self.node.context
-        wait_set = WaitSet(len(subscriptions), len(guards), 0, 0, 0, 0, context.handle)
         handles = [s.handle for s in subscriptions] + [g.handle for g in guards]
         for handle in handles:          # held for the loop's life: nothing is destroyed under the wait
             handle.__enter__()
@@ -152,47 +161,107 @@ class LegBufferStack:
                 node, [s for s in subscriptions if s in node._subscriptions],
                 [g for g in guards if g in node._guards]))
         try:
-            next_turn = next_tick = 0.0
-            timeout = int(HOT_WAIT * 1e9)
-            check_inputs = self.controller.check_inputs
-            # The CAN driver's watchdog (command timeout -> hold, keepalives that keep the motors in
-            # motor mode) at its own period: one executor callback per SERVICE_PERIOD is far too few.
-            watchdog = self.motor.watchdog if self.motor is not None else None
-            tick_period = self.motor.safety.tick_period if self.motor is not None else 0.0
-            while context.ok():
-                wait_set.clear_entities()
-                for subscription in subscriptions:
-                    wait_set.add_subscription(subscription.handle)
-                for guard in guards:
-                    wait_set.add_guard_condition(guard.handle)
-                wait_set.wait(timeout)
-                ready = wait_set.get_ready_entities('subscription')
-                for subscription, decode in zip(subscriptions, decoders):
-                    if subscription.handle.pointer in ready:
-                        for data, _ in take_pending(subscription, raw=True):
-                            subscription.callback(decode(data))
-                check_inputs()
-                if guards:
-                    triggered = wait_set.get_ready_entities('guard_condition')
-                    for guard in guards:
-                        if guard.handle.pointer in triggered:
-                            guard.callback()
-                now = time.monotonic()
-                if watchdog is not None and now >= next_tick:
-                    next_tick = now + tick_period
-                    watchdog()
-                if now >= next_turn:
-                    next_turn = now + SERVICE_PERIOD
-                    executor.spin_once(timeout_sec=0.0)
+            if self.driver.can_polled:
+                self._spin_on_sockets(executor, list(zip(subscriptions, decoders)))
+            else:
+                self._spin_on_wait_set(executor, list(zip(subscriptions, decoders)), guards)
         finally:
             hidden.close()
             for handle in handles:
                 handle.__exit__(None, None, None)
 
+    def _spin_on_wait_set(self, executor, subscriptions, guards) -> None:
+        """The sim (voltage topic) or a CAN interface without a socket: wait on the DDS entities and the
+        CAN reader thread's guard condition."""
+        from rclpy._rclpy_pybind11 import WaitSet
+
+        from leg_common.take import take_pending
+        context = self.node.context
+        wait_set = WaitSet(len(subscriptions), len(guards), 0, 0, 0, 0, context.handle)
+        next_turn = 0.0
+        timeout = int(HOT_WAIT * 1e9)
+        check_inputs = self.controller.check_inputs
+        while context.ok():
+            wait_set.clear_entities()
+            for subscription, _ in subscriptions:
+                wait_set.add_subscription(subscription.handle)
+            for guard in guards:
+                wait_set.add_guard_condition(guard.handle)
+            wait_set.wait(timeout)
+            ready = wait_set.get_ready_entities('subscription')
+            for subscription, decode in subscriptions:
+                if subscription.handle.pointer in ready:
+                    for data, _ in take_pending(subscription, raw=True):
+                        subscription.callback(decode(data))
+            check_inputs()
+            if guards:
+                triggered = wait_set.get_ready_entities('guard_condition')
+                for guard in guards:
+                    if guard.handle.pointer in triggered:
+                        guard.callback()
+            now = time.monotonic()
+            self._motor_watchdog(now)
+            if now >= next_turn:
+                next_turn = now + SERVICE_PERIOD
+                executor.spin_once(timeout_sec=0.0)
+
+    def _spin_on_sockets(self, executor, subscriptions) -> None:
+        """The robot: the ADC board's and the motors' CAN sockets, read in this one thread (select). The
+        DDS inputs left (IMU; /clock under sim time; joint states when no motor driver is composed) are
+        taken without waiting: before each ADC sample and at least every HOT_WAIT."""
+        import select
+
+        from leg_common.take import take_pending
+        context = self.node.context
+        driver, motor = self.driver, self.motor
+        self._take_inputs_per_sample = False
+        check_inputs = self.controller.check_inputs
+        next_turn = last_sample = 0.0
+        wakeups = self._wakeups = [0, 0, 0]     # timeouts, socket wake-ups, of which the motors' bus
+
+        def take_dds_inputs():
+            for subscription, decode in subscriptions:
+                for data, _ in take_pending(subscription, raw=True):
+                    subscription.callback(decode(data))
+
+        while context.ok():
+            adc = driver.can_fileno()
+            motor_fd = motor.bus.fileno() if motor is not None else -1
+            readable = select.select([adc] if motor_fd < 0 else [adc, motor_fd], [], [], HOT_WAIT)[0]
+            wakeups[bool(readable)] += 1
+            take_dds_inputs()
+            if adc in readable:
+                driver.poll_can()               # each sample -> _on_force -> its command frames
+            if motor_fd >= 0 and motor_fd in readable:
+                wakeups[2] += 1
+                motor.poll_bus()                # replies -> /joint_states -> the controller
+            check_inputs()
+            now = time.monotonic()
+            self._motor_watchdog(now)
+            if adc in readable:
+                last_sample = now
+            # The executor's turn (services, timers, diagnostics: up to a millisecond) right after a
+            # sample was answered, so it overlaps no ADC frame's answer; without samples at its period.
+            if now >= next_turn and (adc in readable or now - last_sample > SERVICE_PERIOD):
+                next_turn = now + SERVICE_PERIOD
+                if motor is not None:
+                    motor.bus.service(now)      # a broken motor bus closed and reopened
+                started = time.perf_counter_ns()
+                executor.spin_once(timeout_sec=0.0)
+                self._executor_turns.add(time.perf_counter_ns() - started)
+
+    def _motor_watchdog(self, now: float) -> None:
+        # The CAN driver's watchdog (command timeout -> hold, keepalives that keep the motors in motor
+        # mode) at its own period: one executor callback per SERVICE_PERIOD is far too few.
+        if self.motor is not None and now >= self._next_watchdog:
+            self._next_watchdog = now + self.motor.safety.tick_period
+            self.motor.watchdog()
+
     def _on_force(self, message) -> None:
         self._entered = time.perf_counter_ns()
         controller = self.controller
-        controller.take_pending_inputs()
+        if self._take_inputs_per_sample:
+            controller.take_pending_inputs()
         controller.on_force_message(message)
         phase = controller.core.phase
         if phase is not self._phase:
@@ -211,12 +280,16 @@ class LegBufferStack:
         values = {'samples': self._sample_to_command.count, 'gc_collections': self.gate.collections,
                   'gc_collections_falling_or_buffering': self.gate.collections_critical,
                   'motor_driver': self.motor is not None,
+                  'wakeups_timeout': self._wakeups[0], 'wakeups_socket': self._wakeups[1],
+                  'wakeups_motor_bus': self._wakeups[2],
                   **{f'{k}_problem': v for k, v in self.problems.items()}}
-        latencies = sorted(self._sample_to_command.values())
+        turns = self._executor_turns.quantiles(0.5, 1.0)
+        if turns:
+            values['executor_turn_p50_us'], values['executor_turn_max_us'] = (v / 1e3 for v in turns)
+        latencies = self._sample_to_command.quantiles(0.5, 0.99, 1.0)
         if latencies:
-            for name, q in (('p50', 0.50), ('p99', 0.99)):
-                values[f'sample_to_command_{name}_us'] = latencies[int(q * (len(latencies) - 1))] / 1e3
-            values['sample_to_command_max_us'] = latencies[-1] / 1e3
+            for name, value in zip(('p50', 'p99', 'max'), latencies):
+                values[f'sample_to_command_{name}_us'] = value / 1e3
         level = WARN if self.problems else OK
         text = 'real-time options not applied: ' + ', '.join(self.problems) if self.problems else 'running'
         return [StatusReport('loop', level, text, values)]

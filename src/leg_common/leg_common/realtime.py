@@ -115,3 +115,14 @@ class LatencyRing:
     def values(self) -> list[int]:
         n = min(self.count, self._size)
         return list(self._values[:n])
+
+    def quantiles(self, *qs: float) -> list[int]:
+        """The ``qs`` quantiles (nearest lower rank) and nothing allocated per sample; numpy's partition,
+        as sorting 10,000 Python ints in a diagnostics turn held the loop for milliseconds."""
+        import numpy as np
+        n = min(self.count, self._size)
+        if n == 0:
+            return []
+        values = np.frombuffer(self._values, dtype=np.int64, count=n)
+        ranks = [int(q * (n - 1)) for q in qs]
+        return [int(v) for v in np.partition(values, ranks)[ranks]]
