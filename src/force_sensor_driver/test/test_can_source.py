@@ -1,6 +1,7 @@
 """CanVoltageSource: ADC frames -> (volts, receipt time) samples, by its reader thread or polled."""
 import os
 import select
+import socket
 import subprocess
 import threading
 import time
@@ -15,9 +16,10 @@ FORMAT = AdcFrameFormat(0x120, False, 0, 'int16', 'little', 0.001, 0.0)
 
 
 def require_loopback_only_multicast():
-    from can_motor_driver.bus import non_loopback_interfaces_up
+    """udp_multicast frames must not leave the machine: scripts/test's loopback-only namespace."""
+    others = [name for _, name in socket.if_nameindex() if name != 'lo']
     routes = subprocess.run(['ip', 'route', 'show', 'table', 'all'], capture_output=True, text=True).stdout
-    if non_loopback_interfaces_up() or '224.0.0.0/4 dev lo' not in routes:
+    if others or '224.0.0.0/4 dev lo' not in routes:
         pytest.fail('run through scripts/test (a loopback-only network namespace with a multicast route)')
 
 
