@@ -81,4 +81,7 @@ buffer_controller:
       duration: 0.3              # [s] BUFFERING (joints held) before HOLD, to compare with the plans
     sensor_data_qos: false
     check_period: 0.004          # [s] staleness check (also fires when /foot_force stops)
+    input_alignment_wait: 0.02   # [s wall] sim time only: a force sample waits this long for its step's
+                                 #     joint states and IMU (the bridge stamps all of a step alike;
+                                 #     DDS may deliver the driver's /foot_force first under load)
     diagnostics_period: 1.0      # [s]

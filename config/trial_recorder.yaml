@@ -12,6 +12,8 @@ trial_recorder:
       description: ''
       metadata_file: ''        # JSON written by drop_trial with every resolved parameter
     queue_depth: 100000        # subscription depth: the recorder may lag, DDS buffers for it
+    batch_period: 0.005        # [s] after each take, wait this long: one wake-up (an executor turn, ~1 ms
+                               #     of CPU) per batch, not per step (a lockstep trial's largest CPU user)
     checkpoint_period: 0.5     # [s] data on disk at least this often (SIGKILL loses at most this much)
     discovery_period: 0.1      # [s]
     sensor_data_qos: false     # true: best-effort subscriptions

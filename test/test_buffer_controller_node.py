@@ -326,3 +326,33 @@ def test_live_parameters_are_checked_by_the_spec_and_applied_at_the_next_safe_po
         steps += 1
     assert rig.phases[-1] == 'HOLD' and steps == pytest.approx(100, abs=5)
     assert 'FAULT' not in rig.phases
+
+
+def test_a_force_sample_waits_for_the_joint_states_and_imu_of_its_own_step(start_node, rig):
+    """Under sim time the bridge stamps every sample of a step alike; DDS may deliver the force first (a
+    lockstep default run gave vmc 1006.3 N instead of 1007.0 N when the controller acted on the previous
+    step's pose). The sample waits for them; one whose step's joint states never come is acted on after
+    input_alignment_wait and counted."""
+    process = start_controller(start_node, 'strategy:=sigmoid', 'start_phase:=ARMED', 'input_alignment_wait:=0.5')
+    connect(rig, process)
+    for _ in range(5):
+        rig.step(0.0)
+    commands = len(rig.velocity_commands)
+    rig.t += DT
+    rig.publish_clock()
+    rig.publish_force(0.0)                      # the step's force before its pose
+    end = time.monotonic() + 0.1
+    while time.monotonic() < end:
+        rig.spin()
+    assert len(rig.velocity_commands) == commands, 'acted on the force sample before its joint states came'
+    rig.publish_imu(G)
+    rig.publish_joints()
+    assert wait_until(lambda: len(rig.velocity_commands) > commands, 10.0, spin=rig.spin)
+    assert 'without its step' not in process.output()
+    commands = len(rig.velocity_commands)
+    rig.t += DT
+    rig.publish_clock()
+    rig.publish_force(0.0)                      # its joint states and IMU never come
+    assert wait_until(lambda: len(rig.velocity_commands) > commands, 10.0, spin=rig.spin)
+    assert wait_until(lambda: "acted on without its step's joint states / IMU" in process.output(), 10.0), \
+        process.output()

@@ -91,17 +91,19 @@ class CanMotorDriver(Node):
         qos = stream_qos(p['sensor_data_qos'])
         self._joint_states = self.create_publisher(JointState, JOINT_STATES.node_name(NODE_NAME), qos)
         self.bus = BusConnection(self.bus_config, self._on_bus_frame, self._on_bus_event, polled=polled_bus)
+        self._command_subscriptions = []
         if command_subscriptions:
-            self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
-                                     lambda msg, info: self._on_command(VELOCITY, msg, info), qos)
-            self.create_subscription(Float64MultiArray, EFFORT_COMMANDS.node_name(NODE_NAME),
-                                     lambda msg, info: self._on_command(EFFORT, msg, info), qos)
+            self._command_subscriptions = [
+                self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
+                                         lambda msg, info: self._on_command(VELOCITY, msg, info), qos),
+                self.create_subscription(Float64MultiArray, EFFORT_COMMANDS.node_name(NODE_NAME),
+                                         lambda msg, info: self._on_command(EFFORT, msg, info), qos)]
         self.create_service(Trigger, '~/enable', self._enable)
         self.create_service(Trigger, '~/disable', self._disable)
         self.create_service(Trigger, '~/set_zero', self._set_zero)
         self.create_service(Trigger, '~/clear_faults', self._clear_faults)
-        self.create_timer(p['watchdog_period'], self.watchdog)
-        self.create_timer(self._joint_state_period, self._publish_if_pending)
+        self._periodic = [(p['watchdog_period'], self.watchdog), (self._joint_state_period, self._publish_if_pending)]
+        self._timers_of_periodic = [self.create_timer(period, function) for period, function in self._periodic]
         self._diagnostics = DiagnosticsPublisher(self, self._reports, p['diagnostics_period'],
                                                  hardware_id=f'{self.bus_config.interface}:{self.bus_config.channel}')
         self.bus.start()
@@ -116,6 +118,15 @@ class CanMotorDriver(Node):
             ok, message = self._enable_verified()
             (self.get_logger().info if ok else self.get_logger().error)(f'enable_on_start: {message}')
         install_stop_signals(self)   # SIGINT/SIGTERM stop the spin between callbacks
+
+    def spin(self, executor) -> None:
+        """Run alone (``leg_common.node_main``): the command topics served by ``leg_common.hot_loop`` (no
+        executor turn per command), the watchdog and the joint-state publication at their periods from
+        the same thread; the executor every 20 ms for services and diagnostics."""
+        from leg_common.hot_loop import spin_hot
+        spin_hot(self, executor, self._command_subscriptions,
+                 periodic=[(period, function, timer) for (period, function), timer
+                           in zip(self._periodic, self._timers_of_periodic)], with_info=True)
 
     # ---- bus ------------------------------------------------------------------------------------
     def _on_bus_frame(self, frame: Frame, stamp: float) -> None:   # reader thread

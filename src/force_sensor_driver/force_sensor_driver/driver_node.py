@@ -99,6 +99,12 @@ class ForceSensorDriver(Node):
             f"source={p['source']} F = {self.core.calibration.gain:.4f} V + "
             f"{self.core.calibration.offset:.4f} N, publishing {self._publisher.topic_name}")
 
+    def spin(self, executor) -> None:
+        """Run alone (``leg_common.node_main``): the voltage subscription or the CAN reader's guard served
+        by ``leg_common.hot_loop`` (no executor turn per sample); the executor every 20 ms for the rest."""
+        from leg_common.hot_loop import spin_hot
+        spin_hot(self, executor, [self.voltage_subscription], [self.can_guard])
+
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
         # Samples are independent: a new line, range or offset applies from the next one. A tare
         # in progress keeps averaging raw forces, which the zero offset does not touch.

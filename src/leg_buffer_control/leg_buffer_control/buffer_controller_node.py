@@ -9,6 +9,7 @@ header.stamp (sim time under use_sim_time).
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: F401  (message package dependency)
@@ -68,13 +69,17 @@ class BufferControllerNode(Node):
         self.input_subscriptions = (
             *joint_states, self.create_subscription(Imu, IMU.node_name(NODE_NAME), self._on_imu, qos))
         self._force_topic = self.resolve_topic_name(FOOT_FORCE.node_name(NODE_NAME))
+        self._force_subscription = None
         if force_subscription:
-            self.create_subscription(WrenchStamped, FOOT_FORCE.node_name(NODE_NAME), self.on_force_message, qos)
+            self._force_subscription = self.create_subscription(
+                WrenchStamped, FOOT_FORCE.node_name(NODE_NAME), self.on_force_message, qos)
         # Called with each command before it is published (leg_buffer_stack: a motor driver in-process).
         self.command_sink: Callable[[ControlCommand], None] | None = None
         self.create_service(Trigger, '~/arm', self._on_arm)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_timer(p['check_period'], self.check_inputs)
+        self._check_period = p['check_period']
+        self._alignment_wait = p['input_alignment_wait']
+        self._check_timer = self.create_timer(self._check_period, self.check_inputs)
         self._force_rate = RateMeter(window=1.0)
         self._commands = 0
         self._missing_joints = 0
@@ -91,6 +96,15 @@ class BufferControllerNode(Node):
         self.get_logger().info(
             f"strategy={p['strategy']} phase={self.core.phase.value} joints={self._joint_names}; "
             f'one command per {self._force_topic} sample')
+
+    def spin(self, executor) -> None:
+        """Run alone (``leg_common.node_main``): the inputs served by ``leg_common.hot_loop`` in the order
+        a step's samples must be seen (/clock, joint states, IMU, then the force sample that acts on
+        them), the staleness check at its period; the executor gets a turn every 20 ms for the rest."""
+        from leg_common.hot_loop import spin_hot
+        clock = getattr(self._time_source, '_clock_sub', None)
+        spin_hot(self, executor, [clock, *self.input_subscriptions, self._force_subscription],
+                 periodic=[(self._check_period, self.check_inputs, self._check_timer)])
 
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
         # Validated by the spec already; the core takes it at its next safe point (never mid-buffer).
@@ -114,6 +128,8 @@ class BufferControllerNode(Node):
 
     def on_force_message(self, message: WrenchStamped) -> None:
         t = self._stamp(message.header)
+        if self._inputs_behind(t):
+            self._await_inputs(t)
         self._force_rate.tick(t)
         core = self.core
         before, future, resyncs = core.rejected['force'], core.future_force, core.time_base_resyncs
@@ -129,6 +145,31 @@ class BufferControllerNode(Node):
                 f'rejected a /foot_force sample ({message.wrench.force.z!r} at {t:.6f} s: non-finite, '
                 f"duplicated or out of order; {core.rejected['force']} so far)", throttle_duration_sec=1.0)
         self._publish(command, message.header.stamp)
+
+    def _inputs_behind(self, t: float) -> bool:
+        """Under sim time every sample of a step has the step's stamp: a force sample newer than the last
+        joint state or IMU sample came before them (DDS delivers topics independently; the driver's
+        /foot_force can overtake the bridge's /joint_states under load). Acting on it with the previous
+        step's pose made a lockstep trial differ (vmc 1006.3 N instead of 1007.0 N in one default run)."""
+        core = self.core
+        behind = ((core.last_joint_time is not None and core.last_joint_time < t - 1e-9)
+                  or (core.last_imu_time is not None and core.last_imu_time < t - 1e-9))
+        return behind and self._alignment_wait > 0.0 and self.get_clock().ros_time_is_active
+
+    def _await_inputs(self, t: float) -> None:
+        deadline = time.monotonic() + self._alignment_wait
+        while True:
+            self.take_pending_inputs()
+            if not self._inputs_behind(t):
+                return
+            if time.monotonic() >= deadline:
+                self.core.note_unaligned_force()
+                self.get_logger().warning(
+                    f'a /foot_force sample at {t:.6f} s acted on without its step\'s joint states / IMU '
+                    f'(waited {self._alignment_wait * 1e3:.0f} ms; {self.core.unaligned_force} so far)',
+                    throttle_duration_sec=1.0)
+                return
+            time.sleep(0.0001)
 
     def on_joint_state_message(self, message: JointState) -> None:
         t = self._stamp(message.header)

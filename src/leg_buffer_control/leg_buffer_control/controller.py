@@ -140,6 +140,8 @@ class BufferController:
         self.time_base_error = ''         # the last resync or future stamp, until arm() / reset()
         self.fault_recoveries = 0
         self.fallbacks = 0                # touchdowns buffered by the cubic because the plan failed
+        self.unaligned_force = 0          # force samples acted on without their step's pose (note_unaligned_force)
+        self.drop_unaligned_force = 0
         self.fallback_reason = ''
         self.active_strategy: Strategy = self.strategy
         self._fault_recoverable = False
@@ -221,6 +223,7 @@ class BufferController:
         # with any is not a valid trial (the detector or the plan missed a sample of it).
         self.drop_rejected_force = 0
         self.drop_rejected_last_time: float | None = None
+        self.drop_unaligned_force = 0
         self._drop_finished = False
 
     def arm(self) -> tuple[bool, str]:
@@ -358,6 +361,13 @@ class BufferController:
         if self._phase == Phase.FALLING:
             return self._fall_command(t)
         return self._hold()
+
+    def note_unaligned_force(self) -> None:
+        """The node acted on a force sample before the joint states or IMU of its own step had come (it
+        waited ``input_alignment_wait``): a lockstep drop with any is not the loop's answer to its steps."""
+        self.unaligned_force += 1
+        if not self._drop_finished:
+            self.drop_unaligned_force += 1
 
     @property
     def duplicate_force(self) -> int:
@@ -515,6 +525,7 @@ class BufferController:
             'rejected_touchdowns': self.contact.rejected_candidates,
             'drop_rejected_force': self.drop_rejected_force,
             'drop_rejected_last_time': self.drop_rejected_last_time,
+            'unaligned_force': self.unaligned_force, 'drop_unaligned_force': self.drop_unaligned_force,
             'force_samples': self.samples['force'],
             'joint_state_samples': self.samples['joint_state'], 'imu_samples': self.samples['imu'],
         }

@@ -142,6 +142,9 @@ CONTROLLER_PARAMS = ParameterSet((
 NODE_PARAMS = ParameterSet((
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on the input streams'),
     ParamSpec('check_period', 'double', 'staleness check timer period', 0.001, 10.0, unit='s'),
+    ParamSpec('input_alignment_wait', 'double',
+              'under sim time: how long a force sample waits for the joint states and IMU of its own step '
+              '(same stamp) before it is acted on without them (counted: unaligned_force)', 0.0, 10.0, unit='s'),
     ParamSpec('diagnostics_period', 'double', '/diagnostics period', 0.05, 60.0, unit='s'),
 ))
 

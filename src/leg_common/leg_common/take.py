@@ -6,11 +6,12 @@ from typing import Iterator
 
 
 @contextmanager
-def kept_from_executor(node, subscriptions=(), guards=()):
+def kept_from_executor(node, subscriptions=(), guards=(), timers=()):
     """Hide these entities of ``node`` from any executor for the block (their owner takes them itself:
     a hot loop). An executor turn serves one ready entity; a 1 kHz subscription left in its view would
     take every turn, and services would starve. Restored (so ``destroy_node`` destroys them) on exit."""
-    hidden = [(node._subscriptions, s) for s in subscriptions] + [(node._guards, g) for g in guards]
+    hidden = ([(node._subscriptions, s) for s in subscriptions] + [(node._guards, g) for g in guards]
+              + [(node._timers, t) for t in timers])
     for entities, entity in hidden:
         entities.remove(entity)
     try:

@@ -11,6 +11,8 @@ In a realtime trial the physics does not wait, so the result depends on how fast
 * ``faults``: FAULT phases entered after the release (a stale input, an impossible one);
 * ``rejected_force``: force samples the controller rejected from its reset to the end of BUFFERING
   (``drop_rejected_force`` on its diagnostics): such a trial missed a sample of the drop;
+* ``unaligned_force``: force samples of the drop the controller acted on without its step's joint
+  states / IMU (``drop_unaligned_force``: they had not come within ``input_alignment_wait``);
 * ``step_jitter_*``, ``step_rate_hz``: the bridge's own report (its last before the end).
 
 ``rig_kept_pace`` is the validity bound of a realtime trial: the bridge's p99 step lateness at most
@@ -45,6 +47,7 @@ class LoopFigures:
     force_lateness_p99_ms: float | None = None
     faults: int = 0
     rejected_force: int | None = None
+    unaligned_force: int | None = None     # force samples acted on without their step's joint states / IMU
     step_jitter_p50_ms: float | None = None
     step_jitter_p99_ms: float | None = None
     step_jitter_max_ms: float | None = None
@@ -132,6 +135,8 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigure
     if controller is not None:
         rejected = _number(controller.get('drop_rejected_force'))
         figures.rejected_force = None if rejected is None else int(rejected)
+        unaligned = _number(controller.get('drop_unaligned_force'))
+        figures.unaligned_force = None if unaligned is None else int(unaligned)
     if bridge is not None:
         figures.step_jitter_p50_ms = _number(bridge.get('step_jitter_p50_ms'))
         figures.step_jitter_p99_ms = _number(bridge.get('step_jitter_p99_ms'))

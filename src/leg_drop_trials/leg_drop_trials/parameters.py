@@ -18,6 +18,9 @@ RECORDER_PARAMS = ParameterSet((
     ParamSpec('trial.description', 'string', 'free text stored in the metadata'),
     ParamSpec('trial.metadata_file', 'string',
               "JSON file with more metadata (resolved rig/sensor/controller parameters); '' = none"),
+    ParamSpec('batch_period', 'double', 'after taking what DDS holds, wait this long before the next take '
+              '(each wake-up is an executor turn of about a millisecond; the queues hold the messages)',
+              0.0, 1.0, unit='s'),
     ParamSpec('queue_depth', 'integer', 'subscription history depth (the recorder is not in the loop: '
               'a deep queue rides out bursts)', 10, 1000000),
     ParamSpec('checkpoint_period', 'double', 'write pending data to disk this often (bounds the loss on '

@@ -66,6 +66,7 @@ class TrialRecorder(Node):
             raise ParameterValidationError(f"parameter 'topics': {error}") from error
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._queue_depth = p['queue_depth']
+        self._batch_period = p['batch_period']
         self._best_effort = p['sensor_data_qos']
         self._checkpoint_period = p['checkpoint_period']
         try:
@@ -208,6 +209,9 @@ class TrialRecorder(Node):
                     self._drain()
                 finally:
                     self._draining = False
+                if self._batch_period:
+                    # The next messages wait in DDS's queues; the CPU goes to the loop meanwhile.
+                    time.sleep(self._batch_period)
         return callback
 
     # --- writing -------------------------------------------------------------------------------

@@ -282,6 +282,9 @@ class TrialSupervisor:
             problems.append(f'the first buffer command came {figures.engage_steps} steps after the touchdown')
         if figures.rejected_force:
             problems.append(f'the controller rejected {figures.rejected_force} force samples of the drop')
+        if figures.unaligned_force:
+            problems.append(f'the controller acted on {figures.unaligned_force} force samples of the drop '
+                            "without their step's joint states / IMU (input_alignment_wait)")
         if problems:
             raise self._failed(LockstepResultInvalid('lockstep trial not valid: ' + '; '.join(problems)))
 

@@ -39,6 +39,12 @@ BRIDGE_STREAMS = (CLOCK, JOINT_STATES, IMU, VOLTAGE, CONTACT_WRENCH, HIP_ODOMETR
 
 # drop_trial only: how the supervisor runs the bridge (not part of what defines the trial).
 RESYNC_QUIET = 0.25        # [s wall] bridge: quiet before (re-)entering lockstep (see TrialSupervisor)
+# [s wall] bridge: no command for this long -> free-run. config/sim.yaml's 0.5 s is for a loop run by hand
+# (a stopped controller must not freeze the sim); in a supervised trial a loop stalled that long by a CPU
+# load is not gone: 1 of 100 trials of 20 default runs under a busy loop per core lost lockstep after a
+# >0.5 s stall (load 11; caught by the lockstep check, run again). The supervisor's own timeouts and
+# process checks find a loop that is really gone.
+SUPERVISED_LOCKSTEP_TIMEOUT = 5.0
 
 
 def _no_parameters(strategy, drop_height) -> dict:
@@ -140,7 +146,8 @@ SIM_BRIDGE = TrialNode('leg_sim_bridge', 'leg_sim_bridge', wave=1, sim_time=Fals
                        listens=(VELOCITY_COMMANDS, EFFORT_COMMANDS),
                        publishes=(CLOCK, JOINT_STATES, IMU, VOLTAGE, CONTACT_WRENCH, HIP_ODOMETRY, BRIDGE_STATE),
                        services=(DROP_SERVICE,), trial=sim_trial_parameters,
-                       supervised={'lockstep.resync_quiet': RESYNC_QUIET, 'diagnostics_period': 0.2})
+                       supervised={'lockstep.resync_quiet': RESYNC_QUIET, 'lockstep.timeout': SUPERVISED_LOCKSTEP_TIMEOUT,
+                                   'diagnostics_period': 0.2})
 
 SIM_TRIAL_NODES = (RECORDER, FORCE_SENSOR_DRIVER, BUFFER_CONTROLLER, SIM_BRIDGE)
 

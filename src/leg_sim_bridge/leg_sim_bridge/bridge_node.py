@@ -163,7 +163,7 @@ class LegSimBridge(Node):
             self.create_timer(p['record.checkpoint_period'], self._checkpoint_bag, clock=self._steady)
         if self.mode == LOCKSTEP:
             self._prime()
-            check = min(p['lockstep.timeout'] / 4.0, 0.01)
+            self._check_period = check = min(p['lockstep.timeout'] / 4.0, 0.01)
             self._check_timer = self.create_timer(check, self._on_check, clock=self._steady)
         self._running = True
         self._pacing = threading.Event()
@@ -442,7 +442,12 @@ class LegSimBridge(Node):
         (one turn builds a wait set of every publisher's and subscription's event handlers: about 2 ms
         on this loaded 2-core machine, more than a step; waking it for each 1 kHz command cost a core)."""
         if self.mode == LOCKSTEP:
-            executor.spin()
+            # Each command steps the rig in its own callback; served by leg_common.hot_loop (an
+            # executor turn per command was a third of a lockstep step), the lockstep watchdog at its
+            # period, services (drop, reset) within 20 ms.
+            from leg_common.hot_loop import spin_hot
+            spin_hot(self, executor, [s for _, s in self._command_subscriptions],
+                     periodic=[(self._check_period, self._on_check, self._check_timer)])
             return
         from leg_common.take import kept_from_executor, take_pending
 

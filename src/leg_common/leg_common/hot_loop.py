@@ -1,0 +1,85 @@
+"""A node's 1 kHz inputs served outside rclpy's executor: wait on them alone, take them raw.
+
+One ``SingleThreadedExecutor`` turn rebuilds, in Python, a wait set of every entity of the node (its
+parameter services, timers, QoS-event handlers): about 1 ms on this machine, and it serves ONE callback.
+A lockstep step went through four of them (bridge, driver, controller twice): 3.5 ms a step, 0.28 x real
+time (bench/results/leg_sim_bridge_lockstep.md). ``spin_hot`` instead waits on the hot subscriptions (and
+guard conditions) only, takes everything they hold as raw CDR, decodes the fields the callbacks read
+(``leg_common.cdr_view``; an rclpy message where it has no decoder) and runs the node's own callbacks;
+calls the ``periodic`` functions (a staleness check, a lockstep watchdog) at their periods from the same
+thread, their timers kept from the executor; and gives the executor a non-blocking turn every
+``service_period`` for everything else (services, parameters, diagnostics, the other timers). One
+thread: the callbacks never run concurrently, as under the executor.
+
+``leg_buffer_stack`` has its own loop (three nodes, CAN sockets); this is the separate nodes' one.
+"""
+from __future__ import annotations
+
+import time
+from contextlib import ExitStack
+from typing import Callable, Iterable, Sequence
+
+SERVICE_PERIOD = 0.02       # [s] between the executor's non-blocking turns
+
+
+def decoder_for(subscription) -> Callable | None:
+    """``cdr_view``'s decoder for the subscription's type, None when it has none (take an rclpy message)."""
+    from leg_common import cdr_view
+    kind = subscription.msg_type
+    return cdr_view.DECODERS.get(f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}")
+
+
+def spin_hot(node, executor, subscriptions: Sequence, guards: Sequence = (),
+             periodic: Iterable[tuple[float, Callable[[], None], object]] = (),
+             service_period: float = SERVICE_PERIOD, with_info: bool = False) -> None:
+    """Run until the context shuts down (SIGINT/SIGTERM). ``subscriptions`` are served in their order
+    after each wake-up; ``periodic``: (period [s], function, the timer of ``node`` it replaces or None);
+    ``with_info``: the callbacks take (message, message info) as rclpy gives them when they ask for it."""
+    from rclpy._rclpy_pybind11 import WaitSet
+
+    from leg_common.take import kept_from_executor, take_pending
+
+    subscriptions = [s for s in subscriptions if s is not None]
+    guards = [g for g in guards if g is not None]
+    served = [(s, decoder_for(s)) for s in subscriptions]
+    periodic = list(periodic)
+    calls = [[period, function, 0.0] for period, function, _ in periodic]
+    timers = [timer for _, _, timer in periodic if timer is not None]
+    context = node.context
+    wait_set = WaitSet(len(subscriptions), len(guards), 0, 0, 0, 0, context.handle)
+    with ExitStack() as held:
+        for entity in (*subscriptions, *guards):
+            held.enter_context(entity.handle)       # nothing destroyed under the wait
+        held.enter_context(kept_from_executor(node, subscriptions, guards, timers))
+        next_turn = 0.0
+        while context.ok():
+            now = time.monotonic()
+            deadline = min([next_turn] + [due for _, _, due in calls])
+            wait_set.clear_entities()
+            for subscription in subscriptions:
+                wait_set.add_subscription(subscription.handle)
+            for guard in guards:
+                wait_set.add_guard_condition(guard.handle)
+            wait_set.wait(max(int((deadline - now) * 1e9), 0))
+            ready = wait_set.get_ready_entities('subscription')
+            for subscription, decode in served:
+                if subscription.handle.pointer in ready:
+                    for data, info in take_pending(subscription, raw=decode is not None):
+                        message = decode(data) if decode is not None else data
+                        if with_info:
+                            subscription.callback(message, info)
+                        else:
+                            subscription.callback(message)
+            if guards:
+                triggered = wait_set.get_ready_entities('guard_condition')
+                for guard in guards:
+                    if guard.handle.pointer in triggered:
+                        guard.callback()
+            now = time.monotonic()
+            for call in calls:
+                if now >= call[2]:
+                    call[2] = now + call[0]
+                    call[1]()
+            if now >= next_turn:
+                next_turn = now + service_period
+                executor.spin_once(timeout_sec=0.0)
