@@ -17,6 +17,7 @@ import select
 import sys
 import threading
 import time
+from types import SimpleNamespace
 
 import numpy as np
 from rclpy.node import Node
@@ -225,13 +226,11 @@ class CanMotorDriver(Node):
             return
         sec, nanosec = divmod(self._fast_clock.now_ns(), 1_000_000_000)
         if self.joint_state_sink is not None:
-            msg = JointState()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-            msg.name = sample.names
-            msg.position = sample.position
-            msg.velocity = sample.velocity
-            msg.effort = sample.effort
-            self.joint_state_sink(msg)
+            # The fields the controller reads, as plain Python (building an rclpy JointState cost more
+            # than the controller's use of it; the same shape as leg_common.cdr_view's).
+            self.joint_state_sink(SimpleNamespace(
+                header=SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec)), name=sample.names,
+                position=sample.position, velocity=sample.velocity, effort=sample.effort))
         try:
             self._joint_states.publish(self._joint_state_cdr(sample).fill(
                 sec, nanosec, *sample.position, *sample.velocity, *sample.effort))

@@ -154,7 +154,7 @@ class BufferControllerNode(Node):
         core = self.core
         behind = ((core.last_joint_time is not None and core.last_joint_time < t - 1e-9)
                   or (core.last_imu_time is not None and core.last_imu_time < t - 1e-9))
-        return behind and self._alignment_wait > 0.0 and self.get_clock().ros_time_is_active
+        return behind and self._alignment_wait > 0.0 and self._fast_clock.is_sim_time
 
     def _await_inputs(self, t: float) -> None:
         deadline = time.monotonic() + self._alignment_wait

@@ -53,6 +53,10 @@ from leg_common.realtime import CollectorGate, LatencyRing, lock_memory, set_aff
 
 
 CRITICAL_PHASES = ('FALLING', 'BUFFERING')
+# The socket loop's sections (diagnostics ``loop_time_<section>_ms_per_s``): waiting in select, taking the
+# DDS inputs, the ADC samples to their command frames, the motor replies to joint states, the staleness
+# check and the motor watchdog, the executor's turn.
+LOOP_SECTIONS = ('wait', 'dds_inputs', 'adc_samples', 'motor_replies', 'checks_watchdog', 'executor')
 SERVICE_PERIOD = 0.02       # [s] the executor's turn for services, diagnostics and the nodes' timers
 HOT_WAIT = 0.001            # [s] longest wait on the hot entities before checking the executor's turn
 
@@ -99,6 +103,8 @@ class LegBufferStack:
         self._take_inputs_per_sample = True    # the socket loop takes them itself, just before
         self._wakeups = [0, 0, 0]
         self._executor_turns = LatencyRing(1000)
+        self._loop_time: dict[str, int] = {}
+        self._loop_time_reported: tuple[float, dict[str, int]] = (time.monotonic(), {})
         self.driver.force_sink = self._on_force
         self.controller.command_sink = self._on_command
         self.gate = CollectorGate(CRITICAL_PHASES, p['gc_hold_while_buffering'])
@@ -224,20 +230,29 @@ class LegBufferStack:
                 for data, _ in take_pending(subscription, raw=True):
                     subscription.callback(decode(data))
 
+        # Where the loop's time goes, per section [ns], for /diagnostics (``loop_time_*_ms_per_s``).
+        spent = self._loop_time = dict.fromkeys(LOOP_SECTIONS, 0)
+        clock = time.perf_counter_ns
         while context.ok():
             adc = driver.can_fileno()
             motor_fd = motor.bus.fileno() if motor is not None else -1
+            t0 = clock()
             readable = select.select([adc] if motor_fd < 0 else [adc, motor_fd], [], [], HOT_WAIT)[0]
+            t1 = clock()
             wakeups[bool(readable)] += 1
             take_dds_inputs()
+            t2 = clock()
             if adc in readable:
                 driver.poll_can()               # each sample -> _on_force -> its command frames
+            t3 = clock()
             if motor_fd >= 0 and motor_fd in readable:
                 wakeups[2] += 1
                 motor.poll_bus()                # replies -> /joint_states -> the controller
+            t4 = clock()
             check_inputs()
             now = time.monotonic()
             self._motor_watchdog(now)
+            t5 = clock()
             if adc in readable:
                 last_sample = now
             # The executor's turn (services, timers, diagnostics: up to a millisecond) right after a
@@ -246,9 +261,15 @@ class LegBufferStack:
                 next_turn = now + SERVICE_PERIOD
                 if motor is not None:
                     motor.bus.service(now)      # a broken motor bus closed and reopened
-                started = time.perf_counter_ns()
                 executor.spin_once(timeout_sec=0.0)
-                self._executor_turns.add(time.perf_counter_ns() - started)
+                self._executor_turns.add(clock() - t5)
+            t6 = clock()
+            spent['wait'] += t1 - t0
+            spent['dds_inputs'] += t2 - t1
+            spent['adc_samples'] += t3 - t2
+            spent['motor_replies'] += t4 - t3
+            spent['checks_watchdog'] += t5 - t4
+            spent['executor'] += t6 - t5
 
     def _motor_watchdog(self, now: float) -> None:
         # The CAN driver's watchdog (command timeout -> hold, keepalives that keep the motors in motor
@@ -283,6 +304,13 @@ class LegBufferStack:
                   'wakeups_timeout': self._wakeups[0], 'wakeups_socket': self._wakeups[1],
                   'wakeups_motor_bus': self._wakeups[2],
                   **{f'{k}_problem': v for k, v in self.problems.items()}}
+        now = time.monotonic()
+        since, before = self._loop_time_reported
+        spent = dict(self._loop_time)
+        if now > since and spent:
+            for section, total in spent.items():
+                values[f'loop_time_{section}_ms_per_s'] = (total - before.get(section, 0)) / 1e6 / (now - since)
+        self._loop_time_reported = (now, spent)
         turns = self._executor_turns.quantiles(0.5, 1.0)
         if turns:
             values['executor_turn_p50_us'], values['executor_turn_max_us'] = (v / 1e3 for v in turns)

@@ -22,14 +22,25 @@ class FastClock:
     def __init__(self, clock):
         self._clock = clock
         self._checked = -1.0
+        self._sim = False
         self._read = clock_reader(clock)
 
     def now_ns(self) -> int:
+        self._refresh()
+        return self._read()
+
+    @property
+    def is_sim_time(self) -> bool:
+        """The sim-time override is active (as of the last ``REFRESH``)."""
+        self._refresh()
+        return self._sim
+
+    def _refresh(self) -> None:
         checked = time.monotonic()
         if checked - self._checked > REFRESH:
             self._checked = checked
             self._read = clock_reader(self._clock)
-        return self._read()
+            self._sim = self._clock.clock_type == ClockType.ROS_TIME and self._clock.ros_time_is_active
 
     def now_s(self) -> float:
         return self.now_ns() * 1e-9

@@ -37,3 +37,13 @@ def test_latency_ring_quantiles_over_the_last_samples():
         ring.add(v)
     assert ring.quantiles(0.0, 0.5, 0.99, 1.0) == [1, 50, 99, 100]
     assert sorted(ring.values()) == list(range(1, 101))
+
+
+def test_is_sim_time_follows_the_override(monkeypatch):
+    monkeypatch.setattr(fast_clock, 'REFRESH', 0.0)
+    clock = ROSClock()
+    fast = FastClock(clock)
+    assert not fast.is_sim_time
+    clock._set_ros_time_is_active(True)
+    assert fast.is_sim_time
+    assert not FastClock(Clock(clock_type=ClockType.STEADY_TIME)).is_sim_time
