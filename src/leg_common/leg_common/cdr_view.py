@@ -51,6 +51,9 @@ class _Reader:
         return text
 
     def doubles(self, n: int) -> tuple:
+        if n == 0:
+            return ()       # no padding for an empty array: a DDS sample can end right here (an empty
+                            # trailing effort read past the end; test/test_hot_loop.py)
         self.align(8)
         values = struct.unpack_from(f'<{n}d', self.data, self.at)
         self.at += 8 * n

@@ -1,0 +1,77 @@
+"""leg_common.hot_loop.spin_hot: the hot inputs served outside the executor, decoded by cdr_view where it
+has the type; the periodic calls at their period with their timers kept from the executor; services still
+answered by the executor's turns; the loop ends when the context shuts down."""
+from __future__ import annotations
+
+import threading
+import time
+from types import SimpleNamespace
+
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from leg_common.testing import wait_until
+
+
+def test_spin_hot_serves_inputs_periodic_calls_and_services(ros_context):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from leg_common.hot_loop import spin_hot
+
+    node = rclpy.create_node('hot_loop_test', context=ros_context)
+    peer = rclpy.create_node('hot_loop_peer', context=ros_context)
+    joints, commands, periodic, timer_calls, threads = [], [], [], [], set()
+
+    def on_joints(message):
+        joints.append(message)
+        threads.add(threading.get_ident())
+
+    joint_sub = node.create_subscription(JointState, '/hot_joints', on_joints, 10)
+    command_sub = node.create_subscription(Float64MultiArray, '/hot_commands',
+                                           lambda m: commands.append(list(m.data)), 10)
+    timer = node.create_timer(0.005, lambda: timer_calls.append(time.monotonic()))
+
+    def ping(request, response):
+        response.success, response.message = True, 'pong'
+        return response
+
+    node.create_service(Trigger, '~/ping', ping)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    loop = threading.Thread(target=spin_hot, args=(node, executor, [joint_sub, command_sub]),
+                            kwargs={'periodic': [(0.005, lambda: periodic.append(time.monotonic()), timer)]},
+                            daemon=True)
+    loop.start()
+    peer_executor = SingleThreadedExecutor(context=ros_context)
+    peer_executor.add_node(peer)
+    try:
+        joint_pub = peer.create_publisher(JointState, '/hot_joints', 10)
+        command_pub = peer.create_publisher(Float64MultiArray, '/hot_commands', 10)
+        assert wait_until(lambda: joint_pub.get_subscription_count() and command_pub.get_subscription_count(),
+                          10.0, spin=lambda: peer_executor.spin_once(timeout_sec=0.01))
+        state = JointState(name=['hip_joint', 'knee_joint'], position=[0.1, 0.2], velocity=[1.0, 2.0])
+        state.header.stamp.sec, state.header.stamp.nanosec = 7, 5000
+        joint_pub.publish(state)
+        command_pub.publish(Float64MultiArray(data=[1.5, -2.5]))
+        assert wait_until(lambda: joints and commands, 10.0, spin=lambda: peer_executor.spin_once(timeout_sec=0.01))
+        taken = joints[0]
+        assert isinstance(taken, SimpleNamespace)                # cdr_view's decoding, not an rclpy message
+        assert list(taken.name) == ['hip_joint', 'knee_joint'] and list(taken.position) == [0.1, 0.2]
+        assert (taken.header.stamp.sec, taken.header.stamp.nanosec) == (7, 5000)
+        assert commands == [[1.5, -2.5]]                          # no decoder: the rclpy message
+        assert threads == {loop.ident}                            # served in the loop's thread
+        client = peer.create_client(Trigger, '/hot_loop_test/ping')
+        assert wait_until(lambda: client.wait_for_service(timeout_sec=0.05), 10.0)
+        future = client.call_async(Trigger.Request())
+        assert wait_until(future.done, 10.0, spin=lambda: peer_executor.spin_once(timeout_sec=0.01))
+        assert future.result().message == 'pong'                  # the executor's turns answer services
+        start = len(periodic)
+        time.sleep(0.2)
+        assert len(periodic) - start >= 10                        # ~every 5 ms from the loop ...
+        assert timer_calls == []                                  # ... its timer kept from the executor
+    finally:
+        ros_context.try_shutdown()
+        loop.join(timeout=5.0)
+    assert not loop.is_alive()                                    # the loop ends with the context
