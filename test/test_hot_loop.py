@@ -1,6 +1,6 @@
 """leg_common.hot_loop.spin_hot: the hot inputs served outside the executor, decoded by cdr_view where it
-has the type; the periodic calls at their period with their timers kept from the executor; services still
-answered by the executor's turns; the loop ends when the context shuts down."""
+has the type; the hot timers called by the loop when due, the others left to the executor's turns; services
+still answered by those turns; the loop ends when the context shuts down."""
 from __future__ import annotations
 
 import threading
@@ -31,7 +31,8 @@ def test_spin_hot_serves_inputs_periodic_calls_and_services(ros_context):
     joint_sub = node.create_subscription(JointState, '/hot_joints', on_joints, 10)
     command_sub = node.create_subscription(Float64MultiArray, '/hot_commands',
                                            lambda m: commands.append(list(m.data)), 10)
-    timer = node.create_timer(0.005, lambda: timer_calls.append(time.monotonic()))
+    hot_timer = node.create_timer(0.005, lambda: periodic.append(threading.get_ident()))
+    node.create_timer(0.005, lambda: timer_calls.append(threading.get_ident()))
 
     def ping(request, response):
         response.success, response.message = True, 'pong'
@@ -41,8 +42,7 @@ def test_spin_hot_serves_inputs_periodic_calls_and_services(ros_context):
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     loop = threading.Thread(target=spin_hot, args=(node, executor, [joint_sub, command_sub]),
-                            kwargs={'periodic': [(0.005, lambda: periodic.append(time.monotonic()), timer)]},
-                            daemon=True)
+                            kwargs={'timers': [hot_timer]}, daemon=True)
     loop.start()
     peer_executor = SingleThreadedExecutor(context=ros_context)
     peer_executor.add_node(peer)
@@ -67,10 +67,12 @@ def test_spin_hot_serves_inputs_periodic_calls_and_services(ros_context):
         future = client.call_async(Trigger.Request())
         assert wait_until(future.done, 10.0, spin=lambda: peer_executor.spin_once(timeout_sec=0.01))
         assert future.result().message == 'pong'                  # the executor's turns answer services
-        start = len(periodic)
-        time.sleep(0.2)
-        assert len(periodic) - start >= 10                        # ~every 5 ms from the loop ...
-        assert timer_calls == []                                  # ... its timer kept from the executor
+        hot, other = len(periodic), len(timer_calls)
+        time.sleep(1.0)
+        hot, other = len(periodic) - hot, len(timer_calls) - other
+        # The hot timer when due (every 5 ms: ~200 in 1 s); an ordinary one only in the executor's turns
+        # (one callback per 20 ms turn: at most ~50).
+        assert hot > 120 and 0 < other <= 60, (hot, other)
     finally:
         ros_context.try_shutdown()
         loop.join(timeout=5.0)

@@ -103,8 +103,8 @@ class CanMotorDriver(Node):
         self.create_service(Trigger, '~/disable', self._disable)
         self.create_service(Trigger, '~/set_zero', self._set_zero)
         self.create_service(Trigger, '~/clear_faults', self._clear_faults)
-        self._periodic = [(p['watchdog_period'], self.watchdog), (self._joint_state_period, self._publish_if_pending)]
-        self._timers_of_periodic = [self.create_timer(period, function) for period, function in self._periodic]
+        self._hot_timers = [self.create_timer(p['watchdog_period'], self.watchdog),
+                            self.create_timer(self._joint_state_period, self._publish_if_pending)]
         self._diagnostics = DiagnosticsPublisher(self, self._reports, p['diagnostics_period'],
                                                  hardware_id=f'{self.bus_config.interface}:{self.bus_config.channel}')
         self.bus.start()
@@ -126,8 +126,7 @@ class CanMotorDriver(Node):
         the same thread; the executor every 20 ms for services and diagnostics."""
         from leg_common.hot_loop import spin_hot
         spin_hot(self, executor, self._command_subscriptions,
-                 periodic=[(period, function, timer) for (period, function), timer
-                           in zip(self._periodic, self._timers_of_periodic)], with_info=True)
+                 timers=self._hot_timers, with_info=True)
 
     # ---- bus ------------------------------------------------------------------------------------
     def _on_bus_frame(self, frame: Frame, stamp: float) -> None:   # reader thread

@@ -77,9 +77,8 @@ class BufferControllerNode(Node):
         self.command_sink: Callable[[ControlCommand], None] | None = None
         self.create_service(Trigger, '~/arm', self._on_arm)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self._check_period = p['check_period']
         self._alignment_wait = p['input_alignment_wait']
-        self._check_timer = self.create_timer(self._check_period, self.check_inputs)
+        self._check_timer = self.create_timer(p['check_period'], self.check_inputs)
         self._force_rate = RateMeter(window=1.0)
         self._commands = 0
         self._missing_joints = 0
@@ -104,7 +103,7 @@ class BufferControllerNode(Node):
         from leg_common.hot_loop import spin_hot
         clock = getattr(self._time_source, '_clock_sub', None)
         spin_hot(self, executor, [clock, *self.input_subscriptions, self._force_subscription],
-                 periodic=[(self._check_period, self.check_inputs, self._check_timer)])
+                 timers=[self._check_timer])
 
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
         # Validated by the spec already; the core takes it at its next safe point (never mid-buffer).

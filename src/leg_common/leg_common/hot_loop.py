@@ -6,8 +6,8 @@ A lockstep step went through four of them (bridge, driver, controller twice): 3.
 time (bench/results/leg_sim_bridge_lockstep.md). ``spin_hot`` instead waits on the hot subscriptions (and
 guard conditions) only, takes everything they hold as raw CDR, decodes the fields the callbacks read
 (``leg_common.cdr_view``; an rclpy message where it has no decoder) and runs the node's own callbacks;
-calls the ``periodic`` functions (a staleness check, a lockstep watchdog) at their periods from the same
-thread, their timers kept from the executor; and gives the executor a non-blocking turn every
+calls the node's own hot timers (a staleness check, a lockstep watchdog) when due, on their clocks, from
+the same thread, kept from the executor; and gives the executor a non-blocking turn every
 ``service_period`` for everything else (services, parameters, diagnostics, the other timers). One
 thread: the callbacks never run concurrently, as under the executor.
 
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from contextlib import ExitStack
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Sequence
 
 SERVICE_PERIOD = 0.02       # [s] between the executor's non-blocking turns
 
@@ -29,38 +29,44 @@ def decoder_for(subscription) -> Callable | None:
     return cdr_view.DECODERS.get(f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}")
 
 
-def spin_hot(node, executor, subscriptions: Sequence, guards: Sequence = (),
-             periodic: Iterable[tuple[float, Callable[[], None], object]] = (),
+def spin_hot(node, executor, subscriptions: Sequence, guards: Sequence = (), timers: Sequence = (),
              service_period: float = SERVICE_PERIOD, with_info: bool = False) -> None:
     """Run until the context shuts down (SIGINT/SIGTERM). ``subscriptions`` are served in their order
-    after each wake-up; ``periodic``: (period [s], function, the timer of ``node`` it replaces or None);
-    ``with_info``: the callbacks take (message, message info) as rclpy gives them when they ask for it."""
+    after each wake-up; ``timers`` (the node's own) are called from this thread when due, on their own
+    clocks (a sim-time timer when sim time has advanced by its period, as under the executor), and kept
+    from the executor's view; ``with_info``: the callbacks take (message, message info) as rclpy gives
+    them when they ask for it."""
     from rclpy._rclpy_pybind11 import WaitSet
+    from rclpy.clock import ClockType
 
     from leg_common.take import kept_from_executor, take_pending
 
     subscriptions = [s for s in subscriptions if s is not None]
     guards = [g for g in guards if g is not None]
+    timers = [t for t in timers if t is not None]
     served = [(s, decoder_for(s)) for s in subscriptions]
-    periodic = list(periodic)
-    calls = [[period, function, 0.0] for period, function, _ in periodic]
-    timers = [timer for _, _, timer in periodic if timer is not None]
+    # A timer on the wall (steady or system) clock can bound the wait; a sim-time one becomes due only
+    # when a /clock message comes, which wakes the wait anyway.
+    wall_timers = [t for t in timers if t.clock.clock_type != ClockType.ROS_TIME or not t.clock.ros_time_is_active]
     context = node.context
     wait_set = WaitSet(len(subscriptions), len(guards), 0, 0, 0, 0, context.handle)
     with ExitStack() as held:
-        for entity in (*subscriptions, *guards):
+        for entity in (*subscriptions, *guards, *timers):
             held.enter_context(entity.handle)       # nothing destroyed under the wait
         held.enter_context(kept_from_executor(node, subscriptions, guards, timers))
         next_turn = 0.0
         while context.ok():
-            now = time.monotonic()
-            deadline = min([next_turn] + [due for _, _, due in calls])
+            timeout = max(next_turn - time.monotonic(), 0.0)
+            for timer in wall_timers:
+                until = timer.handle.time_until_next_call()         # None once canceled
+                if until is not None:
+                    timeout = min(timeout, max(until, 0) * 1e-9)
             wait_set.clear_entities()
             for subscription in subscriptions:
                 wait_set.add_subscription(subscription.handle)
             for guard in guards:
                 wait_set.add_guard_condition(guard.handle)
-            wait_set.wait(max(int((deadline - now) * 1e9), 0))
+            wait_set.wait(int(timeout * 1e9))
             ready = wait_set.get_ready_entities('subscription')
             for subscription, decode in served:
                 if subscription.handle.pointer in ready:
@@ -75,11 +81,11 @@ def spin_hot(node, executor, subscriptions: Sequence, guards: Sequence = (),
                 for guard in guards:
                     if guard.handle.pointer in triggered:
                         guard.callback()
+            for timer in timers:
+                if timer.handle.is_timer_ready():
+                    timer.handle.call_timer()       # what the executor does: the next period starts now
+                    timer.callback()
             now = time.monotonic()
-            for call in calls:
-                if now >= call[2]:
-                    call[2] = now + call[0]
-                    call[1]()
             if now >= next_turn:
                 next_turn = now + service_period
                 executor.spin_once(timeout_sec=0.0)

@@ -69,6 +69,7 @@ REALTIME_CHUNK_SIZE = 2**16
 RESERVE_FILE = '.space_reserve'
 RESERVE_BYTES = CHUNK_SIZE + 2**19
 LOW_SPACE_MARGIN = 2**16
+SPACE_CHECK_BYTES = 2**18    # the free space is checked at least every this many bytes written
 
 
 class BackgroundFile:
@@ -329,6 +330,7 @@ class TrialBag:
         self.stopped_early: str | None = None    # why recording stopped before close (disk full)
         self.dropped = 0                         # messages refused after that
         self.received = 0          # messages handed to write() (they are all in the bag after close())
+        self._unchecked_bytes = 0  # written since the last free-space check
         self.checkpointed = 0      # messages on disk at the last checkpoint
         self.mcap_path = self._writer.storage.path
 
@@ -362,6 +364,13 @@ class TrialBag:
             self.dropped += 1
             return
         info = self.topics[topic]
+        self._unchecked_bytes += len(data)
+        if self._unchecked_bytes >= SPACE_CHECK_BYTES:
+            # Between checkpoints too: a recorder catching up on a backlog writes megabytes in well under
+            # a checkpoint period, past the margin; the chunk that then failed half-way was lost with its
+            # messages, still counted (a full-disk test: 9941 messages in metadata, 5075 readable).
+            self._unchecked_bytes = 0
+            self._check_space()
         if publish_time_ns is None and info.has_stamp:
             publish_time_ns = stamp_ns(data)
         storage = self._writer.storage
@@ -381,12 +390,7 @@ class TrialBag:
         recovery needs), not a power cut, and costs no disk wait inside the loop."""
         if self.stopped_early is not None or self.closed:
             return
-        # Stop before the disk is full rather than at it: a chunk that fails half-way is lost with its
-        # messages, while with the reserve given back the pending chunk and the summary still fit.
-        free = shutil.disk_usage(self.path).free
-        if free < CHUNK_SIZE + LOW_SPACE_MARGIN:
-            raise OSError(errno.ENOSPC, f'No space left on device (only {free // 1024} kB free, less '
-                                        'than one chunk)', str(self.path))
+        self._check_space()
         self._writer.storage.checkpoint(fsync)
         self.checkpointed = self.received
         progress = {
@@ -399,6 +403,14 @@ class TrialBag:
             stream.after_writes(lambda: _write_json(self.path / PROGRESS_FILE, progress))
         else:
             _write_json(self.path / PROGRESS_FILE, progress)
+
+    def _check_space(self) -> None:
+        # Stop before the disk is full rather than at it: a chunk that fails half-way is lost with its
+        # messages, while with the reserve given back the pending chunk and the summary still fit.
+        free = shutil.disk_usage(self.path).free
+        if free < CHUNK_SIZE + LOW_SPACE_MARGIN:
+            raise OSError(errno.ENOSPC, f'No space left on device (only {free // 1024} kB free, less '
+                                        'than one chunk)', str(self.path))
 
     def __enter__(self) -> 'TrialBag':
         return self

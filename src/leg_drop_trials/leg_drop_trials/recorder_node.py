@@ -209,6 +209,7 @@ class TrialRecorder(Node):
                     self._drain()
                 finally:
                     self._draining = False
+                self._write_mapped(force=False)     # once per batch: see _on_message
                 if self._batch_period:
                     # The next messages wait in DDS's queues; the CPU goes to the loop meanwhile.
                     time.sleep(self._batch_period)
@@ -232,9 +233,10 @@ class TrialRecorder(Node):
                 self._clock_map.add(sent, sim)
                 self._last_clock_received = received
         if record:
+            # Written once per batch (the callback, the checkpoint): scanning the whole pending list
+            # for every message was quadratic in the batch, and a recorder that fell behind under load
+            # took seconds per batch, then tens of seconds to answer a SIGINT (two test runs).
             self._pending.append((sent, topic, data))
-        if self._pending:
-            self._write_mapped(force=False)
 
     def _write(self, topic: str, log_time: int, data: bytes) -> None:
         if self._first_log_time is None or log_time < self._first_log_time:
@@ -271,8 +273,7 @@ class TrialRecorder(Node):
             # Take what DDS still holds for /clock first: a busy recorder lags behind a running clock.
             # Never with no /clock at all: that would stamp them 0 (a late /clock maps them right).
             self._take_clock()
-            if time.time_ns() - self._last_clock_received > self._clock_stopped_after_ns:
-                self._write_mapped(force=True)
+            self._write_mapped(force=time.time_ns() - self._last_clock_received > self._clock_stopped_after_ns)
         try:
             self.bag.checkpoint()
         except OSError as error:
@@ -316,7 +317,9 @@ class TrialRecorder(Node):
         unbounded take never ended, the executor never came back to its stop guard, and a SIGINT went
         unanswered until the recorder was killed, its bag without metadata (seen once in a full run)."""
         drained = 0
-        for topic, subscription in self._recorded_subs.items():
+        # /clock first: the other topics' messages of this batch are then covered by its clock map.
+        clock_first = sorted(self._recorded_subs.items(), key=lambda item: item[0] != CLOCK.name)
+        for topic, subscription in clock_first:
             if subscription is None:
                 continue
             for data, info in itertools.islice(take_pending(subscription, raw=True), per_topic):

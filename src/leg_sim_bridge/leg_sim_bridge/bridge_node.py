@@ -163,7 +163,7 @@ class LegSimBridge(Node):
             self.create_timer(p['record.checkpoint_period'], self._checkpoint_bag, clock=self._steady)
         if self.mode == LOCKSTEP:
             self._prime()
-            self._check_period = check = min(p['lockstep.timeout'] / 4.0, 0.01)
+            check = min(p['lockstep.timeout'] / 4.0, 0.01)
             self._check_timer = self.create_timer(check, self._on_check, clock=self._steady)
         self._running = True
         self._pacing = threading.Event()
@@ -447,7 +447,7 @@ class LegSimBridge(Node):
             # period, services (drop, reset) within 20 ms.
             from leg_common.hot_loop import spin_hot
             spin_hot(self, executor, [s for _, s in self._command_subscriptions],
-                     periodic=[(self._check_period, self._on_check, self._check_timer)])
+                     timers=[self._check_timer])
             return
         from leg_common.take import kept_from_executor, take_pending
 
