@@ -67,6 +67,7 @@ class TrialRecorder(Node):
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._queue_depth = p['queue_depth']
         self._batch_period = p['batch_period']
+        self._next_drain = 0.0
         self._best_effort = p['sensor_data_qos']
         self._checkpoint_period = p['checkpoint_period']
         try:
@@ -200,19 +201,24 @@ class TrialRecorder(Node):
     def _callback_for(self, topic: str, record: bool):
         def callback(data, info):
             self._on_message(topic, data, info, record)
-            if not self._draining:
-                # One executor wake-up takes everything DDS holds for every topic: an rclpy executor turn
-                # costs far more than a message (about 2 ms on this loaded machine against ~20 us), and
-                # a recorder woken once per message could not take 8,000 messages/s.
-                self._draining = True
-                try:
-                    self._drain()
-                finally:
-                    self._draining = False
-                self._write_mapped(force=False)     # once per batch: see _on_message
-                if self._batch_period:
-                    # The next messages wait in DDS's queues; the CPU goes to the loop meanwhile.
-                    time.sleep(self._batch_period)
+            # One executor wake-up takes everything DDS holds for every topic: an rclpy executor turn
+            # costs far more than a message (about 2 ms on this loaded machine against ~20 us), and a
+            # recorder woken once per message could not take 8,000 messages/s. Once per executor pass:
+            # every subscription of a pass is ready (1 kHz streams), and a full drain in each of their
+            # callbacks made one pass take seconds under load -- the stop guard, served after them,
+            # waited tens of seconds for its turn (a SIGINT unanswered for 30 s, then SIGKILL).
+            if self._draining or time.monotonic() < self._next_drain:
+                return
+            self._draining = True
+            try:
+                self._drain()
+            finally:
+                self._draining = False
+            self._write_mapped(force=False)     # once per batch: see _on_message
+            if self._batch_period:
+                # The next messages wait in DDS's queues; the CPU goes to the loop meanwhile.
+                time.sleep(self._batch_period)
+            self._next_drain = time.monotonic() + self._batch_period
         return callback
 
     # --- writing -------------------------------------------------------------------------------
