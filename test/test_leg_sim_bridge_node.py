@@ -142,13 +142,19 @@ def test_publishes_every_stream_in_order_and_stands_still(start_node, peer):
 def test_lockstep_one_step_per_command_and_same_trial_twice(start_node, peer, lead_steps):
     touchdown_height = 0.5196 + 0.015
 
-    state = {'in_contact_steps': 0, 'answered': 0, 'record': False}
+    state = {'in_contact_steps': 0, 'answered': 0, 'airborne': False}
 
     def controller(odometry):
-        # A deterministic function of this step's sample only: hold in the air, flex the knee
-        # for 100 steps after touchdown, hold again.
+        # A deterministic function of the trial's samples only: hold in the air, flex the knee for
+        # 100 steps after touchdown, hold again. Contact steps count only once the drop has lifted
+        # the foot: the steps the leg stands before the bridge answers the drop call (its services
+        # are answered every 20 ms of wall time, more steps under load) must not count, or the
+        # flex would start part-spent and the two trials differ by the machine's load.
         state['answered'] += 1
-        if odometry.pose.pose.position.z < touchdown_height:
+        height = odometry.pose.pose.position.z
+        if height > touchdown_height + 0.05:
+            state['airborne'] = True
+        if state['airborne'] and height < touchdown_height:
             state['in_contact_steps'] += 1
         knee = 2.0 if 0 < state['in_contact_steps'] <= 100 else 0.0
         return [0.0, knee]
@@ -162,7 +168,7 @@ def test_lockstep_one_step_per_command_and_same_trial_twice(start_node, peer, le
         burners = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
                    for _ in range(2 if load else 0)]
         try:
-            state['in_contact_steps'] = 0
+            state['in_contact_steps'], state['airborne'] = 0, False
             response = peer.call(peer.drop_client)
             assert response.success, response.message
             start = len(peer.received['wrench'])
