@@ -51,6 +51,7 @@ class MotorState:
     last_heard: float | None = None    # any frame of this motor, decodable or not (it is alive)
     was_stale: bool = True
     updated: bool = False              # new state since the last joint-state publish
+    updated_at: float = 0.0            # when ``updated`` was set (the oldest unpublished news)
     # The velocity mode's position reference (joint side): the integral of the commanded velocity,
     # restarted at the measured position whenever what the motor is told changes kind (enable, hold,
     # velocity, effort); sent as the MIT p_des with kp (leg_common.actuator.VelocityReference).
@@ -99,7 +100,11 @@ class MotorState:
         if feedback.is_state:
             self.freshness.mark(now)
             self.replies.tick(now)
-            self.updated = True
+            self.mark_updated(now)
+
+    def mark_updated(self, now: float) -> None:
+        if not self.updated:
+            self.updated, self.updated_at = True, now
 
 
 @dataclass
@@ -322,13 +327,13 @@ class DriverCore:
         since = max(motor.last_heard if motor.last_heard is not None else -float('inf'), self.enabled_at)
         if now - since > self.safety.firmware_timeout:
             self._lose_mode(motor, f'no reply for {(now - since) * 1e3:.0f} ms, longer than the firmware CAN '
-                                   f'timeout {self.safety.firmware_timeout * 1e3:.0f} ms')
+                                   f'timeout {self.safety.firmware_timeout * 1e3:.0f} ms', now)
 
-    def _lose_mode(self, motor: MotorState, why: str) -> None:
+    def _lose_mode(self, motor: MotorState, why: str, now: float) -> None:
         motor.in_motor_mode = motor.mode_confirmed = False
         motor.mode_lost = why
         motor.mode_losses += 1
-        motor.updated = True
+        motor.mark_updated(now)
 
     def tick(self, now: float) -> list[Frame]:
         """Every ``tick_period``: motor-mode tracking, the fault policy, the watchdog hold, the soft stop
@@ -371,7 +376,7 @@ class DriverCore:
         for m in self.motors:
             stale = m.freshness.is_stale(now)
             if stale and not m.was_stale:
-                m.updated = True     # publish once more so the joint visibly drops out
+                m.mark_updated(now)  # publish once more so the joint visibly drops out
             m.was_stale = stale
         return frames
 
@@ -408,7 +413,7 @@ class DriverCore:
         motor.apply(feedback, now)
         if motor.in_motor_mode:
             if feedback.enabled is False and motor.mode_confirmed:
-                self._lose_mode(motor, 'the motor reports it left motor mode')
+                self._lose_mode(motor, 'the motor reports it left motor mode', now)
             elif (feedback.enabled or (feedback.is_state and not motor.link.reports_mode)) and \
                     self.enabled_at is not None and now >= self.enabled_at:
                 motor.mode_confirmed = True
@@ -431,8 +436,13 @@ class DriverCore:
         expected = [m for m in self.motors if m.healthy]
         return bool(expected) and all(m.updated for m in expected)
 
-    def pending_update(self) -> bool:
-        return any(m.updated for m in self.motors)
+    def pending_update(self, now: float, grace: float) -> bool:
+        """The periodic publish: every healthy motor has news (as ``complete_update``), or some news has
+        waited ``grace`` for the rest. Not any news at once: after a stall the other motors' replies are
+        queued right behind the first one read, and a period that fell between them published that
+        joint alone (a joint_states without the knee, seen under load; the controller rejects it). A
+        motor that really went silent is left out once the grace has passed."""
+        return self.complete_update(now) or any(m.updated and now - m.updated_at >= grace for m in self.motors)
 
     def joint_state(self, now: float) -> JointStateSample | None:
         """Fresh, healthy joints only: a motor without a recent reply, faulted or out of motor mode

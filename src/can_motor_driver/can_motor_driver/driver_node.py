@@ -215,7 +215,8 @@ class CanMotorDriver(Node):
     def _publish_if_pending(self) -> None:
         with self._lock:
             now = time.monotonic()
-            if self.core.pending_update() and now - self._last_publish >= 0.5 * self._joint_state_period:
+            if now - self._last_publish >= 0.5 * self._joint_state_period and \
+                    self.core.pending_update(now, grace=self._joint_state_period):
                 self._publish(now)
 
     def _publish(self, now: float) -> None:   # with self._lock held

@@ -378,6 +378,9 @@ def test_after_a_stall_past_the_reply_timeout_the_state_is_published_whole(mit_s
     for reply in hip_frames:
         core.on_frame(reply, stalled)
     assert not core.complete_update(stalled)               # the knee's reply is still to be read
+    # Nor may the periodic publish, if it falls between the two replies (it did, under load: a
+    # joint_states of the hip alone in test_can_motor_driver.py): the hip's news waits its grace.
+    assert not core.pending_update(stalled + 0.001, grace=0.01)
     for reply in knee_frames:
         core.on_frame(reply, stalled)
     assert core.complete_update(stalled)
@@ -396,5 +399,6 @@ def test_a_motor_that_went_silent_is_left_out_at_the_period(mit_specs):
         if frame.arbitration_id == 1:                      # the knee does not answer any more
             for reply in loop.emulator.handle(frame, later):
                 core.on_frame(reply, later)
-    assert not core.complete_update(later) and core.pending_update()
-    assert core.joint_state(later).names == ['hip_joint']
+    assert not core.complete_update(later) and not core.pending_update(later, grace=0.01)
+    assert core.pending_update(later + 0.01, grace=0.01)   # the hip's news waited its grace
+    assert core.joint_state(later + 0.01).names == ['hip_joint']
