@@ -149,67 +149,35 @@ class LegBufferStack:
         from contextlib import ExitStack
 
         from leg_common import cdr_view
+        from leg_common.hot_loop import spin_hot
         from leg_common.take import kept_from_executor
 
         self.apply_realtime_options()      # now every thread (executor, DDS) exists
         subscriptions, guards = self.hot_entities()
+        if not self.driver.can_polled:
+            # The sim (voltage topic) or a CAN interface without a socket: wait on the DDS entities and
+            # the CAN reader thread's guard condition, the staleness check and the motor watchdog after
+            # each wake-up.
+            check_inputs = self.controller.check_inputs
+
+            def after_pass():
+                check_inputs()
+                self._motor_watchdog(time.monotonic())
+            spin_hot(self.nodes, executor, subscriptions, guards, service_period=SERVICE_PERIOD,
+                     after_pass=after_pass, max_wait=HOT_WAIT)
+            return
         decoders = []
         for subscription in subscriptions:
             kind = subscription.msg_type
             name = f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
             decoders.append(cdr_view.DECODERS[name])
-        handles = [s.handle for s in subscriptions] + [g.handle for g in guards]
-        for handle in handles:          # held for the loop's life: nothing is destroyed under the wait
-            handle.__enter__()
-        hidden = ExitStack()
-        for node in self.nodes:
-            hidden.enter_context(kept_from_executor(
-                node, [s for s in subscriptions if s in node._subscriptions],
-                [g for g in guards if g in node._guards]))
-        try:
-            if self.driver.can_polled:
-                self._spin_on_sockets(executor, list(zip(subscriptions, decoders)))
-            else:
-                self._spin_on_wait_set(executor, list(zip(subscriptions, decoders)), guards)
-        finally:
-            hidden.close()
-            for handle in handles:
-                handle.__exit__(None, None, None)
-
-    def _spin_on_wait_set(self, executor, subscriptions, guards) -> None:
-        """The sim (voltage topic) or a CAN interface without a socket: wait on the DDS entities and the
-        CAN reader thread's guard condition."""
-        from rclpy._rclpy_pybind11 import WaitSet
-
-        from leg_common.take import take_pending
-        context = self.node.context
-        wait_set = WaitSet(len(subscriptions), len(guards), 0, 0, 0, 0, context.handle)
-        next_turn = 0.0
-        timeout = int(HOT_WAIT * 1e9)
-        check_inputs = self.controller.check_inputs
-        while context.ok():
-            wait_set.clear_entities()
-            for subscription, _ in subscriptions:
-                wait_set.add_subscription(subscription.handle)
-            for guard in guards:
-                wait_set.add_guard_condition(guard.handle)
-            wait_set.wait(timeout)
-            ready = wait_set.get_ready_entities('subscription')
-            for subscription, decode in subscriptions:
-                if subscription.handle.pointer in ready:
-                    for data, _ in take_pending(subscription, raw=True):
-                        subscription.callback(decode(data))
-            check_inputs()
-            if guards:
-                triggered = wait_set.get_ready_entities('guard_condition')
-                for guard in guards:
-                    if guard.handle.pointer in triggered:
-                        guard.callback()
-            now = time.monotonic()
-            self._motor_watchdog(now)
-            if now >= next_turn:
-                next_turn = now + SERVICE_PERIOD
-                executor.spin_once(timeout_sec=0.0)
+        with ExitStack() as held:
+            for subscription in subscriptions:  # nothing is destroyed under the loop
+                held.enter_context(subscription.handle)
+            for node in self.nodes:
+                held.enter_context(kept_from_executor(
+                    node, [s for s in subscriptions if s in node._subscriptions]))
+            self._spin_on_sockets(executor, list(zip(subscriptions, decoders)))
 
     def _spin_on_sockets(self, executor, subscriptions) -> None:
         """The robot: the ADC board's and the motors' CAN sockets, read in this one thread (select). The

@@ -11,7 +11,8 @@ the same thread, kept from the executor; and gives the executor a non-blocking t
 ``service_period`` for everything else (services, parameters, diagnostics, the other timers). One
 thread: the callbacks never run concurrently, as under the executor.
 
-``leg_buffer_stack`` has its own loop (three nodes, CAN sockets); this is the separate nodes' one.
+The separate nodes run it for one node; ``leg_buffer_stack`` for its composed nodes when its inputs are
+DDS topics (the sim), with a per-pass hook for its checks (on CAN it selects on the sockets instead).
 """
 from __future__ import annotations
 
@@ -29,13 +30,16 @@ def decoder_for(subscription) -> Callable | None:
     return cdr_view.DECODERS.get(f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}")
 
 
-def spin_hot(node, executor, subscriptions: Sequence, guards: Sequence = (), timers: Sequence = (),
-             service_period: float = SERVICE_PERIOD, with_info: bool = False) -> None:
-    """Run until the context shuts down (SIGINT/SIGTERM). ``subscriptions`` are served in their order
-    after each wake-up; ``timers`` (the node's own) are called from this thread when due, on their own
-    clocks (a sim-time timer when sim time has advanced by its period, as under the executor), and kept
-    from the executor's view; ``with_info``: the callbacks take (message, message info) as rclpy gives
-    them when they ask for it."""
+def spin_hot(nodes, executor, subscriptions: Sequence, guards: Sequence = (), timers: Sequence = (),
+             service_period: float = SERVICE_PERIOD, with_info: bool = False,
+             after_pass: Callable[[], None] | None = None, max_wait: float | None = None) -> None:
+    """Run until the context shuts down (SIGINT/SIGTERM). ``nodes``: the node, or the nodes (one
+    context) the entities belong to. ``subscriptions`` are served in their order after each wake-up;
+    ``timers`` (the nodes' own) are called from this thread when due, on their own clocks (a sim-time
+    timer when sim time has advanced by its period, as under the executor), and kept from the
+    executor's view; ``with_info``: the callbacks take (message, message info) as rclpy gives them when
+    they ask for it; ``after_pass`` is called after each wake-up's callbacks, and ``max_wait`` bounds
+    the wait for it."""
     from rclpy._rclpy_pybind11 import WaitSet
     from rclpy.clock import ClockType
 
@@ -48,15 +52,21 @@ def spin_hot(node, executor, subscriptions: Sequence, guards: Sequence = (), tim
     # A timer on the wall (steady or system) clock can bound the wait; a sim-time one becomes due only
     # when a /clock message comes, which wakes the wait anyway.
     wall_timers = [t for t in timers if t.clock.clock_type != ClockType.ROS_TIME or not t.clock.ros_time_is_active]
-    context = node.context
+    nodes = list(nodes) if isinstance(nodes, (list, tuple)) else [nodes]
+    context = nodes[0].context
     wait_set = WaitSet(len(subscriptions), len(guards), 0, 0, 0, 0, context.handle)
     with ExitStack() as held:
         for entity in (*subscriptions, *guards, *timers):
             held.enter_context(entity.handle)       # nothing destroyed under the wait
-        held.enter_context(kept_from_executor(node, subscriptions, guards, timers))
+        for node in nodes:
+            held.enter_context(kept_from_executor(
+                node, [s for s in subscriptions if s in node._subscriptions],
+                [g for g in guards if g in node._guards], [t for t in timers if t in node._timers]))
         next_turn = 0.0
         while context.ok():
             timeout = max(next_turn - time.monotonic(), 0.0)
+            if max_wait is not None:
+                timeout = min(timeout, max_wait)
             for timer in wall_timers:
                 until = timer.handle.time_until_next_call()         # None once canceled
                 if until is not None:
@@ -85,6 +95,8 @@ def spin_hot(node, executor, subscriptions: Sequence, guards: Sequence = (), tim
                 if timer.handle.is_timer_ready():
                     timer.handle.call_timer()       # what the executor does: the next period starts now
                     timer.callback()
+            if after_pass is not None:
+                after_pass()
             now = time.monotonic()
             if now >= next_turn:
                 next_turn = now + service_period
