@@ -25,7 +25,6 @@ import shlex
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -62,29 +61,6 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-class Tap:
-    def __init__(self):
-        import can
-        from can_motor_driver.bus import enlarge_receive_buffer
-        self.bus = can.Bus(interface='udp_multicast', channel=GROUP, port=PORT, fd=False)
-        enlarge_receive_buffer(self.bus)
-        self.frames = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self):
-        while not self._stop.is_set():
-            message = self.bus.recv(timeout=0.05)
-            if message is not None:
-                self.frames.append(message)
-
-    def close(self):
-        self._stop.set()
-        self._thread.join(2)
-        self.bus.shutdown()
-
-
 def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_prefix=()) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -98,7 +74,8 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_p
     from leg_common.testing import wait_until
 
     bus = ['-p', 'bus.interface{0}udp_multicast', '-p', f'bus.channel{{0}}{GROUP}', '-p', f'bus.port{{0}}{PORT}']
-    tap = Tap()
+    from can_motor_driver.bus_tap import BusTap
+    tap = BusTap(GROUP, PORT, enlarge_buffer=True)
     emulator = NodeProcess([*emulator_prefix, 'can_motor_emulator', *[a.format('=') for a in bus]], env,
                            log_dir / f'emulator-{label}.log')
     assert wait_until(lambda: 'ready' in emulator.output(), 20.0), emulator.output()
@@ -151,7 +128,7 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_p
     settle = time.monotonic()
     while time.monotonic() - settle < 1.2:   # the last replies, and a diagnostics period
         executor.spin_once(timeout_sec=0.01)
-    frames = sorted((f for f in tap.frames if mark <= f.timestamp <= end + 0.1), key=lambda f: f.timestamp)
+    frames = sorted((f for f in tap.snapshot() if mark <= f.timestamp <= end + 0.1), key=lambda f: f.timestamp)
     # FIFO pairing per motor: each reply answers the oldest unanswered command (the emulator may lag a few
     # frames behind); what is left unanswered after the settle time is a missed reply.
     sent = {1: 0, 2: 0}
@@ -192,7 +169,7 @@ def run_phase(label: str, extra: list[str], args, env, log_dir: Path, emulator_p
         stream(0.2, [])
         stopped = time.time()
         time.sleep(0.3)
-        decoded = [(f.timestamp, mit.decode_command(bytes(f.data), ranges)) for f in list(tap.frames)
+        decoded = [(f.timestamp, mit.decode_command(bytes(f.data), ranges)) for f in tap.snapshot()
                    if f.arbitration_id == 1 and f.timestamp >= stopped - 0.2
                    and mit.special_frame(bytes(f.data)) is None]
         last = max(t for t, c in decoded if abs(c.velocity + 2.5) < 0.03)

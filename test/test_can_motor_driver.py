@@ -7,21 +7,21 @@ third member of the bus (it sees every frame) and a ROS node (commands in, /join
 """
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 import os
 import re
 import signal
 import subprocess
-import threading
 import time
 
-import can
 import pytest
 
 from leg_common.testing import wait_until
 
 from can_motor_driver.bus import non_loopback_interfaces_up
+from can_motor_driver.bus_tap import BusTap
 from can_motor_driver.parameters import load_driver
 from can_motor_driver.protocols import mit
 from can_motor_driver.protocols import odrive as odrive_codec
@@ -30,6 +30,7 @@ from can_motor_driver.protocols import odrive as odrive_codec
 MOTORS = load_driver()[2]
 RANGES = MOTORS[0].ranges
 VELOCITY_KD, VELOCITY_KP = MOTORS[0].velocity_kd, MOTORS[0].velocity_kp
+POSITION_ERROR_LIMIT = MOTORS[0].actuator.position_error_limit     # [rad] both joints, gear 1
 GROUP = '239.74.163.2'
 _ports = itertools.count(43200 + (os.getpid() % 200) * 10)
 EMULATOR_PROBLEM = ('udp_multicast CAN frames must not leave this machine: run the tests through '
@@ -45,34 +46,6 @@ def require_isolated_loopback() -> None:
         pytest.fail(f'{EMULATOR_PROBLEM}; no 224.0.0.0/4 route on lo')
 
 
-class BusTap:
-    """Every frame on the bus, with its kernel receive time."""
-
-    def __init__(self, port: int):
-        self.bus = can.Bus(interface='udp_multicast', channel=GROUP, port=port, fd=False)
-        self.frames: list[can.Message] = []
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self):
-        while not self._stop.is_set():
-            message = self.bus.recv(timeout=0.05)
-            if message is not None:
-                with self._lock:
-                    self.frames.append(message)
-
-    def snapshot(self) -> list[can.Message]:
-        with self._lock:
-            return list(self.frames)
-
-    def close(self):
-        self._stop.set()
-        self._thread.join(timeout=2)
-        self.bus.shutdown()
-
-
 @pytest.fixture
 def bus_port():
     require_isolated_loopback()
@@ -81,7 +54,7 @@ def bus_port():
 
 @pytest.fixture
 def tap(bus_port):
-    tap = BusTap(bus_port)
+    tap = BusTap(GROUP, bus_port)
     yield tap
     tap.close()
 
@@ -224,23 +197,42 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
                                    [(s.name, s.message) for s in probe.statuses('')[-6:]], log_of(driver))
         assert all(abs(c.kp - VELOCITY_KP) < 1.5 for t, c in moving)
         # p_des advances at v_des over every run of command frames (a watchdog hold on this loaded
-        # machine ends a run: the reference restarts at the measured position)
-        runs, run = [], []
+        # machine ends a run: the reference restarts at the measured position), except where it leads
+        # the motor's reported position by the anti-windup limit (peak torque / kp,
+        # leg_common.actuator.VelocityReference): an emulator starved of CPU moves its motor slower
+        # than commanded, and the reference then follows the motor, not the command.
+        replies = [(f.timestamp, mit.decode_reply(bytes(f.data), RANGES, 'tmotor').position)
+                   for f in tap.snapshot() if f.arbitration_id == 0 and bytes(f.data)[0] == motor_id]
+        reply_times = [t for t, _ in replies]
+
+        def clamped(t, position):
+            index = bisect.bisect_right(reply_times, t) - 1
+            return index >= 0 and position - replies[index][1] > POSITION_ERROR_LIMIT - 0.01
+        # Runs of frames at v_des, none held by the limit; only runs of 0.1 s or longer count: the
+        # frames' receive times here are not the driver's compute times, and under load the jitter at
+        # a run's two ends (a few ms) is a large part of a short run.
+        runs, run, held_by_limit = [], [], 0
         for t, c in commands:
-            if abs(c.velocity - velocity) < 0.03:
+            moving = abs(c.velocity - velocity) < 0.03
+            limited = moving and clamped(t, c.position)
+            held_by_limit += limited
+            if moving and not limited:
                 run.append((t, c.position))
             else:
                 runs.append(run)
                 run = []
-        runs = [r for r in runs + [run] if len(r) > 1]
+        runs = [r for r in runs + [run] if len(r) > 1 and r[-1][0] - r[0][0] >= 0.1]
         advanced = sum(r[-1][1] - r[0][1] for r in runs)
         duration = sum(r[-1][0] - r[0][0] for r in runs)
         assert duration > 0.3 and advanced / duration == pytest.approx(velocity, rel=0.15), \
-            (advanced, duration, len(runs))
+            (advanced, duration, len(runs), held_by_limit)
     # Replies -> /joint_states with both joints tracking the command (while it was streamed: by now
     # the watchdog may have stopped them, which is checked below).
     assert wait_until(lambda: len(probe.joint_states) > 50, 10.0, spin=probe.spin)
-    assert list(probe.joint_states[-1].name) == ['hip_joint', 'knee_joint']
+    partial = [(s.header.stamp.sec + s.header.stamp.nanosec * 1e-9, list(s.name)) for s in probe.joint_states
+               if len(s.name) != 2]
+    assert list(probe.joint_states[-1].name) == ['hip_joint', 'knee_joint'], \
+        (len(probe.joint_states), partial[-5:], log_of(driver)[-3000:])
     tracking = [s for s in probe.joint_states if len(s.name) == 2
                 and abs(s.velocity[0] - 1.0) < 0.1 and abs(s.velocity[1] - 0.5) < 0.1]
     assert len(tracking) > 50, [tuple(s.velocity) for s in probe.joint_states[-5:]]

@@ -14,7 +14,6 @@ from __future__ import annotations
 import itertools
 import os
 import subprocess
-import threading
 import time
 
 import can
@@ -44,36 +43,27 @@ class MotorBusTap:
     """MIT command frames on the motors' bus: (kernel time, motor id, commanded velocity [rad/s motor])."""
 
     def __init__(self, port: int):
+        from can_motor_driver.bus_tap import BusTap
         from can_motor_driver.parameters import load_driver
         from can_motor_driver.protocols import mit
-        self._mit = mit
-        self._ranges = {spec.motor_id: spec.ranges for spec in load_driver()[2]}
-        self.bus = can.Bus(interface='udp_multicast', channel=MOTOR_GROUP, port=port, fd=False)
-        self.commands: list[tuple[float, int, float]] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
+        ranges = {spec.motor_id: spec.ranges for spec in load_driver()[2]}
 
-    def _run(self):
-        while not self._stop.is_set():
-            message = self.bus.recv(timeout=0.05)
-            if message is None or message.arbitration_id not in self._ranges or len(message.data) != 8:
-                continue
+        def command(message):
             data = bytes(message.data)
-            if self._mit.special_frame(data) is None:
-                velocity = self._mit.decode_command(data, self._ranges[message.arbitration_id]).velocity
-                self.commands.append((message.timestamp, message.arbitration_id, velocity))
+            if message.arbitration_id not in ranges or len(data) != 8 or mit.special_frame(data) is not None:
+                return None
+            velocity = mit.decode_command(data, ranges[message.arbitration_id]).velocity
+            return message.timestamp, message.arbitration_id, velocity
+        self._tap = BusTap(MOTOR_GROUP, port, keep=command)
 
     def moving(self, motor: int, since: float = 0.0, until: float = float('inf')) -> int:
-        return sum(1 for t, m, v in list(self.commands) if m == motor and since <= t < until and abs(v) > MOVING)
+        return sum(1 for t, m, v in self._tap.snapshot() if m == motor and since <= t < until and abs(v) > MOVING)
 
     def frames(self, since: float) -> int:
-        return sum(1 for t, _, _ in list(self.commands) if t >= since)
+        return sum(1 for t, _, _ in self._tap.snapshot() if t >= since)
 
     def close(self):
-        self._stop.set()
-        self._thread.join(timeout=2)
-        self.bus.shutdown()
+        self._tap.close()
 
 
 def test_stack_answers_a_touchdown_on_the_adc_bus_with_buffer_frames_on_the_motor_bus(start_node, ros_probe,
