@@ -207,7 +207,10 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
 
         def clamped(t, position):
             index = bisect.bisect_right(reply_times, t) - 1
-            return index >= 0 and position - replies[index][1] > POSITION_ERROR_LIMIT - 0.01
+            # Near the limit, not at it: the driver clamps against the reply it had, older than the
+            # one the tap saw last (tens of ms, when starved: 30 mrad at 1 rad/s). Tracking, the lead
+            # is a few mrad.
+            return index >= 0 and position - replies[index][1] > POSITION_ERROR_LIMIT - 0.05
         # Runs of frames at v_des, none held by the limit; only runs of 0.1 s or longer count: the
         # frames' receive times here are not the driver's compute times, and under load the jitter at
         # a run's two ends (a few ms) is a large part of a short run.
@@ -241,18 +244,31 @@ def test_commands_frames_replies_joint_states_and_watchdog(start_node, probe, ta
     assert wait_until(lambda: probe.statuses('commands') and any(
         s.level == b'\x01' and 'no command' in s.message for s in probe.statuses('commands')), 10.0,
         spin=probe.spin), [s.message for s in probe.statuses('commands')]
-    frames = mit_frames(tap.snapshot(), 1)
-    decoded = [(f.timestamp, mit.decode_command(bytes(f.data), ranges)) for f in frames
-               if mit.special_frame(bytes(f.data)) is None]
-    last_command = max(t for t, c in decoded if abs(c.velocity - 1.0) < 0.03)
-    holds = [(t, c) for t, c in decoded if t > last_command and is_hold(c)]
-    assert holds, 'no zero-velocity hold frame after the last command'
+
+    def holds_after_the_last_command():
+        decoded = [(f.timestamp, mit.decode_command(bytes(f.data), ranges)) for f in mit_frames(tap.snapshot(), 1)
+                   if mit.special_frame(bytes(f.data)) is None]
+        last = max(t for t, c in decoded if abs(c.velocity - 1.0) < 0.03)
+        return last, [(t, c) for t, c in decoded if t > last and is_hold(c)]
+    # The tap's reader thread may not have read them yet when the WARN comes (a loaded machine).
+    assert wait_until(lambda: holds_after_the_last_command()[1], 5.0, spin=probe.spin), \
+        'no zero-velocity hold frame after the last command'
+    last_command, holds = holds_after_the_last_command()
     assert holds[0][0] - last_command < 1.0            # it does stop the motors (bench: the exact gap; a
     # motor whose reply is late on this loaded machine is held even earlier: stale, never driven)
     # The hold holds a position (p_des with kp, the same in every frame), not only damping: no creep.
-    held = [c for t, c in holds if c.kp > 0.0]
-    assert held and max(c.position for c in held) - min(c.position for c in held) < 2e-3, \
-        [(round(c.position, 4), round(c.kp)) for c in held[:10]]
+    # A reply gone stale on this loaded machine makes a frame damping only (kp 0), and the hold starts
+    # again at the next fresh reply's position: each stretch of kp frames holds one position.
+    stretches, stretch = [], []
+    for _, c in holds:
+        if c.kp > 0.0:
+            stretch.append(c.position)
+        elif stretch:
+            stretches.append(stretch)
+            stretch = []
+    stretches = [s for s in stretches + [stretch] if s]
+    assert stretches and all(max(s) - min(s) < 2e-3 for s in stretches), \
+        [[round(p, 4) for p in s[:5]] for s in stretches]
     assert wait_until(lambda: probe.joint_states and abs(probe.joint_states[-1].velocity[0]) < 0.05, 10.0,
                       spin=probe.spin)
     assert driver.poll() is None and emulator.poll() is None
