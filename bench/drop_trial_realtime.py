@@ -28,6 +28,11 @@ def uptime() -> str:
     return subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()
 
 
+def _rounded(value, digits: int):
+    """A figure for the table (sim-time differences carry float noise: 1.0000000000000009 ms)."""
+    return None if value is None else round(value, digits)
+
+
 def drop_trial(args: list[str], output: str) -> dict:
     started = time.monotonic()
     result = subprocess.run(['drop_trial', *args, '--output', output], capture_output=True, text=True)
@@ -65,10 +70,10 @@ def main() -> None:
         rows.append({
             'strategy': s['strategy'], 'valid / trials': f"{valid} / {s['trials']}",
             'engaged <= 2 ms': f"{s['engaged_within_target']} of {valid}",
-            'engage median / max [ms]': f"{s['engage_median_ms']} / {s['engage_max_ms']}",
+            'engage median / max [ms]': f"{_rounded(s['engage_median_ms'], 2)} / {_rounded(s['engage_max_ms'], 2)}",
             'peak median [N]': s['peak_median_n'], 'lockstep peak [N]': ref,
             'median / lockstep': ratio,
-            'peak spread [N]': f"{s['peak_min_n']} .. {s['peak_max_n']}",
+            'peak spread [N]': f"{_rounded(s['peak_min_n'], 1)} .. {_rounded(s['peak_max_n'], 1)}",
             'FAULTs': s['faults'], 'rejected samples': s['rejected_force'],
             'targets met': bool(valid and s['engaged_within_target'] >= 0.95 * valid and ratio is not None
                                 and abs(ratio - 1.0) <= 0.05 and s['faults'] == 0)})
