@@ -237,6 +237,13 @@ def test_bad_commands_are_rejected_and_never_reach_the_leg_over_limit_ones_clamp
     peer.command([0.0, 500.0], effort=True)
     assert peer.spin_until(lambda: peer.diagnostic('commands')[1].get('clamped') == '2')
     assert peer.diagnostic('commands')[1]['accepted'] == '2'
+    # Where a realtime step's time goes, per section of the pacing loop: the step (physics, DDS
+    # publish) takes time every step, the worst of each section is reported with the late steps.
+    _, physics = peer.diagnostic('physics')
+    assert float(physics['time_physics_ms_per_s']) > 0.0 and float(physics['time_dds_publish_ms_per_s']) > 0.0
+    assert float(physics['time_step_ms_per_s']) >= float(physics['time_physics_ms_per_s'])
+    assert float(physics['worst_step_ms']) >= float(physics['worst_physics_ms']) > 0.0
+    assert int(physics['late_steps_over_2ms']) >= 0
     assert bridge.stop(signal.SIGINT) == 0
 
 

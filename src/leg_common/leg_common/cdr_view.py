@@ -104,8 +104,22 @@ def vector3_stamped(data: bytes) -> SimpleNamespace:
     return SimpleNamespace(header=header, vector=_vector(r.doubles(3)))
 
 
+def float64_multi_array(data: bytes) -> SimpleNamespace:
+    """std_msgs/Float64MultiArray (the joint commands) -> ``layout`` (dim labels, sizes, strides and
+    data_offset) and ``data``."""
+    r = _Reader(data)
+    dims = []
+    for _ in range(r.u32()):
+        label = r.string()
+        size, stride = r.u32(), r.u32()
+        dims.append(SimpleNamespace(label=label, size=size, stride=stride))
+    layout = SimpleNamespace(dim=dims, data_offset=r.u32())
+    return SimpleNamespace(layout=layout, data=r.double_sequence())
+
+
 DECODERS = {'rosgraph_msgs/msg/Clock': clock, 'sensor_msgs/msg/JointState': joint_state,
-            'sensor_msgs/msg/Imu': imu, 'geometry_msgs/msg/Vector3Stamped': vector3_stamped}
+            'sensor_msgs/msg/Imu': imu, 'geometry_msgs/msg/Vector3Stamped': vector3_stamped,
+            'std_msgs/msg/Float64MultiArray': float64_multi_array}
 
 
 def stamp_ns(data: bytes | memoryview) -> int | None:

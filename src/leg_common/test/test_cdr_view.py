@@ -39,3 +39,19 @@ def test_views_match_the_messages():
     clock = Clock()
     clock.clock.sec, clock.clock.nanosec = 12, 5
     assert cdr_view.clock(serialize_message(clock)) == clock
+
+
+def test_float64_multi_array_with_and_without_a_layout():
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    plain = Float64MultiArray(data=[0.5, -2.0])
+    view = cdr_view.float64_multi_array(serialize_message(plain))
+    assert list(view.data) == [0.5, -2.0] and view.layout.dim == [] and view.layout.data_offset == 0
+    # A layout's labels (strings of odd lengths: the doubles after them must still be aligned)
+    laid_out = Float64MultiArray(data=[1.0, 2.0, 3.0])
+    laid_out.layout.dim = [MultiArrayDimension(label='joints', size=3, stride=3),
+                           MultiArrayDimension(label='x', size=1, stride=1)]
+    laid_out.layout.data_offset = 7
+    view = cdr_view.float64_multi_array(serialize_message(laid_out))
+    assert list(view.data) == [1.0, 2.0, 3.0] and view.layout.data_offset == 7
+    assert [(d.label, d.size, d.stride) for d in view.layout.dim] == [('joints', 3, 3), ('x', 1, 1)]
+    assert list(cdr_view.float64_multi_array(serialize_message(Float64MultiArray())).data) == []

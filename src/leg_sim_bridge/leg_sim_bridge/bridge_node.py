@@ -89,6 +89,36 @@ class LockstepTiming:
         return figures
 
 
+class RealtimeLoopTiming:
+    """Where a realtime step's lateness comes from: the longest of each section of the pacing loop
+    since the last report (the executor's turn, the wake-up after the deadline, taking the commands,
+    stepping + publishing), and how many steps started more than ``LATE_STEP`` after their deadline.
+    A p99 lateness of 10-20 ms is one stall of that length in a trial: this names its section."""
+
+    SECTIONS = ('executor_turn', 'wake_up', 'commands', 'step', 'physics', 'dds_publish', 'bag_write')
+    LATE_STEP = 0.002       # [s] the trials' validity bound (leg_drop_trials.loop_timing)
+
+    def __init__(self):
+        self.worst = dict.fromkeys(self.SECTIONS, 0.0)
+        self.total = dict.fromkeys(self.SECTIONS, 0.0)
+        self.late_steps = 0
+        self.started = time.monotonic()
+
+    def add(self, section: str, seconds: float) -> None:
+        self.total[section] += seconds
+        if seconds > self.worst[section]:
+            self.worst[section] = seconds
+
+    def take(self) -> dict:
+        """The worst of each section since the last call [ms], and the late steps."""
+        figures = {f'worst_{k}_ms': v * 1000.0 for k, v in self.worst.items()}
+        elapsed = max(time.monotonic() - self.started, 1e-9)
+        figures.update({f'time_{k}_ms_per_s': v * 1000.0 / elapsed for k, v in self.total.items()})
+        figures['late_steps_over_2ms'] = self.late_steps
+        self.__init__()
+        return figures
+
+
 def set_realtime_priority(priority: int, pacer_thread: int | None = None) -> str | None:
     """SCHED_FIFO for every thread of this process (executor, DDS), the pacer one level above the
     rest so its deadline wins the CPU; None if done."""
@@ -120,6 +150,7 @@ class LegSimBridge(Node):
         self._latencies = np.zeros(JITTER_WINDOW)
         self._latency_count = 0
         self._timing = LockstepTiming()
+        self._realtime_timing = RealtimeLoopTiming()
         self._saturated = 0
         self._holding = True                   # watchdog: joints held until a command comes
         self._command_mode = 'velocity'
@@ -279,8 +310,11 @@ class LegSimBridge(Node):
             (self._voltage_pub, templates['voltage'].fill(sec, nanosec, s.load_cell_voltage)),
             (self._wrench_pub, templates['wrench'].fill(sec, nanosec, float(f[0]), float(f[1]), float(f[2]))),
             (self._odometry_pub, templates['odometry'].fill(sec, nanosec, s.rail_height, s.rail_velocity)))
+        t0 = time.perf_counter()
         for publisher, data in samples:
             publisher.publish(data)
+        t1 = time.perf_counter()
+        self._realtime_timing.add('dds_publish', t1 - t0)
         if self._bag is not None and self._bag.stopped_early is None:
             # Log time = publish time = the step's sim time: exactly what the recorder's /clock mapping
             # gives these messages, without a DDS hop (docs/leg_drop_trials.md, "who writes the bag").
@@ -289,6 +323,7 @@ class LegSimBridge(Node):
                     self._bag.write(publisher.topic_name, nanoseconds, data, nanoseconds)
             except OSError as error:
                 self._stop_bag(error)
+            self._realtime_timing.add('bag_write', time.perf_counter() - t1)
         if s.load_cell_saturated:
             self._saturated += 1
 
@@ -337,10 +372,12 @@ class LegSimBridge(Node):
         sim_time = self.rig.time
         self._holding = (self._last_command_sim is None
                          or sim_time - self._last_command_sim > self.command_timeout)
+        t0 = time.perf_counter()
         if self._holding:
             sample = self.rig.step('velocity', (0.0, 0.0))
         else:
             sample = self.rig.step(self._command_mode, self._command)
+        self._realtime_timing.add('physics', time.perf_counter() - t0)
         self._publish(sample)
         self._step_rate.tick(time.monotonic())
 
@@ -449,37 +486,48 @@ class LegSimBridge(Node):
             spin_hot(self, executor, [s for _, s in self._command_subscriptions],
                      timers=[self._check_timer])
             return
+        from leg_common.cdr_view import float64_multi_array
         from leg_common.take import kept_from_executor, take_pending
 
         with kept_from_executor(self, [s for _, s in self._command_subscriptions]):
-            self._pace_realtime(executor, take_pending)
+            self._pace_realtime(executor, take_pending, float64_multi_array)
 
-    def _pace_realtime(self, executor, take_pending) -> None:
+    def _pace_realtime(self, executor, take_pending, float64_multi_array) -> None:
         # Start-up's objects out of the collector's reach: a full collection of them stalled a step
         # by up to 17 ms (realtime trials on an idle machine; 3.5-7 ms after the freeze).
         gc.collect()
         gc.freeze()
         self._pacer.start(time.monotonic())
         next_turn = 0.0
+        timing = self._realtime_timing
         while self.context.ok() and self._running:
             now = time.monotonic()
             if now >= next_turn:
                 next_turn = now + REALTIME_EXECUTOR_TURN
                 executor.spin_once(timeout_sec=0.0)
+                turned = time.monotonic()
+                timing.add('executor_turn', turned - now)
+                now = turned
+            deadline = self._pacer.scheduled()
+            if deadline > now:
+                time.sleep(deadline - now)
                 now = time.monotonic()
-            remaining = self._pacer.scheduled() - now
-            if remaining > 0.0:
-                time.sleep(remaining)
+                timing.add('wake_up', now - deadline)
             with self._lock:
                 for mode, subscription in self._command_subscriptions:
-                    for message, _ in take_pending(subscription):
-                        self._take_command(mode, message)
-                now = time.monotonic()
-                if self._pacer.due(now) == 0:
+                    # Raw, decoded by cdr_view: an rclpy message each was 0.13 ms of every step
+                    for data, _ in take_pending(subscription, raw=True):
+                        self._take_command(mode, float64_multi_array(data))
+                taken = time.monotonic()
+                timing.add('commands', taken - now)
+                if self._pacer.due(taken) == 0:
                     continue
-                self._add_latency(now - self._pacer.scheduled())
+                late = taken - self._pacer.scheduled()
+                self._add_latency(late)
+                timing.late_steps += late > timing.LATE_STEP
                 self._advance()
                 self._pacer.took()
+                timing.add('step', time.monotonic() - taken)
 
     # -- services -----------------------------------------------------------------------------
     def _hold_until_commanded(self) -> None:
@@ -556,7 +604,8 @@ class LegSimBridge(Node):
         physics_values = {'mode': self.mode, 'state': state, 'sim_time': self.rig.time,
                           'step_rate': self._step_rate.rate(now),
                           'free_run_entries': self._handshake.free_run_entries,
-                          **self._timing.take(), **self.jitter()}
+                          **self._timing.take(), **self.jitter(),
+                          **(self._realtime_timing.take() if self.mode != LOCKSTEP else {})}
         if self._priority_problem:
             physics_values['realtime_priority_problem'] = self._priority_problem
         if state == FREE_RUN:
