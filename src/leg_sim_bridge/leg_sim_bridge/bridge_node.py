@@ -90,10 +90,12 @@ class LockstepTiming:
 
 
 class RealtimeLoopTiming:
-    """Where a realtime step's lateness comes from: the longest of each section of the pacing loop
-    since the last report (the executor's turn, the wake-up after the deadline, taking the commands,
-    stepping + publishing), and how many steps started more than ``LATE_STEP`` after their deadline.
-    A p99 lateness of 10-20 ms is one stall of that length in a trial: this names its section."""
+    """Where a realtime step's time goes, per section of the pacing loop since the last report (the
+    executor's turn, the wake-up after the deadline, taking the commands, the step = physics + DDS
+    publish + bag write): the time per second of each and its longest, and how many steps started more
+    than ``LATE_STEP`` after their deadline. A p99 lateness of 10-20 ms is one stall of that length in a
+    trial: the worst figures say in which section it fell (docs/architecture.md: in all of them, the
+    vCPU was held)."""
 
     SECTIONS = ('executor_turn', 'wake_up', 'commands', 'step', 'physics', 'dds_publish', 'bag_write')
     LATE_STEP = 0.002       # [s] the trials' validity bound (leg_drop_trials.loop_timing)
@@ -515,7 +517,8 @@ class LegSimBridge(Node):
                 timing.add('wake_up', now - deadline)
             with self._lock:
                 for mode, subscription in self._command_subscriptions:
-                    # Raw, decoded by cdr_view: an rclpy message each was 0.13 ms of every step
+                    # Raw, decoded by cdr_view: taken as rclpy messages they were 0.13 ms of every
+                    # step in a realtime trial, 0.10 ms raw (most of it the takes themselves)
                     for data, _ in take_pending(subscription, raw=True):
                         self._take_command(mode, float64_multi_array(data))
                 taken = time.monotonic()
