@@ -28,7 +28,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from bench_support import RESULTS_DIR, busy_load, load_average, write_report  # noqa: E402
+from bench_support import RESULTS_DIR, _revision, busy_load, load_average, write_report  # noqa: E402
 
 LOG_DIR = os.path.join(ROOT, 'log', 'bench', 'repeat')
 
@@ -106,13 +106,21 @@ def main_job_markdown(data: dict) -> str:
     return '\n'.join(lines)
 
 
-def run_tests(node_ids: list[str], count: int, load: bool) -> dict:
+def run_tests(node_ids: list[str], count: int, load: bool, resume: bool) -> dict:
     os.makedirs(LOG_DIR, exist_ok=True)
     results = {}
     before = load_average()
+    if resume and os.path.exists(os.path.join(RESULTS_DIR, 'repeat_tests.json')):
+        with open(os.path.join(RESULTS_DIR, 'repeat_tests.json'), encoding='utf-8') as stream:
+            previous = json.load(stream)
+        results = {node_id: previous['tests'].get(node_id, []) for node_id in node_ids}
+        before = previous['load_before']
+    first_round = min(len(outcomes) for outcomes in results.values()) if results else 0
     with busy_load() if load else contextlib.nullcontext():
-        for n in range(count):              # rounds: a stopped run has covered every test alike
+        for n in range(first_round, count):     # rounds: a stopped run has covered every test alike
             for node_id in node_ids:
+                if len(results.get(node_id, [])) > n:
+                    continue                    # resumed: this round already ran for this test
                 outcomes = results.setdefault(node_id, [])
                 name = node_id.replace('/', '_').replace(':', '_').replace('[', '_').replace(']', '')
                 # The test's tmp_path kept for a failure (its bags, logs and summaries), removed on a pass.
@@ -122,7 +130,8 @@ def run_tests(node_ids: list[str], count: int, load: bool) -> dict:
                                          '--basetemp', basetemp, node_id], capture_output=True, text=True, cwd=ROOT)
                 wall = time.monotonic() - started
                 passed = result.returncode == 0
-                entry = {'run': n, 'passed': passed, 'wall_s': round(wall, 1), 'load': load_average()}
+                entry = {'run': n, 'passed': passed, 'wall_s': round(wall, 1), 'load': load_average(),
+                         'revision': _revision()}
                 if passed:
                     shutil.rmtree(basetemp, ignore_errors=True)
                 else:
@@ -145,12 +154,13 @@ def tests_markdown(data: dict) -> str:
              f"before {data['load_before']}, after {data['load_after']}.", '',
              'Command: `scripts/bench bench/repeat_under_load.py tests --count '
              f"{data['count']} NODEID ...`", '',
-             '| test | runs | passed | failed | median wall [s] |', '|---|---|---|---|---|']
+             '| test | runs | passed | failed | median wall [s] | revisions |', '|---|---|---|---|---|---|']
     for node_id, outcomes in data['tests'].items():
         walls = sorted(o['wall_s'] for o in outcomes)
         passed = sum(o['passed'] for o in outcomes)
+        revisions = ', '.join(sorted({o.get('revision', '?') for o in outcomes}))
         lines.append(f'| `{node_id}` | {len(outcomes)} | {passed} | {len(outcomes) - passed} | '
-                     f'{walls[len(walls) // 2]} |')
+                     f'{walls[len(walls) // 2]} | {revisions} |')
     for node_id, outcomes in data['tests'].items():
         for o in outcomes:
             if not o['passed']:
@@ -164,7 +174,7 @@ def main() -> None:
     parser.add_argument('node_ids', nargs='*', help='pytest node ids (tests)')
     parser.add_argument('--count', type=int, default=20)
     parser.add_argument('--no-load', action='store_true', help='no busy loops beside the runs')
-    parser.add_argument('--resume', action='store_true', help='main-job: continue the runs of the results file')
+    parser.add_argument('--resume', action='store_true', help='continue the runs of the results file')
     args = parser.parse_intermixed_args()       # node ids before or after the options
     if args.what == 'main-job':
         run_main_job(args.count, not args.no_load, args.resume)
@@ -172,7 +182,7 @@ def main() -> None:
     else:
         if not args.node_ids:
             parser.error('tests: give at least one pytest node id')
-        run_tests(args.node_ids, args.count, not args.no_load)
+        run_tests(args.node_ids, args.count, not args.no_load, args.resume)
         print(os.path.join(RESULTS_DIR, 'repeat_tests.md'))
 
 

@@ -193,6 +193,7 @@ class TrialSupervisor:
         self.sim_time: float | None = None
         self.bridge_state: str | None = None
         self.released_at: float | None = None
+        self.unanswered_calls = 0      # calls whose effect was seen before (or without) their answer
         self.free_run_entries = 0
         self._node = self._executor = self._context = None
         self._next_publisher_check = 0.0
@@ -238,7 +239,12 @@ class TrialSupervisor:
         self._wait(self._in_lockstep, 30.0, 'the sim bridge in lockstep after the reset')
         free_runs = self.free_run_entries
         released_before = self.released_at
-        message = self._call(self._drop, 'leg_sim_bridge drop')
+        # The release on the bridge's state topic also completes the call: under a CPU load a realtime
+        # bridge released (its log and the bag show the drop) while its answer never reached this
+        # client in 30 s (1 of 4 realtime trials beside one busy loop per core, 2026-12-17).
+        message = self._call(self._drop, 'leg_sim_bridge drop',
+                             seen_instead=lambda: self.released_at != released_before,
+                             instead=f'the release seen on {BRIDGE_STATE}, no answer to the drop call')
         self._wait(lambda: self.released_at != released_before, 30.0, 'the release on ' + BRIDGE_STATE)
         released = self.released_at
         end = released + spec.duration
@@ -473,9 +479,15 @@ class TrialSupervisor:
             self._executor.spin_once(timeout_sec=0.02)
         raise self._failed(TrialFailed(f'timed out after {timeout:g} s waiting for {what}'))
 
-    def _call(self, client, what: str) -> str:
+    def _call(self, client, what: str, seen_instead=None, instead: str = '') -> str:
+        """Call a Trigger service; ``seen_instead`` (optional) is what the call's effect looks like from
+        outside: seen before the answer, it stands for the answer (``instead`` is then the message)."""
         future = client.call_async(self._Trigger.Request())
-        self._wait(future.done, 30.0, what)
+        self._wait(lambda: future.done() or (seen_instead is not None and seen_instead()), 30.0, what)
+        if not future.done():
+            client.remove_pending_request(future)
+            self.unanswered_calls += 1
+            return instead
         response = future.result()
         if not response.success:
             raise self._failed(TrialFailed(f'{what} refused: {response.message}'))
