@@ -37,3 +37,24 @@ def test_a_drop_whose_answer_is_lost_completes_on_the_release_seen(tmp_path):
     assert supervisor.drop_sent and supervisor.unanswered_calls == 1
     assert any('no answer to the drop call' in m for m in messages), messages
     assert supervisor.released_at is not None and bag.startswith(str(tmp_path))
+
+
+def test_a_wait_that_times_out_names_what_the_graph_shows(tmp_path):
+    """A node set that never connects (seen under a CPU load in the two-host discovery-server mode: the
+    nodes ran and subscribed, drop_trial's graph never showed them) is reported with the nodes this
+    process discovered and each subscription it lacks: a discovery failure reads as one."""
+    from leg_drop_trials.trial_nodes import SIM_TRIAL_NODES
+    lease = lease_domains(1, range(150, 200))
+    try:
+        supervisor = TrialSupervisor(TrialSpec(0, 'velocity_planning', 0.1, (), DURATION), str(tmp_path),
+                                     lease.domain_ids[0], lambda _spec, text: None)
+        supervisor._open_ros()
+        try:
+            driver = next(n for n in SIM_TRIAL_NODES if n.executable == 'force_sensor_driver')
+            seen = supervisor._graph_seen([driver])
+        finally:
+            supervisor._close_ros()
+    finally:
+        lease.release()
+    assert seen.startswith('nodes discovered: [') and 'force_sensor_driver' not in seen.split(';')[0]
+    assert all(f'force_sensor_driver on {topic}' in seen for topic in driver.listens), seen

@@ -215,7 +215,8 @@ class TrialSupervisor:
                 for entry in self.nodes:
                     if entry.wave == wave:
                         self._start(entry)
-            self._wait(self._wired, READY_TIMEOUT, 'the nodes to connect')
+            self._wait(self._wired, READY_TIMEOUT, 'the nodes to connect',
+                       seen=lambda: self._graph_seen(self.nodes))
             self._wired_once = True
             self._check_publishers()
             self.progress(spec, f'nodes connected ({time.monotonic() - started:.1f} s)')
@@ -441,7 +442,21 @@ class TrialSupervisor:
         before = [n for n in self.nodes if n.wave < wave]
         if before:
             self._wait(lambda: all(self._subscribed(n, n.listens) for n in before), READY_TIMEOUT,
-                       ', '.join(n.executable for n in before) + ' to start')
+                       ', '.join(n.executable for n in before) + ' to start',
+                       seen=lambda: self._graph_seen(before))
+
+    def _graph_seen(self, entries) -> str:
+        """What this process's view of the ROS graph holds, for a wait that timed out: the nodes it
+        discovered and each subscription it still lacks (a node that started but was never discovered
+        is a discovery failure, not a node failure)."""
+        try:
+            nodes = sorted(self._node.get_node_names())
+            missing = [f'{n.executable} on {t}' for n in entries for t in n.listens
+                       if not any(i.node_name in n.node_names
+                                  for i in self._node.get_subscriptions_info_by_topic(t))]
+        except Exception as error:          # the graph query itself failed: say so, keep the timeout
+            return f'the ROS graph could not be read ({error})'
+        return f'nodes discovered: {nodes or "none"}; subscriptions not seen: {", ".join(missing) or "none"}'
 
     def _wired(self) -> bool:
         """Every node subscribed to its topics, every service up, every contract publisher seen."""
@@ -466,7 +481,7 @@ class TrialSupervisor:
                 f'ROS_DOMAIN_ID {self.domain_id} is not this trial\'s alone; the trial is not valid:\n    '
                 + '\n    '.join(problems)))
 
-    def _wait(self, predicate, timeout: float, what: str) -> None:
+    def _wait(self, predicate, timeout: float, what: str, seen=None) -> None:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self._check_stop()
@@ -477,7 +492,8 @@ class TrialSupervisor:
             if predicate():
                 return
             self._executor.spin_once(timeout_sec=0.02)
-        raise self._failed(TrialFailed(f'timed out after {timeout:g} s waiting for {what}'))
+        raise self._failed(TrialFailed(f'timed out after {timeout:g} s waiting for {what}'
+                                       + (f' ({seen()})' if seen is not None else '')))
 
     def _call(self, client, what: str, seen_instead=None, instead: str = '') -> str:
         """Call a Trigger service; ``seen_instead`` (optional) is what the call's effect looks like from
