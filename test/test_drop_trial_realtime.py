@@ -31,6 +31,12 @@ def test_realtime_trial_buffers_the_landing(tmp_path):
     assert all(entry['timing'] == 'realtime' for entry in loop.values())
     cubic = loop['velocity_planning']
     assert cubic['engage_ms'] is not None and cubic['engage_ms'] >= 0.0, cubic
+    # The bridge's own count: the buffer acted from a step after the touchdown sample (1 when that
+    # sample's answer made the next step), and every step since the release was counted as answered
+    # in time or not.
+    assert cubic['applied_steps'] is not None and cubic['applied_steps'] >= 1, cubic
+    assert cubic['answers_in_step'] is not None and cubic['answers_missed_step'] is not None, cubic
+    assert cubic['answers_in_step'] + cubic['answers_missed_step'] >= 1000, cubic   # >= 1 s of steps
     assert peaks['velocity_planning'] < 0.6 * peaks['none'], (peaks, cubic)
     report = (run / 'report.md').read_text()
     assert '## Loop timing' in report and 'touchdown -> buffer' in report

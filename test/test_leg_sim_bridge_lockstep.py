@@ -63,3 +63,47 @@ def test_a_requested_resync_pauses_until_quiet_then_lockstep_with_the_new_quiet(
     assert handshake.on_tick(0.2) is None                # the old 20 ms quiet would have resumed here
     assert handshake.on_tick(0.254) == LOCKSTEP
     assert handshake.free_run_entries == 0
+
+
+def test_step_answers_count_the_steps_that_ran_without_the_answer_to_their_sample():
+    """Realtime: a command received after a sample went out answers it; the step that takes none runs
+    on the older command (that answer acts a step late), and a command sent before the sample answers an
+    older one. From the touchdown, the first step run on a buffer command counts how many steps the
+    buffer needed to act: 1 when the touchdown sample's own answer drove the next step."""
+    from leg_sim_bridge.lockstep import StepAnswers
+    answers = StepAnswers()
+    step = 0.001
+    ms = 1_000_000
+    answers.sample_out(10 * ms, 0.100, in_contact=False)        # falling
+    answers.command_received(10 * ms + 300_000)                 # 0.3 ms later: in time
+    answers.step_taken(0.100, step, commanding=False)
+    answers.sample_out(11 * ms, 0.101, in_contact=True)         # touchdown sample
+    answers.command_received(11 * ms - 100_000)                 # sent before it: an older answer
+    answers.step_taken(0.101, step, commanding=True)            # ran without its answer
+    answers.sample_out(12 * ms, 0.102, in_contact=True)
+    answers.command_received(12 * ms + 500_000)
+    answers.command_received(12 * ms + 700_000)                 # a second one: the first counts
+    answers.step_taken(0.102, step, commanding=True)
+    figures = answers.figures()
+    assert figures['answers_in_step_since_release'] == 2
+    assert figures['answers_missed_step_since_release'] == 1
+    assert figures['answer_ms_p50'] == pytest.approx(0.4)
+    # touchdown at 0.101; its answer missed the step from 0.101, the buffer acts from the step at 0.102,
+    # seen in the sample at 0.103: two steps after the touchdown sample (lockstep: one).
+    assert figures['touchdown_to_buffer_applied_steps'] == 2
+
+
+def test_step_answers_take_the_touchdown_after_the_fall_not_the_standing_contact():
+    from leg_sim_bridge.lockstep import StepAnswers
+    answers = StepAnswers()
+    answers.sample_out(1, 0.0, in_contact=True)                 # standing before the release
+    answers.command_received(2)
+    answers.step_taken(0.0, 0.001, commanding=True)
+    assert 'touchdown_to_buffer_applied_steps' not in answers.figures()
+    answers.sample_out(3, 0.001, in_contact=False)
+    answers.command_received(4)
+    answers.step_taken(0.001, 0.001, commanding=False)
+    answers.sample_out(5, 0.002, in_contact=True)
+    answers.command_received(6)
+    answers.step_taken(0.002, 0.001, commanding=True)
+    assert answers.figures()['touchdown_to_buffer_applied_steps'] == 1

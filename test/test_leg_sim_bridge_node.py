@@ -207,7 +207,10 @@ def lean_peer(ros_context):
 
 def test_bad_commands_are_rejected_and_never_reach_the_leg_over_limit_ones_clamped(start_node, lean_peer):
     peer = lean_peer
-    bridge = start_bridge(start_node, 'mode:=realtime')
+    # A quarter of real time (250 steps/s): beside a CPU load (one busy loop per core and other tests)
+    # this rclpy peer fell behind the 1 kHz wrench stream and the writer's history dropped the whole
+    # free fall ("the leg never left the ground", 3 of 3 runs); what is checked is not a rate.
+    bridge = start_bridge(start_node, 'mode:=realtime', 'realtime_factor:=0.25')
     assert peer.spin_until(lambda: len(peer.received['joints']) > 50), bridge.output()
     assert peer.call(peer.drop_client).success
     for bad in ([1.0], [0.0, 1.0, 2.0], [math.nan, 0.0], [0.0, math.inf]):
@@ -222,6 +225,11 @@ def test_bad_commands_are_rejected_and_never_reach_the_leg_over_limit_ones_clamp
     # the joints were never driven: held in the air, where an accepted command would spin the free
     # knee at once (after touchdown the 150 N m knee yields a little to the impact, so the check
     # stops at the first ground contact after the drop)
+    def landed():
+        airborne = [w for w in peer.received['wrench'] if w.wrench.force.z == 0.0]
+        return bool(airborne) and any(w.wrench.force.z > 0.0 and stamp_ns(w) > stamp_ns(airborne[0])
+                                      for w in peer.received['wrench'])
+    peer.spin_until(landed, timeout=10.0)
     airborne = [stamp_ns(w) for w in peer.received['wrench'] if w.wrench.force.z == 0.0]
     assert airborne, 'the leg never left the ground'
     landing = min((stamp_ns(w) for w in peer.received['wrench']

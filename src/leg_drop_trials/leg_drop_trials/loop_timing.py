@@ -13,7 +13,14 @@ In a realtime trial the physics does not wait, so the result depends on how fast
   (``drop_rejected_force`` on its diagnostics): such a trial missed a sample of the drop;
 * ``unaligned_force``: force samples of the drop the controller acted on without its step's joint
   states / IMU (``drop_unaligned_force``: they had not come within ``input_alignment_wait``);
-* ``step_jitter_*``, ``step_rate_hz``: the bridge's own report (its last before the end).
+* ``step_jitter_*``, ``step_rate_hz``: the bridge's own report (its last before the end);
+* ``applied_steps``: the bridge's count from the touchdown sample to the first sample that shows a
+  buffer command acting (1 = the touchdown sample's own answer drove the next step, as in lockstep);
+* ``answers_missed_step`` / ``answers_in_step``: from the same report, how many steps since the release
+  found no answer to the sample before them (the loop's command received after that sample went out):
+  such a step runs on the older command, so that answer acts a step late. The bag cannot show it --
+  ``engage_ms`` counts from the step in which the first buffer command was *sent*, and with its answer
+  missing the step it acts one step later.
 
 ``rig_kept_pace`` is the validity bound of a realtime trial: the bridge's p99 step lateness at most
 ``JITTER_BOUND_MS`` and its step rate at least ``RATE_BOUND`` of the nominal rate. A trial outside it
@@ -52,6 +59,11 @@ class LoopFigures:
     step_jitter_p99_ms: float | None = None
     step_jitter_max_ms: float | None = None
     step_rate_hz: float | None = None
+    answers_in_step: int | None = None      # realtime: steps since the release that had their answer
+    answers_missed_step: int | None = None  # ... and those that ran on an older command
+    answer_p50_ms: float | None = None      # sample out -> its answer received, at the bridge
+    applied_steps: int | None = None        # touchdown sample -> first sample showing a buffer command
+                                            # (the bridge's count; lockstep: 1)
     nominal_rate_hz: float | None = None
     rig_kept_pace: bool = True
     notes: list[str] = field(default_factory=list)
@@ -142,6 +154,13 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigure
         figures.step_jitter_p99_ms = _number(bridge.get('step_jitter_p99_ms'))
         figures.step_jitter_max_ms = _number(bridge.get('step_jitter_max_ms'))
         figures.step_rate_hz = _number(bridge.get('step_rate'))
+        in_step, missed = (_number(bridge.get(k)) for k in ('answers_in_step_since_release',
+                                                              'answers_missed_step_since_release'))
+        figures.answers_in_step = None if in_step is None else int(in_step)
+        figures.answers_missed_step = None if missed is None else int(missed)
+        figures.answer_p50_ms = _number(bridge.get('answer_ms_p50'))
+        applied = _number(bridge.get('touchdown_to_buffer_applied_steps'))
+        figures.applied_steps = None if applied is None else int(applied)
     if figures.timing == 'lockstep' and figures.engage_steps:
         # Lockstep answers every sample before the next step: a buffer engaged steps after the touchdown
         # means commands were still in flight from free-running (each applied that many steps late).
@@ -169,13 +188,16 @@ def _cell(value, form: str = '{:.2f}') -> str:
 
 def format_loop_table(rows: list[tuple[str, LoopFigures]]) -> str:
     """Markdown table, one row per (label, figures)."""
-    lines = ['| trial | timing | touchdown -> buffer [ms] | [steps] | late /foot_force | lateness p99 [ms] | '
-             'FAULTs | rejected | bridge jitter p50 / p99 / max [ms] | bridge rate [Hz] | valid |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+    lines = ['| trial | timing | touchdown -> buffer [ms] | [steps] | acting after [steps] | late /foot_force | '
+             'lateness p99 [ms] | steps without their answer | FAULTs | rejected | bridge jitter p50 / p99 / max [ms] | '
+             'bridge rate [Hz] | valid |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for label, f in rows:
+        answers = ('-' if f.answers_missed_step is None else
+                   f'{f.answers_missed_step} of {f.answers_missed_step + (f.answers_in_step or 0)}')
         lines.append(
             f'| {label} | {f.timing} | {_cell(f.engage_ms, "{:.1f}")} | {_cell(f.engage_steps, "{}")} | '
-            f'{f.late_samples} of {f.samples} | {_cell(f.force_lateness_p99_ms)} | {f.faults} | '
+            f'{_cell(f.applied_steps, "{}")} | {f.late_samples} of {f.samples} | {_cell(f.force_lateness_p99_ms)} | {answers} | {f.faults} | '
             f'{_cell(f.rejected_force, "{}")} | {_cell(f.step_jitter_p50_ms)} / {_cell(f.step_jitter_p99_ms)} / '
             f'{_cell(f.step_jitter_max_ms)} | {_cell(f.step_rate_hz, "{:.0f}")} | '
             f'{"yes" if f.rig_kept_pace else "no: " + "; ".join(f.notes)} |')
@@ -205,19 +227,22 @@ def repeat_summary(rows: list[tuple[str, float | None, LoopFigures]]) -> list[di
             'engaged_within_target': int(np.sum(engage <= ENGAGE_TARGET_MS + 1e-9)),
             'faults': int(sum(f.faults for _, f in valid)),
             'rejected_force': int(sum(f.rejected_force or 0 for _, f in valid)),
+            'steps_without_answer': int(sum(f.answers_missed_step or 0 for _, f in valid)),
+            'steps_counted': int(sum((f.answers_missed_step or 0) + (f.answers_in_step or 0) for _, f in valid)),
         })
     return out
 
 
 def format_repeat_table(summary: list[dict]) -> str:
     lines = ['| strategy | valid / trials | peak median [N] | peak spread [N] | engage median / max [ms] | '
-             f'engaged <= {ENGAGE_TARGET_MS:g} ms | FAULTs | rejected samples |',
-             '|---|---|---|---|---|---|---|---|']
+             f'engaged <= {ENGAGE_TARGET_MS:g} ms | FAULTs | rejected samples | steps without their answer |',
+             '|---|---|---|---|---|---|---|---|---|']
     for s in summary:
         spread = '-' if s['peak_min_n'] is None else f"{s['peak_min_n']:.1f} .. {s['peak_max_n']:.1f}"
         lines.append(f"| {s['strategy']} | {s['valid']} / {s['trials']} | {_cell(s['peak_median_n'], '{:.1f}')} | "
                      f"{spread} | {_cell(s['engage_median_ms'], '{:.1f}')} / {_cell(s['engage_max_ms'], '{:.1f}')} | "
-                     f"{s['engaged_within_target']} of {s['valid']} | {s['faults']} | {s['rejected_force']} |")
+                     f"{s['engaged_within_target']} of {s['valid']} | {s['faults']} | {s['rejected_force']} | "
+                     f"{s['steps_without_answer']} of {s['steps_counted']} |")
     return '\n'.join(lines)
 
 

@@ -241,8 +241,9 @@ class TrialSupervisor:
         free_runs = self.free_run_entries
         released_before = self.released_at
         # The release on the bridge's state topic also completes the call: under a CPU load a realtime
-        # bridge released (its log and the bag show the drop) while its answer never reached this
-        # client in 30 s (1 of 4 realtime trials beside one busy loop per core, 2026-12-17).
+        # bridge released (its log and the bag show the drop) while its answer had not reached this
+        # client in 30 s (1 of 4 realtime trials beside one busy loop per core, 2026-12-17; this process
+        # runs at normal priority under the FIFO node set, and its answer can come after the state).
         message = self._call(self._drop, 'leg_sim_bridge drop',
                              seen_instead=lambda: self.released_at != released_before,
                              instead=f'the release seen on {BRIDGE_STATE}, no answer to the drop call')

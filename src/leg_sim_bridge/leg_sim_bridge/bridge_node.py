@@ -40,7 +40,7 @@ from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
 from leg_common.ros_params import declare_parameters
 
-from .lockstep import FREE_RUN, LOCKSTEP, Handshake, Pacer
+from .lockstep import CONTACT_FORCE, FREE_RUN, LOCKSTEP, Handshake, Pacer, StepAnswers
 from .parameters import BRIDGE_PARAMS, CONFIG_FILES, NODE_NAME, SIM_PARAMS
 from .rig import DropRig, RigSample
 from .sim_config import SimConfig, sim_config
@@ -153,6 +153,7 @@ class LegSimBridge(Node):
         self._latency_count = 0
         self._timing = LockstepTiming()
         self._realtime_timing = RealtimeLoopTiming()
+        self._step_answers = StepAnswers()
         self._saturated = 0
         self._holding = True                   # watchdog: joints held until a command comes
         self._command_mode = 'velocity'
@@ -316,6 +317,7 @@ class LegSimBridge(Node):
         for publisher, data in samples:
             publisher.publish(data)
         t1 = time.perf_counter()
+        self._step_answers.sample_out(time.time_ns(), s.time, abs(float(f[2])) > CONTACT_FORCE)
         self._realtime_timing.add('dds_publish', t1 - t0)
         if self._bag is not None and self._bag.stopped_early is None:
             # Log time = publish time = the step's sim time: exactly what the recorder's /clock mapping
@@ -519,7 +521,8 @@ class LegSimBridge(Node):
                 for mode, subscription in self._command_subscriptions:
                     # Raw, decoded by cdr_view: taken as rclpy messages they were 0.13 ms of every
                     # step in a realtime trial, 0.10 ms raw (most of it the takes themselves)
-                    for data, _ in take_pending(subscription, raw=True):
+                    for data, info in take_pending(subscription, raw=True):
+                        self._step_answers.command_received(info['received_timestamp'])
                         self._take_command(mode, float64_multi_array(data))
                 taken = time.monotonic()
                 timing.add('commands', taken - now)
@@ -528,6 +531,8 @@ class LegSimBridge(Node):
                 late = taken - self._pacer.scheduled()
                 self._add_latency(late)
                 timing.late_steps += late > timing.LATE_STEP
+                self._step_answers.step_taken(self.rig.time, self.rig.time_step,
+                                              not self._holding and bool(np.any(self._command != 0.0)))
                 self._advance()
                 self._pacer.took()
                 timing.add('step', time.monotonic() - taken)
@@ -560,6 +565,7 @@ class LegSimBridge(Node):
                 # does the step-lateness window reported in /diagnostics.
                 self._pacer.start(time.monotonic())
                 self._latency_count = 0
+                self._step_answers = StepAnswers()
         response.success = True
         response.message = (f'released at t={release_time:.3f} s (the next step) with the foot '
                             f'{self.sim.drop_height * 1000:.1f} mm above the ground'
@@ -608,7 +614,8 @@ class LegSimBridge(Node):
                           'step_rate': self._step_rate.rate(now),
                           'free_run_entries': self._handshake.free_run_entries,
                           **self._timing.take(), **self.jitter(),
-                          **(self._realtime_timing.take() if self.mode != LOCKSTEP else {})}
+                          **(self._realtime_timing.take() if self.mode != LOCKSTEP else {}),
+                          **(self._step_answers.figures() if self.mode != LOCKSTEP else {})}
         if self._priority_problem:
             physics_values['realtime_priority_problem'] = self._priority_problem
         if state == FREE_RUN:

@@ -12,6 +12,8 @@ lockstep resumes with exactly one sample in flight.
 """
 from __future__ import annotations
 
+import numpy as np
+
 LOCKSTEP, FREE_RUN, RESYNC = 'lockstep', 'free_run', 'resync'
 
 # Free-run catch-up: never take more than this many steps in one tick (after a stall, re-anchor).
@@ -89,3 +91,68 @@ class Handshake:
             self.state = LOCKSTEP
             return LOCKSTEP
         return None
+
+
+CONTACT_FORCE = 1.0     # [N] ground-truth normal force that counts as contact (the analysis' touchdown)
+
+
+class StepAnswers:
+    """Realtime: did the loop's answer to each published sample reach the bridge before the next step
+    took its command? A command *received* (its DDS receive stamp) after the sample went out answers
+    it; a step that finds none steps on with the older command, and that sample's answer acts a step
+    late. The bag cannot show this (a command's bag time is the step during which it was sent), so the
+    bridge counts it, from the release on; the answer time is the receive stamp less the moment the
+    sample's publish returned (system clock, ns)."""
+
+    WINDOW = 4096
+
+    def __init__(self):
+        self.sample_out_ns: int | None = None
+        self.answered = False
+        self.in_time = 0
+        self.missed = 0
+        self.latencies_ms = np.zeros(self.WINDOW)
+        self.count = 0
+        self.airborne = False
+        self.touchdown_time: float | None = None        # [s sim] first sample in contact after airborne ones
+        self.first_applied_steps: int | None = None     # steps from it to the first step run on a buffer command
+
+    def sample_out(self, now_ns: int, sim_time: float, in_contact: bool) -> None:
+        self.sample_out_ns, self.answered = now_ns, False
+        if not in_contact:
+            self.airborne = True
+        elif self.airborne and self.touchdown_time is None:
+            self.touchdown_time = sim_time
+
+    def command_received(self, received_ns: int) -> None:
+        if self.sample_out_ns is None or received_ns < self.sample_out_ns:
+            return                  # sent before the sample went out: the answer to an older one
+        if not self.answered:
+            self.latencies_ms[self.count % self.WINDOW] = (received_ns - self.sample_out_ns) / 1e6
+            self.count += 1
+        self.answered = True
+
+    def step_taken(self, sim_time: float, time_step: float, commanding: bool) -> None:
+        """The step from ``sim_time`` starts; ``commanding``: with a non-zero command."""
+        if self.sample_out_ns is None:
+            return
+        if self.answered:
+            self.in_time += 1
+        else:
+            self.missed += 1
+        if (commanding and self.answered and self.touchdown_time is not None and self.first_applied_steps is None
+                and sim_time >= self.touchdown_time - 1e-9):
+            # Its effect shows in the sample at sim_time + time_step: 1 when the touchdown sample's own
+            # answer drives the next step (what lockstep does), more when answers missed their step.
+            self.first_applied_steps = int(round((sim_time + time_step - self.touchdown_time) / time_step))
+
+    def figures(self) -> dict:
+        values = self.latencies_ms[:min(self.count, self.WINDOW)]
+        figures = {'answers_in_step_since_release': self.in_time,
+                   'answers_missed_step_since_release': self.missed}
+        if self.first_applied_steps is not None:
+            figures['touchdown_to_buffer_applied_steps'] = self.first_applied_steps
+        if values.size:
+            figures.update(answer_ms_p50=float(np.percentile(values, 50)),
+                           answer_ms_p99=float(np.percentile(values, 99)))
+        return figures
