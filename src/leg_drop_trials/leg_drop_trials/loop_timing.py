@@ -64,6 +64,7 @@ class LoopFigures:
     answer_p50_ms: float | None = None      # sample out -> its answer received, at the bridge
     applied_steps: int | None = None        # touchdown sample -> first sample showing a buffer command
                                             # (the bridge's count; lockstep: 1)
+    applied_ms: float | None = None         # the same in sim time
     nominal_rate_hz: float | None = None
     rig_kept_pace: bool = True
     notes: list[str] = field(default_factory=list)
@@ -161,6 +162,7 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigure
         figures.answer_p50_ms = _number(bridge.get('answer_ms_p50'))
         applied = _number(bridge.get('touchdown_to_buffer_applied_steps'))
         figures.applied_steps = None if applied is None else int(applied)
+        figures.applied_ms = None if applied is None else applied * time_step * 1000.0
     if figures.timing == 'lockstep' and figures.engage_steps:
         # Lockstep answers every sample before the next step: a buffer engaged steps after the touchdown
         # means commands were still in flight from free-running (each applied that many steps late).
@@ -217,6 +219,7 @@ def repeat_summary(rows: list[tuple[str, float | None, LoopFigures]]) -> list[di
         valid = [(p, f) for p, f in items if f.rig_kept_pace and p is not None]
         peaks = np.array([p for p, _ in valid], float)
         engage = np.array([f.engage_ms for _, f in valid if f.engage_ms is not None], float)
+        acting = np.array([f.applied_ms for _, f in valid if f.applied_ms is not None], float)
         out.append({
             'strategy': strategy, 'trials': len(items), 'valid': len(valid),
             'peak_median_n': float(np.median(peaks)) if peaks.size else None,
@@ -225,6 +228,11 @@ def repeat_summary(rows: list[tuple[str, float | None, LoopFigures]]) -> list[di
             'engage_median_ms': float(np.median(engage)) if engage.size else None,
             'engage_max_ms': float(engage.max()) if engage.size else None,
             'engaged_within_target': int(np.sum(engage <= ENGAGE_TARGET_MS + 1e-9)),
+            # The bridge's count (touchdown sample -> first sample showing a buffer command acting;
+            # lockstep: one step): within the target when it acts within ENGAGE_TARGET_MS of the touchdown.
+            'acting_counted': int(acting.size),
+            'acting_median_ms': float(np.median(acting)) if acting.size else None,
+            'acting_within_target': int(np.sum(acting <= ENGAGE_TARGET_MS + 1e-9)),
             'faults': int(sum(f.faults for _, f in valid)),
             'rejected_force': int(sum(f.rejected_force or 0 for _, f in valid)),
             'steps_without_answer': int(sum(f.answers_missed_step or 0 for _, f in valid)),
@@ -235,13 +243,15 @@ def repeat_summary(rows: list[tuple[str, float | None, LoopFigures]]) -> list[di
 
 def format_repeat_table(summary: list[dict]) -> str:
     lines = ['| strategy | valid / trials | peak median [N] | peak spread [N] | engage median / max [ms] | '
-             f'engaged <= {ENGAGE_TARGET_MS:g} ms | FAULTs | rejected samples | steps without their answer |',
-             '|---|---|---|---|---|---|---|---|---|']
+             f'engaged <= {ENGAGE_TARGET_MS:g} ms | acting <= {ENGAGE_TARGET_MS:g} ms (bridge) | FAULTs | '
+             'rejected samples | steps without their answer |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     for s in summary:
         spread = '-' if s['peak_min_n'] is None else f"{s['peak_min_n']:.1f} .. {s['peak_max_n']:.1f}"
         lines.append(f"| {s['strategy']} | {s['valid']} / {s['trials']} | {_cell(s['peak_median_n'], '{:.1f}')} | "
                      f"{spread} | {_cell(s['engage_median_ms'], '{:.1f}')} / {_cell(s['engage_max_ms'], '{:.1f}')} | "
-                     f"{s['engaged_within_target']} of {s['valid']} | {s['faults']} | {s['rejected_force']} | "
+                     f"{s['engaged_within_target']} of {s['valid']} | "
+                     f"{s['acting_within_target']} of {s['acting_counted']} | {s['faults']} | {s['rejected_force']} | "
                      f"{s['steps_without_answer']} of {s['steps_counted']} |")
     return '\n'.join(lines)
 
