@@ -35,7 +35,8 @@ def test_a_drop_whose_answer_is_lost_completes_on_the_release_seen(tmp_path):
     finally:
         lease.release()
     assert supervisor.drop_sent and supervisor.unanswered_calls == 1
-    assert any('no answer to the drop call' in m for m in messages), messages
+    # drop_trial's progress line reads as for an answered call (tests and users look for "released at").
+    assert any(m.startswith('dropped: released at t=') and 'not answered' in m for m in messages), messages
     assert supervisor.released_at is not None and bag.startswith(str(tmp_path))
 
 

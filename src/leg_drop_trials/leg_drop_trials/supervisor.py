@@ -246,7 +246,8 @@ class TrialSupervisor:
         # runs at normal priority under the FIFO node set, and its answer can come after the state).
         message = self._call(self._drop, 'leg_sim_bridge drop',
                              seen_instead=lambda: self.released_at != released_before,
-                             instead=f'the release seen on {BRIDGE_STATE}, no answer to the drop call')
+                             instead=lambda: f'released at t={self.released_at:.3f} s (seen on {BRIDGE_STATE}; '
+                                             'the drop call not answered yet)')
         self._wait(lambda: self.released_at != released_before, 30.0, 'the release on ' + BRIDGE_STATE)
         released = self.released_at
         end = released + spec.duration
@@ -496,15 +497,15 @@ class TrialSupervisor:
         raise self._failed(TrialFailed(f'timed out after {timeout:g} s waiting for {what}'
                                        + (f' ({seen()})' if seen is not None else '')))
 
-    def _call(self, client, what: str, seen_instead=None, instead: str = '') -> str:
+    def _call(self, client, what: str, seen_instead=None, instead=None) -> str:
         """Call a Trigger service; ``seen_instead`` (optional) is what the call's effect looks like from
-        outside: seen before the answer, it stands for the answer (``instead`` is then the message)."""
+        outside: seen before the answer, it stands for the answer (``instead()`` is then the message)."""
         future = client.call_async(self._Trigger.Request())
         self._wait(lambda: future.done() or (seen_instead is not None and seen_instead()), 30.0, what)
         if not future.done():
             client.remove_pending_request(future)
             self.unanswered_calls += 1
-            return instead
+            return instead() if instead is not None else f'{what}: effect seen, no answer yet'
         response = future.result()
         if not response.success:
             raise self._failed(TrialFailed(f'{what} refused: {response.message}'))
