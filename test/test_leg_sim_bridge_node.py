@@ -258,7 +258,9 @@ def test_bad_commands_are_rejected_and_never_reach_the_leg_over_limit_ones_clamp
 def test_mode_follows_the_last_topic_and_watchdog_holds(start_node, ros_context):
     # only what this test needs, so this process keeps up with the 1 kHz stream
     peer = Peer(ros_context, topics=('joints', 'diagnostics'))
-    bridge = start_bridge(start_node, 'mode:=realtime', 'drop.height:=1.0')
+    # A quarter of real time: beside a CPU load this rclpy peer fell 0.3 s and more behind the 1 kHz
+    # stream (see the watchdog check below); what is checked is the mode switch and the hold, not a rate.
+    bridge = start_bridge(start_node, 'mode:=realtime', 'drop.height:=1.0', 'realtime_factor:=0.25')
     assert peer.spin_until(lambda: len(peer.received['joints']) > 50), bridge.output()
     assert peer.call(peer.drop_client).success   # 1 m up: ~450 ms in the air, knee free to move
 
@@ -282,12 +284,15 @@ def test_mode_follows_the_last_topic_and_watchdog_holds(start_node, ros_context)
     # the watchdog: a fresh drop, a command, then silence
     assert peer.call(peer.drop_client).success
     assert stream([0.0, 1.0], lambda j: abs(j.velocity[1] - 1.0) < 0.05)
-    # silence: after command_timeout (50 ms of sim time) the joints hold at zero velocity
-    silent_from = stamp_ns(peer.received['joints'][-1])
-    assert peer.spin_until(lambda: stamp_ns(peer.received['joints'][-1]) > silent_from + 300_000_000)
-    assert knee_velocity() == pytest.approx(0.0, abs=0.05)
+    # silence: after command_timeout (50 ms of sim time) the joints hold at zero velocity. Timed by the
+    # bridge's own report, not by the newest joint state this peer has: beside a CPU load this peer
+    # received the stream 0.3 s and more behind the bridge, so "300 ms after the last state seen while
+    # commanding" still fell inside the commanded stretch (knee at 1.0 rad/s, 3 of 3 runs under load).
     assert peer.spin_until(lambda: 'joints held' in (peer.diagnostic('commands')[0].message
                                                      if peer.diagnostic('commands')[0] else ''))
+    held_at_ns = int(float(peer.diagnostic('physics')[1]['sim_time']) * 1e9)
+    assert peer.spin_until(lambda: stamp_ns(peer.received['joints'][-1]) > held_at_ns + 250_000_000)
+    assert knee_velocity() == pytest.approx(0.0, abs=0.05)
     assert peer.call(peer.reset_client).success
     assert bridge.stop(signal.SIGINT) == 0
     peer.close()
