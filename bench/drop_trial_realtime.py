@@ -4,7 +4,8 @@
 
 Runs ``drop_trial --timing lockstep`` once (the reference peaks) and ``drop_trial --timing realtime
 --repeat N`` with the same loop, then checks the targets per strategy: the buffer engaged (first non-zero
-command) within 2 ms of the touchdown in >= 19 of 20 trials, the median peak within 5 % of lockstep's,
+command sent, from the bag) and acting (the bridge's count: the first step run on it) within 2 ms of the
+touchdown in >= 19 of 20 trials, the median peak within 5 % of lockstep's,
 0 FAULTs; trials in which the rig itself could not keep pace (leg_drop_trials.loop_timing's bound) are
 counted apart. The machine load (``uptime``) is recorded before and after: other jobs share the cores.
 """
