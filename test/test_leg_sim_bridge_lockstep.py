@@ -107,3 +107,21 @@ def test_step_answers_take_the_touchdown_after_the_fall_not_the_standing_contact
     answers.command_received(6)
     answers.step_taken(0.002, 0.001, commanding=True)
     assert answers.figures()['touchdown_to_buffer_applied_steps'] == 1
+
+
+def test_a_buffer_command_acts_also_in_a_step_its_successor_missed():
+    """The touchdown sample's answer comes late, the next sample's answer misses its step: the step
+    still runs on the buffer's (newest, non-zero) command, so the buffer acts from the first step after a
+    command received since the touchdown sample went out."""
+    from leg_sim_bridge.lockstep import StepAnswers
+    answers = StepAnswers()
+    answers.sample_out(10, 0.100, in_contact=False)
+    answers.step_taken(0.100, 0.001, commanding=False)
+    answers.sample_out(20, 0.101, in_contact=True)              # touchdown
+    answers.step_taken(0.101, 0.001, commanding=False)          # no answer yet: the fall's zero command
+    answers.sample_out(30, 0.102, in_contact=True)
+    answers.command_received(25)                                # the touchdown answer, late
+    answers.step_taken(0.102, 0.001, commanding=True)           # ran without 0.102's own answer
+    figures = answers.figures()
+    assert figures['answers_missed_step_since_release'] == 3
+    assert figures['touchdown_to_buffer_applied_steps'] == 2

@@ -115,6 +115,8 @@ class StepAnswers:
         self.count = 0
         self.airborne = False
         self.touchdown_time: float | None = None        # [s sim] first sample in contact after airborne ones
+        self.touchdown_out_ns: int | None = None        # when that sample went out
+        self.answered_touchdown = False                 # a command received since then
         self.first_applied_steps: int | None = None     # steps from it to the first step run on a buffer command
 
     def sample_out(self, now_ns: int, sim_time: float, in_contact: bool) -> None:
@@ -122,9 +124,11 @@ class StepAnswers:
         if not in_contact:
             self.airborne = True
         elif self.airborne and self.touchdown_time is None:
-            self.touchdown_time = sim_time
+            self.touchdown_time, self.touchdown_out_ns = sim_time, now_ns
 
     def command_received(self, received_ns: int) -> None:
+        if self.touchdown_out_ns is not None and received_ns >= self.touchdown_out_ns:
+            self.answered_touchdown = True
         if self.sample_out_ns is None or received_ns < self.sample_out_ns:
             return                  # sent before the sample went out: the answer to an older one
         if not self.answered:
@@ -140,7 +144,9 @@ class StepAnswers:
             self.in_time += 1
         else:
             self.missed += 1
-        if (commanding and self.answered and self.touchdown_time is not None and self.first_applied_steps is None
+        # The step runs on the newest command; a non-zero one received after the touchdown sample went
+        # out is the buffer's (an answer missing its step leaves the previous one running).
+        if (commanding and self.answered_touchdown and self.first_applied_steps is None
                 and sim_time >= self.touchdown_time - 1e-9):
             # Its effect shows in the sample at sim_time + time_step: 1 when the touchdown sample's own
             # answer drives the next step (what lockstep does), more when answers missed their step.
