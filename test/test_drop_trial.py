@@ -518,3 +518,38 @@ def test_on_a_pad_the_controller_is_not_told_the_guidance_leads_the_cubic_throug
     cubic, guidance = trials['velocity_planning'], trials['stopping_guidance']
     assert guidance['peak_force'] <= 0.75 * cubic['peak_force'], (guidance['peak_force'], cubic['peak_force'])
     assert guidance['airborne_time'] == 0.0, guidance['airborne_time']
+
+
+def test_a_node_set_that_never_connects_is_started_again_and_the_run_says_so(tmp_path, run_env):
+    """A DDS discovery failure at start-up (seen with a Fast DDS discovery server: the recorder's
+    participant never made known to drop_trial for 60 s, every process alive): the first node set is
+    stopped, its bag and logs set aside, a fresh one started, and the report names the second start.
+    Here the failure is real DDS, made on purpose: the first recorder runs with discovery OFF."""
+    import shutil
+    domain, env = run_env
+    wrappers = tmp_path / 'bin'
+    wrappers.mkdir()
+    first = tmp_path / 'first_recorder_started'
+    recorder = wrappers / 'trial_recorder'
+    recorder.write_text('#!/usr/bin/env bash\n'
+                        f'if [[ ! -e {first} ]]; then touch {first}; export ROS_AUTOMATIC_DISCOVERY_RANGE=OFF; fi\n'
+                        f'exec {shutil.which("trial_recorder", path=env["PATH"])} "$@"\n')
+    recorder.chmod(0o755)
+    env = {**env, 'PATH': f'{wrappers}:{env["PATH"]}'}
+    result = subprocess.run(['drop_trial', '--strategies', 'velocity_planning', '--jobs', '1', '--duration', '0.3',
+                             '--domain-base', str(domain), '--output', str(tmp_path / 'out')],
+                            env=env, capture_output=True, text=True, timeout=600)
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    assert first.exists()
+    assert 'waiting for trial_recorder' in output and 'running it again' in output, output[-3000:]
+    assert 'subscriptions not seen: trial_recorder on /clock (its subscribers seen: [' in output, output[-3000:]
+    run_dir, = (tmp_path / 'out').glob('*_drop_trial')
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    again, = summary['run']['run_again']
+    assert again.startswith('velocity_planning 100 mm: timed out after 30 s'), again
+    assert [t['strategy'] for t in summary['trials']] == ['velocity_planning']
+    assert 'Run a second time' in (run_dir / 'report.md').read_text()
+    first_logs, = run_dir.glob('logs/*_attempt1')
+    assert (first_logs / 'trial_recorder.log').is_file()
+    assert len(list((run_dir / 'invalid').iterdir())) == 1          # the first attempt's bag, set aside

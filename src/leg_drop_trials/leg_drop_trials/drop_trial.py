@@ -34,8 +34,9 @@ from .analysis import analyse, compare_to_none
 from .inprocess import TRIAL_DURATION, run_trial
 from .report import format_table, write_report
 from .bag import RESERVE_BYTES
-from .supervisor import (DiskFull, LockstepLost, RunStop, TrialCancelled, TrialFailed, TrialInterrupted, TrialSpec,
-                         TrialSupervisor, is_disk_full, resolved_parameters, write_json_atomically)
+from .supervisor import (FIRST_READY_TIMEOUT, READY_TIMEOUT, DiskFull, LockstepLost, NotConnected, RunStop,
+                         TrialCancelled, TrialFailed, TrialInterrupted, TrialSpec, TrialSupervisor, is_disk_full,
+                         resolved_parameters, write_json_atomically)
 from .trial_metadata import git_revision
 
 DEFAULT_STRATEGIES = ('none', 'velocity_planning', 'vmc', 'sigmoid', 'min_peak_force')
@@ -67,10 +68,12 @@ def free_space(path: str) -> int:
 
 
 def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress: Progress,
-                    stop: RunStop) -> tuple[dict, list[str]]:
-    """Every spec through a TrialSupervisor, ``jobs`` side by side, one leased domain each."""
+                    stop: RunStop) -> tuple[dict, list[str], list[str]]:
+    """Every spec through a TrialSupervisor, ``jobs`` side by side, one leased domain each. Returns the
+    bags by spec index, the failures and the trials run a second time (each with why)."""
     results: dict[int, str] = {}
     failures: list[str] = []
+    retried: list[str] = []
     free = queue.Queue()
     for domain in domains:
         free.put(domain)
@@ -94,15 +97,23 @@ def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress
             free.put(domain)
 
     def supervise(spec, domain):
-        for attempt in (1, 2):       # a trial that lost lockstep (machine stalled) is run once more
-            supervisor = TrialSupervisor(spec, run_dir, domain, progress, stop)
+        # Run once more: a trial that lost lockstep (machine stalled), or whose node set never connected
+        # (DDS discovery; nothing dropped yet). The first start-up wait is the shorter one.
+        for attempt in (1, 2):
+            supervisor = TrialSupervisor(spec, run_dir, domain, progress, stop,
+                                         ready_timeout=FIRST_READY_TIMEOUT if attempt == 1 else READY_TIMEOUT)
             try:
                 return supervisor.run()
-            except LockstepLost as error:
+            except (LockstepLost, NotConnected) as error:
                 folder = set_aside(error.bag, 'invalid')
                 if attempt == 2:
                     raise
-                progress(spec, f'{error}: running it again (bag moved to {folder})')
+                # The first attempt's node logs are the evidence: kept beside the new ones.
+                if os.path.isdir(supervisor.logs):
+                    os.rename(supervisor.logs, supervisor.logs + '_attempt1')
+                retried.append(f'{spec.label}: {error}')
+                progress(spec, f'{error}: running it again (bag moved to {folder}, node logs to '
+                               f'{supervisor.logs}_attempt1)')
             except TrialInterrupted:
                 set_aside(supervisor.bag, 'interrupted')
                 raise
@@ -145,7 +156,7 @@ def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress
                 except TrialFailed as error:
                     failures.append(f'{spec.label}: {error}')
                     progress(spec, f'FAILED: {error}')
-    return results, failures
+    return results, failures, retried
 
 
 # --- the run ---------------------------------------------------------------------------------------
@@ -307,10 +318,10 @@ def main(argv: list[str] | None = None) -> None:
     started = time.monotonic()
     try:
         if args.mode == 'nodes':
-            results, failures = run_node_trials(specs, run_dir, domains, min(args.jobs, len(specs)),
-                                                progress, stop)
+            results, failures, retried = run_node_trials(specs, run_dir, domains, min(args.jobs, len(specs)),
+                                                         progress, stop)
         else:
-            results, failures = {}, []
+            results, failures, retried = {}, [], []
             for spec in specs:
                 if stop.is_set():
                     break
@@ -328,7 +339,7 @@ def main(argv: list[str] | None = None) -> None:
         progress(None, f'stopped: {stop.reason}; {len(results)} of {len(specs)} trials finished')
         code = EXIT_SIGNAL.get(stop.signal, 1)
     try:
-        early = report(args, argv, specs, results, failures, wall, run_dir, progress)
+        early = report(args, argv, specs, results, failures, wall, run_dir, progress, retried)
     except OSError as error:
         fail(f'cannot write the report into {run_dir}: {error.strerror} ({error.filename})')
     if failures:
@@ -344,7 +355,7 @@ def main(argv: list[str] | None = None) -> None:
     sys.exit(code)
 
 
-def report(args, argv, specs, results, failures, wall, run_dir, progress) -> None:
+def report(args, argv, specs, results, failures, wall, run_dir, progress, retried=()) -> None:
     trials = []
     for spec in specs:
         result = results.get(spec.index)
@@ -369,10 +380,13 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress) -> Non
     if early:
         intro += ('\n\n**FAILED — false touchdown: the buffer started before the real contact in '
                   + '; '.join(early) + '.** Its figures are not a buffer on the ground.')
+    if retried:
+        intro += ('\n\nRun a second time (the first attempt set aside in invalid/, its node logs in '
+                  'logs/*_attempt1): ' + '; '.join(retried) + '.')
     paths = write_report(run_dir, trials, metrics, title='Drop trials', intro=intro, extra_summary={
         'run': {'mode': args.mode, 'wall_time_s': wall, 'params_files': args.params_file,
                 'strategies': args.strategy_list, 'heights_m': args.height_list,
-                'duration_s': args.duration, 'failures': failures,
+                'duration_s': args.duration, 'failures': failures, 'run_again': list(retried),
                 'finished': len(trials), 'planned': len(specs), 'false_touchdowns': early}})
     bags = [(spec, results[spec.index]) for spec in specs if isinstance(results.get(spec.index), str)]
     if bags:

@@ -30,6 +30,9 @@ from .trial_nodes import (BRIDGE_STATE, BRIDGE_STREAMS, CLOCK, CONTROLLER_RESET_
                           SIM_TRIAL_NODES, STACK_TRIAL_NODES, TrialNode, expected_publishers)
 
 READY_TIMEOUT = 60.0       # [s wall] start-up of the four processes and discovery
+# [s wall] the first attempt's start-up wait: every node process alive this long and still not all in the
+# graph is a discovery failure (NotConnected), and the trial starts again with a fresh node set.
+FIRST_READY_TIMEOUT = 30.0
 SETTLE_SIM_TIME = 0.05     # [s sim] standing in lockstep after the controller reset, before the drop
 STOP_TIMEOUT = {'trial_recorder': 30.0}   # [s wall] to exit after SIGINT (else killed); the rest 10 s
 PUBLISHER_CHECK_PERIOD = 0.5              # [s wall]
@@ -71,6 +74,12 @@ class LockstepLost(TrialFailed):
 class LockstepResultInvalid(LockstepLost):
     """The bag of a lockstep trial shows what lockstep rules out: a buffer strategy that never engaged
     after the touchdown, commands applied steps late, force samples the controller rejected (retried once, like a lost lockstep; a second time the run fails naming it)."""
+
+
+class NotConnected(TrialFailed):
+    """Every node process runs, but this process's view of the ROS graph still lacks one of them or one
+    of their subscriptions: DDS discovery failed (seen with a Fast DDS discovery server: one participant
+    never made known to two others for 60 s). Nothing was dropped yet; retried once with new processes."""
 
 
 class StrangerOnDomain(TrialFailed):
@@ -165,8 +174,9 @@ class TrialSupervisor:
 
     def __init__(self, spec: TrialSpec, run_dir: str, domain_id: int,
                  progress: Callable[[TrialSpec | None, str], None], stop: RunStop | None = None,
-                 nodes: tuple[TrialNode, ...] | None = None):
+                 nodes: tuple[TrialNode, ...] | None = None, ready_timeout: float = READY_TIMEOUT):
         self.spec = spec
+        self.ready_timeout = ready_timeout     # [s wall] each start-up wait (NotConnected after it)
         self.domain_id = domain_id
         self.progress = progress
         self.stop = stop or RunStop()
@@ -215,8 +225,8 @@ class TrialSupervisor:
                 for entry in self.nodes:
                     if entry.wave == wave:
                         self._start(entry)
-            self._wait(self._wired, READY_TIMEOUT, 'the nodes to connect',
-                       seen=lambda: self._graph_seen(self.nodes))
+            self._wait(self._wired, self.ready_timeout, 'the nodes to connect',
+                       seen=lambda: self._graph_seen(self.nodes), failure=NotConnected)
             self._wired_once = True
             self._check_publishers()
             self.progress(spec, f'nodes connected ({time.monotonic() - started:.1f} s)')
@@ -443,19 +453,23 @@ class TrialSupervisor:
         """Every node of the waves before ``wave`` listens."""
         before = [n for n in self.nodes if n.wave < wave]
         if before:
-            self._wait(lambda: all(self._subscribed(n, n.listens) for n in before), READY_TIMEOUT,
+            self._wait(lambda: all(self._subscribed(n, n.listens) for n in before), self.ready_timeout,
                        ', '.join(n.executable for n in before) + ' to start',
-                       seen=lambda: self._graph_seen(before))
+                       seen=lambda: self._graph_seen(before), failure=NotConnected)
 
     def _graph_seen(self, entries) -> str:
         """What this process's view of the ROS graph holds, for a wait that timed out: the nodes it
-        discovered and each subscription it still lacks (a node that started but was never discovered
-        is a discovery failure, not a node failure)."""
+        discovered and each subscription it still lacks, with the nodes it does see on that topic (a
+        subscriber named '_NODE_NAME_UNKNOWN_' is a participant whose endpoints were discovered but whose
+        node names, the ros_discovery_info topic, never arrived)."""
         try:
             nodes = sorted(self._node.get_node_names())
-            missing = [f'{n.executable} on {t}' for n in entries for t in n.listens
-                       if not any(i.node_name in n.node_names
-                                  for i in self._node.get_subscriptions_info_by_topic(t))]
+            missing = []
+            for n in entries:
+                for t in n.listens:
+                    subscribers = sorted({i.node_name for i in self._node.get_subscriptions_info_by_topic(t)})
+                    if not any(name in n.node_names for name in subscribers):
+                        missing.append(f'{n.executable} on {t} (its subscribers seen: {subscribers or "none"})')
         except Exception as error:          # the graph query itself failed: say so, keep the timeout
             return f'the ROS graph could not be read ({error})'
         return f'nodes discovered: {nodes or "none"}; subscriptions not seen: {", ".join(missing) or "none"}'
@@ -483,7 +497,9 @@ class TrialSupervisor:
                 f'ROS_DOMAIN_ID {self.domain_id} is not this trial\'s alone; the trial is not valid:\n    '
                 + '\n    '.join(problems)))
 
-    def _wait(self, predicate, timeout: float, what: str, seen=None) -> None:
+    def _wait(self, predicate, timeout: float, what: str, seen=None, failure=TrialFailed) -> None:
+        """Spin until ``predicate()``; after ``timeout`` raise ``failure`` (every node process still alive:
+        a dead one raises first, naming its exit)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self._check_stop()
@@ -494,7 +510,7 @@ class TrialSupervisor:
             if predicate():
                 return
             self._executor.spin_once(timeout_sec=0.02)
-        raise self._failed(TrialFailed(f'timed out after {timeout:g} s waiting for {what}'
+        raise self._failed(failure(f'timed out after {timeout:g} s waiting for {what}'
                                        + (f' ({seen()})' if seen is not None else '')))
 
     def _call(self, client, what: str, seen_instead=None, instead=None) -> str:
