@@ -132,6 +132,11 @@ def run_tests(node_ids: list[str], count: int, load: bool, resume: bool) -> dict
                 passed = result.returncode == 0
                 entry = {'run': n, 'passed': passed, 'wall_s': round(wall, 1), 'load': load_average(),
                          'revision': _revision()}
+                # A pass may hold a trial drop_trial had to start again (its node set never connected):
+                # counted, so that a retry never hides how often discovery failed.
+                again = run_again_entries(basetemp)
+                if again:
+                    entry['run_again'] = again
                 if passed:
                     shutil.rmtree(basetemp, ignore_errors=True)
                 else:
@@ -148,23 +153,41 @@ def run_tests(node_ids: list[str], count: int, load: bool, resume: bool) -> dict
     return data
 
 
+def run_again_entries(folder: str) -> list[str]:
+    """Every trial some drop_trial run under ``folder`` ran a second time (summary.json run.run_again)."""
+    entries = []
+    for path in sorted(glob.glob(os.path.join(folder, '**', 'summary.json'), recursive=True)):
+        try:
+            with open(path, encoding='utf-8') as stream:
+                entries += json.load(stream).get('run', {}).get('run_again', [])
+        except (OSError, ValueError, AttributeError):
+            continue
+    return entries
+
+
 def tests_markdown(data: dict) -> str:
     lines = ['# Once-intermittent tests, repeated under a CPU load', '',
              f"Each test up to {data['count']} times (in rounds) in a fresh pytest process, load: {data['load']}; load average "
              f"before {data['load_before']}, after {data['load_after']}.", '',
              'Command: `scripts/bench bench/repeat_under_load.py tests --count '
              f"{data['count']} NODEID ...`", '',
-             '| test | runs | passed | failed | median wall [s] | revisions |', '|---|---|---|---|---|---|']
+             '"started again": runs in which drop_trial ran a trial a second time (lockstep lost, or a node set '
+             'that never connected); such a run can still pass.', '',
+             '| test | runs | passed | failed | started again | median wall [s] | revisions |',
+             '|---|---|---|---|---|---|---|']
     for node_id, outcomes in data['tests'].items():
         walls = sorted(o['wall_s'] for o in outcomes)
         passed = sum(o['passed'] for o in outcomes)
         revisions = ', '.join(sorted({o.get('revision', '?') for o in outcomes}))
-        lines.append(f'| `{node_id}` | {len(outcomes)} | {passed} | {len(outcomes) - passed} | '
+        again = sum(bool(o.get('run_again')) for o in outcomes)
+        lines.append(f'| `{node_id}` | {len(outcomes)} | {passed} | {len(outcomes) - passed} | {again} | '
                      f'{walls[len(walls) // 2]} | {revisions} |')
     for node_id, outcomes in data['tests'].items():
         for o in outcomes:
             if not o['passed']:
                 lines += ['', f"`{node_id}` run {o['run']} ({o['log']}), tail:", '', '```', o['tail'], '```']
+            for entry in o.get('run_again', []):
+                lines += ['', f"`{node_id}` run {o['run']} (passed: {o['passed']}) started a trial again: {entry}"]
     return '\n'.join(lines)
 
 
