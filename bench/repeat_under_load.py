@@ -137,9 +137,10 @@ def run_tests(node_ids: list[str], count: int, load: bool, resume: bool) -> dict
                 again = run_again_entries(basetemp)
                 if again:
                     entry['run_again'] = again
-                if passed:
+                    entry['kept'] = os.path.relpath(basetemp, ROOT)    # the first attempt's logs and bag
+                if passed and not again:
                     shutil.rmtree(basetemp, ignore_errors=True)
-                else:
+                if not passed:
                     path = os.path.join(LOG_DIR, f'{name}.{n}.log')
                     with open(path, 'w', encoding='utf-8') as stream:
                         stream.write(result.stdout + result.stderr)
