@@ -33,3 +33,50 @@ def test_two_host_trial_matches_one_host(tmp_path, node_env, discovery):
     # Both namespaces are gone afterwards.
     names = subprocess.run(['ip', 'netns', 'list'], capture_output=True, text=True).stdout
     assert not any(ns in names for ns in summary['namespaces']), names
+
+
+def test_a_killed_two_host_trial_leaves_no_process(tmp_path, node_env):
+    """SIGKILL to scripts/two_host_trial (what pytest's subprocess.run does on an interrupt) runs no EXIT
+    trap: the discovery server and drop_trial must still go with it (parent-death signals), drop_trial
+    stopping its nodes. Before, the server and drop_trial with its four nodes kept running."""
+    import signal
+    import time
+    assert os.geteuid() == 0, 'scripts/two_host_trial needs root (ip netns); scripts/test runs as root'
+    output = tmp_path / 'killed'
+    process = subprocess.Popen([os.path.join(ROOT, 'scripts', 'two_host_trial'), '--output', str(output),
+                                '--discovery', 'server', '--strategies', 'velocity_planning', '--duration', '5',
+                                '--domain-base', node_env['ROS_DOMAIN_ID']],
+                               env=node_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    tag = f'lg{process.pid}'
+    try:
+        lines = []
+        for line in process.stdout:                 # the nodes are being started: everything runs
+            lines.append(line)
+            if 'starting nodes' in line:
+                break
+        assert any('starting nodes' in line for line in lines), ''.join(lines)
+        time.sleep(3.0)
+
+        def left() -> list[str]:
+            pids = []
+            for ns in (f'{tag}sim', f'{tag}ctl'):
+                pids += subprocess.run(['ip', 'netns', 'pids', ns], capture_output=True, text=True).stdout.split()
+            return pids
+
+        assert left(), 'nothing ran in the namespaces before the kill'
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=10)
+        deadline = time.monotonic() + 40.0          # drop_trial stops its nodes (the recorder drains)
+        while left() and time.monotonic() < deadline:
+            time.sleep(0.5)
+        remaining = left()
+        commands = [open(f'/proc/{pid}/cmdline', 'rb').read().replace(b'\0', b' ').decode()[:120]
+                    for pid in remaining if os.path.exists(f'/proc/{pid}/cmdline')]
+        assert not remaining, commands
+    finally:
+        if process.poll() is None:
+            process.kill()
+        for ns in (f'{tag}sim', f'{tag}ctl'):      # namespaces are not processes: the trap would have
+            for pid in subprocess.run(['ip', 'netns', 'pids', ns], capture_output=True, text=True).stdout.split():
+                os.kill(int(pid), signal.SIGKILL)
+            subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
