@@ -157,7 +157,9 @@ def run_tests(node_ids: list[str], count: int, load: bool, resume: bool) -> dict
 def run_again_entries(folder: str) -> list[str]:
     """Every trial some drop_trial run under ``folder`` ran a second time (summary.json run.run_again)."""
     entries = []
-    for path in sorted(glob.glob(os.path.join(folder, '**', 'summary.json'), recursive=True)):
+    # Each file once: pytest's '<name>current' symlinks lead to the same folders again.
+    for path in sorted({os.path.realpath(p) for p in glob.glob(os.path.join(folder, '**', 'summary.json'),
+                                                                recursive=True)}):
         try:
             with open(path, encoding='utf-8') as stream:
                 entries += json.load(stream).get('run', {}).get('run_again', [])
