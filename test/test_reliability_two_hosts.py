@@ -48,6 +48,13 @@ def test_a_killed_two_host_trial_leaves_no_process(tmp_path, node_env):
                                 '--domain-base', node_env['ROS_DOMAIN_ID']],
                                env=node_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     tag = f'lg{process.pid}'
+    namespaces = (f'{tag}sim', f'{tag}ctl')
+
+    def left() -> list[str]:
+        """The processes still running in the script's two namespaces."""
+        return [pid for ns in namespaces
+                for pid in subprocess.run(['ip', 'netns', 'pids', ns], capture_output=True, text=True).stdout.split()]
+
     try:
         lines = []
         for line in process.stdout:                 # the nodes are being started: everything runs
@@ -56,13 +63,6 @@ def test_a_killed_two_host_trial_leaves_no_process(tmp_path, node_env):
                 break
         assert any('starting nodes' in line for line in lines), ''.join(lines)
         time.sleep(3.0)
-
-        def left() -> list[str]:
-            pids = []
-            for ns in (f'{tag}sim', f'{tag}ctl'):
-                pids += subprocess.run(['ip', 'netns', 'pids', ns], capture_output=True, text=True).stdout.split()
-            return pids
-
         assert left(), 'nothing ran in the namespaces before the kill'
         process.send_signal(signal.SIGKILL)
         process.wait(timeout=10)
@@ -76,7 +76,11 @@ def test_a_killed_two_host_trial_leaves_no_process(tmp_path, node_env):
     finally:
         if process.poll() is None:
             process.kill()
-        for ns in (f'{tag}sim', f'{tag}ctl'):      # namespaces are not processes: the trap would have
-            for pid in subprocess.run(['ip', 'netns', 'pids', ns], capture_output=True, text=True).stdout.split():
+        # What the script's EXIT trap would have done: whatever is left killed, the namespaces deleted.
+        for pid in left():
+            try:
                 os.kill(int(pid), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        for ns in namespaces:
             subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
