@@ -2,10 +2,12 @@
 
 Every scenario (heights 50-200 mm, hip 5-12 kg, every terrain, 0-3 ms delay, 1-10 x noise, the datasheet
 actuator; the controller keeps its own pad assumption) runs in-process with the paper's cubic
-(velocity_planning), min_peak_force and stopping_guidance; then every scenario again at 10 x the default
-load-cell noise (0.03 V) with stopping_guidance, for false touchdowns. Per trial: whole-trial peak contact
-force and its ratio to the cubic of the same scenario, airborne time after the touchdown, hip and knee
-torque outside the first 5 ms against the actuator's peak, peak |Fx|, false touchdown.
+(velocity_planning), min_peak_force and stopping_guidance (its default stance, and its earlier rate-only
+stance joint_rates beside it); then every scenario again at 10 x the default load-cell noise (0.03 V) with
+stopping_guidance, for false touchdowns. Per trial: whole-trial peak contact force and its ratio to the
+cubic of the same scenario and to the landing's floor (the smallest peak any planner could reach:
+leg_drop_trials.analysis.landing_floor), airborne time after the touchdown, hip and knee torque outside
+the first 5 ms against the actuator's peak, peak |Fx|, false touchdown.
 
     python bench/robust_buffer.py [--count N] [--jobs N]
 
@@ -31,6 +33,8 @@ sys.path.insert(0, HERE)
 from bench_support import die_with_parent, write_results  # noqa: E402
 
 STRATEGIES = ('velocity_planning', 'min_peak_force', 'stopping_guidance')
+# The stopping guidance's earlier default stance, run beside the default for the comparison.
+RATES_ONLY = {'buffer_controller': {'stopping_guidance.stance_control': 'joint_rates'}}
 NOISE_10X = 0.03          # [V] 10 x the default load-cell noise (0.003 V, ~0.2 N)
 PLANNER = 'stopping_guidance'
 
@@ -38,7 +42,7 @@ PLANNER = 'stopping_guidance'
 def trial(args) -> dict:
     scenario, strategy, duration, folder, tag, overlay_extra = args
     import yaml
-    from leg_drop_trials.analysis import analyse, touchdown
+    from leg_drop_trials.analysis import analyse, landing_floor, touchdown
     from leg_drop_trials.inprocess import run_trial
     from leg_drop_trials.landing_metrics import landing_metrics
     from leg_sim_bridge.sim_config import load_rig_config
@@ -55,17 +59,18 @@ def trial(args) -> dict:
     path = os.path.join(folder, f'{scenario.index:04d}_{tag}.yaml')
     with open(path, 'w', encoding='utf-8') as stream:
         yaml.safe_dump(overlay, stream)
-    _, sim = load_rig_config([path])
+    leg, sim = load_rig_config([path])
     peak = [a.peak_torque for a in sim.actuators]
     data = run_trial(strategy, scenario.drop_height, [path], duration)
     m = analyse(data)
     td, _ = touchdown(data)
     landing = landing_metrics(data, td, getattr(data, 'contact_tangential', None))
+    floor = landing_floor(data, td, leg.position_min, leg.position_max, sim.contact_stiffness)
     return {'scenario': scenario.index, 'name': scenario.name, 'tag': tag, 'strategy': strategy,
             'drop_height': scenario.drop_height, 'terrain': scenario.drawn.get('terrain'),
             'hip_mass': scenario.drawn.get('leg.hip_mass'),
             'delay': str(scenario.drawn.get('delay.steps')),
-            'peak_force': m.peak_force, 'airborne_ms': 1000.0 * (landing.airborne_time or 0.0),
+            'peak_force': m.peak_force, 'floor': floor, 'airborne_ms': 1000.0 * (landing.airborne_time or 0.0),
             'hip_after_5ms': landing.peak_hip_torque_after_5ms / peak[0],
             'knee_after_5ms': landing.peak_knee_torque_after_5ms / peak[1],
             'tangential': landing.peak_tangential_force, 'false_trigger': bool(landing.false_trigger)}
@@ -85,6 +90,7 @@ def main() -> None:
     started = time.monotonic()
     with tempfile.TemporaryDirectory() as folder:
         tasks = [(s, strategy, spec.duration, folder, 'set', {}) for s in scenarios for strategy in STRATEGIES]
+        tasks += [(s, PLANNER, spec.duration, folder, 'joint_rates', RATES_ONLY) for s in scenarios]
         tasks += [(s, PLANNER, spec.duration, folder, 'noise10x', noise) for s in scenarios]
         # Workers die with the benchmark (PR_SET_PDEATHSIG), also when it is killed outright.
         with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context('spawn'),
@@ -103,8 +109,12 @@ def main() -> None:
     def figures(strategy, tag='set'):
         rows = [r for r in results if r['strategy'] == strategy and r['tag'] == tag]
         ratio = np.array([r['x_cubic'] for r in rows], float)
+        over_floor = np.array([r['peak_force'] / r['floor'] for r in rows if r['floor']], float)
+        label = {'set': strategy, 'noise10x': f'{strategy} (10 x noise)',
+                 'joint_rates': f'{strategy} (stance joint_rates)'}[tag]
         return rows, {
-            'strategy': strategy if tag == 'set' else f'{strategy} (10 x noise)', 'scenarios': len(rows),
+            'strategy': label, 'scenarios': len(rows),
+            'x_floor_median': float(np.median(over_floor)) if len(over_floor) else None,
             'x_cubic_median': float(np.median(ratio)), 'x_cubic_p95': float(np.percentile(ratio, 95)),
             'x_cubic_max': float(ratio.max()),
             'share_le_0.7': float(np.mean(ratio <= 0.7)), 'share_above_cubic': float(np.mean(ratio > 1.0)),
@@ -116,13 +126,22 @@ def main() -> None:
             'tangential_median': float(np.median([r['tangential'] for r in rows])),
             'false_triggers': sum(r['false_trigger'] for r in rows)}
 
-    table = [figures(s)[1] for s in STRATEGIES] + [figures(PLANNER, 'noise10x')[1]]
+    table = ([figures(s)[1] for s in STRATEGIES] + [figures(PLANNER, 'joint_rates')[1]]
+             + [figures(PLANNER, 'noise10x')[1]])
+    # The floor of each scenario (from its cubic trial): no planner can land below it, so where it is
+    # above 0.7 x the cubic the target is out of any design's reach.
+    cubic_rows = [r for r in results if r['tag'] == 'set' and r['strategy'] == 'velocity_planning']
+    floor_share = np.array([r['floor'] / r['peak_force'] for r in cubic_rows if r['floor']], float)
+    unreachable = int(np.sum(floor_share > 0.7))
     planner_rows = figures(PLANNER)[0]
     misses = sorted((r for r in planner_rows if r['x_cubic'] > 0.7 or r['airborne_ms'] > 0.0
                      or max(r['hip_after_5ms'], r['knee_after_5ms']) > 0.9),
                     key=lambda r: -r['x_cubic'])
+    for r in planner_rows:
+        cubic_floor = next(c['floor'] for c in cubic_rows if c['scenario'] == r['scenario'])
+        r['floor_x_cubic'] = cubic_floor / cubic[r['scenario']] if cubic_floor else None
     columns = ['scenario', 'terrain', 'drop_height', 'hip_mass', 'delay', 'peak_force', 'x_cubic',
-               'airborne_ms', 'hip_after_5ms', 'knee_after_5ms']
+               'floor_x_cubic', 'airborne_ms', 'hip_after_5ms', 'knee_after_5ms']
     lines = ['', f'{PLANNER}: scenarios missing a target (ratio > 0.7, airborne, or a torque > 0.9 x peak '
              f'after 5 ms), worst first ({len(misses)} of {len(planner_rows)}):', '',
              '| ' + ' | '.join(columns) + ' |', '|' + '---|' * len(columns)]
@@ -134,9 +153,15 @@ def main() -> None:
     about = (f'{subset} {len(spec.scenarios)} scenarios of config/scenarios/robustness.yaml (seed {spec.seed}), '
              f'{len(results)} trials in {wall:.0f} s wall. x_cubic: whole-trial peak contact force / the cubic\'s '
              'in the same scenario; torques: peak outside the first 5 ms / the actuator peak; the 10 x noise '
-             'rows are ratioed to the cubic at the scenario\'s own noise. Discussion: docs/leg_buffer_control.md.')
+             'rows are ratioed to the cubic at the scenario\'s own noise; x_floor: peak / the landing\'s floor '
+             '(analysis.landing_floor: the CoM\'s work-energy over the joint travel to the limits and the ground\'s '
+             f'sinking F/k; no planner lands below it). Floor above 0.7 x the cubic in {unreachable} of '
+             f'{len(floor_share)} scenarios (median floor {np.median(floor_share):.3f} x the cubic): there the '
+             '0.7 x target is out of any design\'s reach. Discussion: docs/leg_buffer_control.md.')
     path = write_results('robust_buffer', 'Robust buffer on the robustness scenario set (in-process, datasheet actuator)',
-                         list(table[0]), table, notes=command, extra={'trials': results, 'about': about})
+                         list(table[0]), table, notes=command,
+                         extra={'trials': results, 'about': about, 'floor_above_0.7_cubic': unreachable,
+                                'floor_scenarios': len(floor_share)})
     with open(path, 'a', encoding='utf-8') as stream:
         stream.write('\n\n' + about + '\n' + '\n'.join(lines) + '\n')
     print(path)

@@ -62,14 +62,18 @@ buffer_controller:
                                  #     estimated from them (pad_estimate.py); 0: trust contact_stiffness
     stopping_guidance:            # constant deceleration to go, closed on the measured state (no pad model;
                                   #   docs/leg_buffer_control.md); torques from config/actuator.yaml
-      stance_control: joint_rates # joint_rates (velocity mode + feed-forward torque) | task_impedance (effort
-                                  #   mode along the hip height only: hip compliant, no force along x1)
+      stance_control: spin_up_then_force # spin_up_then_force (joint_rates for force_switch_time, then a
+                                  #   force source in effort mode: soft ground gets the compression it needs)
+                                  #   | joint_rates (velocity mode + feed-forward torque) | task_impedance
+                                  #   (effort mode along the hip height only: hip compliant, no force along x1)
       stroke_fraction: 0.9        # of the hip travel the joint limits allow from the touchdown pose
       torque_fraction: 0.9        # of the actuator peak torque after the spin-up
       spin_up_time: 0.005         # [s] the full peak torque may be used this long after touchdown
       retraction: 0.2             # pre-contact foot retraction, share of the fall speed (0: hold in the fall)
       retraction_limit: 0.05      # [m] most retraction before the contact
       impedance_damping: 1000.0   # [N s/m] task_impedance: damping of the hip height rate
+      force_switch_time: 0.01     # [s] spin_up_then_force: velocity-mode spin-up this long after touchdown
+      force_damping: 300.0        # [N s/m] spin_up_then_force: damping of the hip height rate in the force phase
       hold_time: 0.6              # [s] after touchdown: stand in the stopped pose, weight fed forward
       hold_stiffness: 20.0        # [1/s] position term of the stand (joint rate per rad of drift)
     vmc:

@@ -18,7 +18,7 @@ CONFIG_FILES = ('leg.yaml', 'actuator.yaml', 'buffer_controller.yaml')
 STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force', 'stopping_guidance')
 START_PHASES = ('IDLE', 'ARMED')
 CONFIRMATIONS = ('none', 'imu', 'imu_or_joints')
-STANCE_CONTROLS = ('joint_rates', 'task_impedance')
+STANCE_CONTROLS = ('spin_up_then_force', 'joint_rates', 'task_impedance')
 # The actuator figures the stopping guidance plans against (config/actuator.yaml, shared with the sim
 # and the CAN driver): its peak torque and the MIT velocity-mode gains (kd on the rate, kp on the drive's
 # integrated reference).
@@ -101,6 +101,8 @@ CONTROLLER_PARAMS = ParameterSet((
               're-plan once with the pad stiffness estimated from this many loaded samples (0: use '
               'contact_stiffness)', 0, 50, live=True),
     ParamSpec('stopping_guidance.stance_control', 'string',
+              'spin_up_then_force: joint_rates for force_switch_time, then effort mode tau = J^T [0, F_d - '
+              'D_f (x2_dot - S)] (a force source: soft ground takes the compression it needs); '
               'joint_rates: q_dot = J^-1 [0, S] + the feed-forward torque through the velocity gain; '
               'task_impedance: effort mode, tau = J^T [0, F_d - D (x2_dot - S)] (the hip height only)',
               choices=STANCE_CONTROLS, live=True),
@@ -120,6 +122,12 @@ CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('stopping_guidance.impedance_damping', 'double',
               'task_impedance: damping D of the hip height rate about the guidance rate', 0.0, 1e5,
               unit='N s/m', live=True),
+    ParamSpec('stopping_guidance.force_switch_time', 'double',
+              'spin_up_then_force: after touchdown the joints are spun up in velocity mode this long, '
+              'then the stance is a force source (effort mode)', 0.0, 0.2, unit='s', live=True),
+    ParamSpec('stopping_guidance.force_damping', 'double',
+              'spin_up_then_force: damping D_f of the hip height rate about the guidance rate in the '
+              'force phase', 0.0, 1e5, unit='N s/m', live=True),
     ParamSpec('stopping_guidance.hold_time', 'double',
               'after touchdown the leg stands in its stopped pose (weight fed forward) until this time',
               0.01, 10.0, unit='s', live=True),

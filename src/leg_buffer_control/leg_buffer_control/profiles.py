@@ -334,3 +334,23 @@ def constant_deceleration_bound(mass: float, gravity: float, touchdown_speed: fl
     """Smallest possible peak force stopping ``mass`` from ``touchdown_speed`` within ``stroke``:
     W + m v² / (2 d) (constant deceleration; any other pulse of the same stroke peaks higher)."""
     return mass * gravity + mass * touchdown_speed ** 2 / (2.0 * stroke)
+
+
+def ground_compliant_bound(mass: float, gravity: float, touchdown_speed: float, stroke: float,
+                           ground_stiffness: float) -> float:
+    """Smallest possible peak ground force F stopping ``mass`` from ``touchdown_speed`` with ``stroke``
+    of CoM travel in the joints and a linear ground (k) in series, which gives at most F/k more:
+    the CoM's work-energy ∫(F − W) dz = m v²/2 over at most d + F/k of travel, so
+    (F − W)(d + F/k) ≥ m v²/2, and the floor is the positive root of the equality. It holds for any
+    planner, any pulse shape and any actuator (link inertia and torque limits only raise it); with
+    k → ∞ it is ``constant_deceleration_bound``. A Hunt-Crossley ground (F = k δ (1 + β δ̇)) is stiffer
+    than k while it is compressed, so its sinking is at most F/k too."""
+    weight = mass * gravity
+    energy = 0.5 * mass * touchdown_speed ** 2
+    if not math.isfinite(ground_stiffness) or ground_stiffness <= 0.0:
+        raise ValueError(f'ground stiffness must be positive and finite, got {ground_stiffness!r}')
+    # F²/k + F (d − W/k) − (W d + m v²/2) = 0
+    a = 1.0 / ground_stiffness
+    b = stroke - weight / ground_stiffness
+    c = -(weight * stroke + energy)
+    return (-b + math.sqrt(b * b - 4.0 * a * c)) / (2.0 * a)

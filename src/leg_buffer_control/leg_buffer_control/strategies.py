@@ -291,10 +291,16 @@ class StoppingGuidanceStrategy(Strategy):
     * FALLING: optionally retracts the foot towards the hip (``retraction`` × the fall speed so far,
       at most ``retraction_limit``), so it meets the ground slower than the hip falls.
     * BUFFERING: F_d = M g + M v_cm² / (2 s) and S = v_cm / (dh_cm/dx2) (the module docstring), as
-      joint rates with the feed-forward torque (``stance_control`` 'joint_rates', velocity mode) or as a
+      joint rates with the feed-forward torque (``stance_control`` 'joint_rates', velocity mode), as a
       task-space impedance along the hip's height only (``task_impedance``, effort mode:
-      τ = Jᵀ [0, F_d - D (ẋ2 - S)]). The rate step (or the torques) are scaled together into the actuator's
-      peak torque in the first ``spin_up_time`` and into ``torque_fraction`` of it after.
+      τ = Jᵀ [0, F_d - D (ẋ2 - S)]), or (``spin_up_then_force``, the default) as joint rates for the
+      first ``force_switch_time`` — the velocity step spins the links up with the drives' full torque,
+      which no effort law on 2 ms old joint rates can do — and then as a force source,
+      τ = Jᵀ [0, F_d - D_f (ẋ2 - S)] in effort mode: the ground in series takes the compression the
+      force needs (soft soil must sink ~F/k before it pushes back; a rate command that takes the foot
+      as pinned yields that travel away and the force never builds). The rate step (or the torques)
+      are scaled together into the actuator's peak torque in the first ``spin_up_time`` and into
+      ``torque_fraction`` of it after.
     * Once the CoM has stopped (or the stroke is used) the leg holds the pose it stopped in, the
       supported weight fed forward and a position term (no creep), until ``hold_time`` after touchdown.
     """
@@ -307,6 +313,7 @@ class StoppingGuidanceStrategy(Strategy):
                  margin: float, command_lead_time: float, position_gain=(0.0, 0.0)):
         self.model, self.leg, self.settings = model, leg, settings
         self.mode = EFFORT if settings.stance_control == 'task_impedance' else VELOCITY
+        self._spin_up_then_force = settings.stance_control == 'spin_up_then_force'
         self.peak_torque = np.asarray(peak_torque, float)
         self.velocity_gain = np.asarray(velocity_gain, float)     # per joint [hip, knee]
         # The drive's velocity mode also holds the integral of what it is sent (kp on p_ref - q,
@@ -370,6 +377,19 @@ class StoppingGuidanceStrategy(Strategy):
             if reference is not None:
                 reference.reset(float(q))
         self._sent, self._sent_at = None, None
+        if self._spin_up_then_force:
+            self.mode = VELOCITY
+
+    def _to_velocity_mode(self, q: np.ndarray) -> None:
+        """Back from effort to velocity mode: the drive restarts its reference at the measured pose
+        (leg_common.actuator.VelocityReference, on every change of mode), and so does our copy."""
+        if self.mode == VELOCITY:
+            return
+        self.mode = VELOCITY
+        for reference, qi in zip(self._references, q):
+            if reference is not None:
+                reference.reset(float(qi))
+        self._sent, self._sent_at = None, None
 
     def _through_drive(self, t: float, q: np.ndarray, rates: np.ndarray) -> np.ndarray:
         """The velocity to send so that the drive's law τ = kp (p_ref − q) + kd (q̇_des − q̇) gives what
@@ -424,11 +444,11 @@ class StoppingGuidanceStrategy(Strategy):
         # The CoM velocity one command period ahead, as the hip's rate relative to the pinned foot.
         hip_rate = (v_cm + deceleration * self.command_lead_time) / com_share(model, q)
         limit = self._limit(elapsed)
+        if self._spin_up_then_force and elapsed >= s.force_switch_time:
+            self.mode = EFFORT
+            return self._task_force(q, qd, demand, hip_rate, s.force_damping, limit)
         if self.mode == EFFORT:
-            height_rate = float(model.jacobian(q)[1] @ qd)
-            push = demand - s.impedance_damping * (height_rate - hip_rate)
-            torques = limit_torques(hold_torques(model, q, push), limit)
-            return StrategyStep((float(torques[0]), float(torques[1])), hip_rate, False)
+            return self._task_force(q, qd, demand, hip_rate, s.impedance_damping, limit)
         rates = model.joint_rates(q, (0.0, hip_rate))
         if np.all(self.velocity_gain > 0.0):
             # The feed-forward torque (Eq. 4) through the MIT velocity law τ = kd (q̇_des - q̇), within
@@ -438,8 +458,20 @@ class StoppingGuidanceStrategy(Strategy):
         rates = self._through_drive(t, q, rates)
         return StrategyStep((float(rates[0]), float(rates[1])), hip_rate, False)
 
+    def _task_force(self, q, qd, demand, hip_rate, damping, limit) -> StrategyStep:
+        """Effort mode along the hip's height only: τ = Jᵀ [0, F_d − D (ẋ2 − S)] (Eq. 4), scaled
+        together into ``limit`` (the foot force keeps its direction, nothing along x1)."""
+        model = self.model
+        height_rate = float(model.jacobian(q)[1] @ qd)
+        push = demand - damping * (height_rate - hip_rate)
+        torques = limit_torques(hold_torques(model, q, push), limit)
+        return StrategyStep((float(torques[0]), float(torques[1])), hip_rate, False)
+
     def _hold_step(self, t, q, qd):
-        """Stand in the stopped pose: the supported weight fed forward, a position term against creep."""
+        """Stand in the stopped pose: the supported weight fed forward, a position term against creep
+        (spin_up_then_force stands in velocity mode, where the drive's own loop holds the pose)."""
+        if self._spin_up_then_force:
+            self._to_velocity_mode(q)
         torques = hold_torques(self.model, q, self.supported_weight)
         error = self._stopped_pose - q
         if self.mode == EFFORT:

@@ -34,6 +34,8 @@ class Settings:
     retraction = 0.2
     retraction_limit = 0.05
     impedance_damping = 1000.0
+    force_switch_time = 0.01
+    force_damping = 300.0
     hold_time = 0.6
     hold_stiffness = 20.0
 
@@ -175,6 +177,44 @@ def test_the_task_impedance_commands_only_the_hip_height_with_the_hip_compliant(
     assert foot_force[0] == pytest.approx(0.0, abs=1e-6)             # nothing along x1
     assert foot_force[1] > M * G                                     # pushing the stop
     assert abs(torques[0]) < 0.2 * abs(torques[1])                   # the hip nearly free, the knee works
+
+
+def test_spin_up_then_force_spins_up_with_rates_then_is_a_force_source_and_stands_in_velocity_mode():
+    """spin_up_then_force: the first force_switch_time exactly the joint_rates command (the velocity
+    step that spins the links up), then effort mode τ = Jᵀ [0, F_d − D_f (ẋ2 − S)] within the stance's
+    torque limit (nothing along x1: the ground in series takes the compression the force needs), and
+    the stand back in velocity mode with the drive's reference restarted at the pose (as the drive
+    restarts it on a change of mode)."""
+    kp, kd = 1000.0, 40.0
+    rates_only = StoppingGuidanceStrategy(MODEL, Leg, Settings(), (120.0, 120.0), (kd, kd), 0.02, 0.001, (kp, kp))
+    settings = Settings()
+    settings.stance_control = 'spin_up_then_force'
+    s = StoppingGuidanceStrategy(MODEL, Leg, settings, (120.0, 120.0), (kd, kd), 0.02, 0.001, (kp, kp))
+    for x in (rates_only, s):
+        x.start(0.0, Q0, -1.4)
+    assert s.mode == VELOCITY
+    for k in range(1, 10):                                   # 1-9 ms: the spin-up, as joint_rates
+        t = 0.001 * k
+        a, b = rates_only.step(t, Q0, np.zeros(2)), s.step(t, Q0, np.zeros(2))
+        assert s.mode == VELOCITY and np.allclose(a.values, b.values)
+    q = FootPinnedMapping(MODEL, Q0).pose(-0.02)
+    s.hip_velocity = -1.3
+    qd = MODEL.joint_rates(q, (0.0, -1.3))
+    step = s.step(0.012, q, qd)
+    assert s.mode == EFFORT
+    torques = np.array(step.values)
+    foot_force = np.linalg.solve(MODEL.jacobian(q).T, torques)          # τ = Jᵀ F (Eq. 4)
+    assert foot_force[0] == pytest.approx(0.0, abs=1e-6)
+    height_rate = (MODEL.jacobian(q) @ qd)[1]
+    expected = s.last_force_demand - settings.force_damping * (height_rate - step.planned_hip_velocity)
+    assert np.all(np.abs(torques) < 0.9 * 120.0)              # within the stance's limit, unclipped
+    assert foot_force[1] == pytest.approx(expected, rel=1e-6) and foot_force[1] > M * G
+    # Stopped: velocity mode again, the weight fed forward through the rate; a fresh drive reference,
+    # so no position term from the effort phase's motion.
+    s.hip_velocity = 0.0
+    still = s.step(0.1, q, np.zeros(2))
+    assert s.mode == VELOCITY
+    assert np.allclose(still.values, hold_torques(MODEL, q, (8.0 + 8.0) * G) / kd)
 
 
 def test_in_the_controller_the_fall_retracts_only_with_stopping_guidance_and_the_stance_follows():

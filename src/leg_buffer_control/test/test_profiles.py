@@ -5,7 +5,7 @@ import pytest
 
 from leg_buffer_control.joint_mapping import CenterOfMassModel, FootPinnedMapping
 from leg_buffer_control.profiles import (CubicProfile, MinPeakForceProfile, SigmoidProfile,
-                                         constant_deceleration_bound)
+                                         constant_deceleration_bound, ground_compliant_bound)
 from leg_common.leg_model import LegModel
 
 TOUCHDOWN = np.array([-math.pi / 6, math.pi / 3])
@@ -148,3 +148,38 @@ def test_min_peak_force_plans_a_hunt_crossley_pad_with_damping_linearised_at_the
     assert kelvin_voigt.plateau_force < p.plateau_force < undamped.plateau_force
     with pytest.raises(ValueError):
         planner(damping_per_force=-1.0)
+
+
+def test_the_ground_compliant_floor_is_below_any_stop_and_is_the_rigid_bound_on_stiff_ground():
+    """(F − W)(d + F/k) = m v²/2: the floor solves it, tends to W + m v²/(2d) as k grows, and lies
+    below the peak of a real stop through a spring ground in series with a constant-force joint (the
+    force ramps up through the spring first, so that stop needs more than the floor)."""
+    m, g, v, d = 19.0, 9.81, 1.4, 0.2
+    for k in (5e3, 3e4, 1e5):
+        floor = ground_compliant_bound(m, g, v, d, k)
+        assert (floor - m * g) * (d + floor / k) == pytest.approx(0.5 * m * v * v, rel=1e-9)
+
+        def stops(force, dt=1e-5):
+            x, speed, joint = 0.0, v, 0.0        # x: spring compression; joint: its travel
+            while speed > 0.0:
+                spring = k * x
+                if spring >= force:              # the joint slides at the force
+                    joint += speed * dt
+                    acceleration = force / m - g
+                else:
+                    x += speed * dt
+                    acceleration = spring / m - g
+                speed -= acceleration * dt
+                if joint > d:
+                    return False
+            return True
+
+        low, high = m * g, 20 * m * g
+        for _ in range(30):
+            mid = 0.5 * (low + high)
+            low, high = (low, mid) if stops(mid) else (mid, high)
+        assert floor < high                      # the best constant-force stop peaks above the floor
+        assert floor < constant_deceleration_bound(m, g, v, d)
+    assert ground_compliant_bound(m, g, v, d, 1e12) == pytest.approx(constant_deceleration_bound(m, g, v, d))
+    with pytest.raises(ValueError, match='stiffness'):
+        ground_compliant_bound(m, g, v, d, 0.0)

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import scipy.signal
 
-from leg_buffer_control.profiles import constant_deceleration_bound
+from leg_buffer_control.profiles import constant_deceleration_bound, ground_compliant_bound
 from leg_common.leg_model import LegGeometry, LegModel
 
 HIP_ACCEL_CUTOFF_HZ = 100.0      # low-pass of the IMU before its peak is taken (stated in the report)
@@ -337,6 +337,32 @@ def stopping_bound(data: TrialData, speed: float | None, travel: float | None) -
     if speed is None or not travel or travel <= 1e-4:
         return None
     return constant_deceleration_bound(data.mass, data.gravity, speed, travel)
+
+
+def landing_floor(data: TrialData, td: float, position_min, position_max,
+                  ground_stiffness: float) -> float | None:
+    """The peak ground force no planner can go below in this landing (``ground_compliant_bound``):
+    the touchdown speed (ground truth), the CoM travel the joints allow from the touchdown pose with
+    the foot where it landed (to the joint limits themselves, no margin), and the ground's own
+    sinking F/k. Link inertia, torque limits and command delays only raise the real figure, so a
+    target below it is out of any design's reach."""
+    from leg_buffer_control.joint_mapping import FootPinnedMapping
+    from leg_buffer_control.strategies import available_stroke
+
+    q = data.joint_position
+    speed, _ = touchdown_speed(data, td)
+    if data.link_masses is None or q is None or not len(q) or not speed or speed <= 0.0:
+        return None
+    model = LegModel(data.thigh_length, data.shank_length, *data.link_masses)
+    q0 = np.asarray(_value_at(q, td), float)
+    descent = available_stroke(model, q0, position_min, position_max, 0.0)
+    if descent <= 0.0:
+        return None
+    deepest = FootPinnedMapping(model, q0).pose(-descent)
+    travel = float(model.com_height_above_foot(*q0) - model.com_height_above_foot(*deepest))
+    if travel <= 1e-4:
+        return None
+    return ground_compliant_bound(data.mass, data.gravity, speed, travel, ground_stiffness)
 
 
 def _ratio(value: float | None, bound: float | None) -> float | None:
