@@ -56,8 +56,11 @@ def trial(args) -> dict:
             for part in parts[:-1]:
                 target = target.setdefault(part, {})
             target[parts[-1]] = value
-    path = os.path.join(folder, f'{scenario.index:04d}_{tag}.yaml')
-    with open(path, 'w', encoding='utf-8') as stream:
+    # One file per task: the strategies of a scenario run at once on different workers, and a shared
+    # name let one worker read the file while another was rewriting it (an empty overlay: the default
+    # rig instead of the scenario; seen as a cubic of 474 N instead of 793 N in scenario 6).
+    handle, path = tempfile.mkstemp(suffix='.yaml', prefix=f'{scenario.index:04d}_{tag}_{strategy}_', dir=folder)
+    with os.fdopen(handle, 'w', encoding='utf-8') as stream:
         yaml.safe_dump(overlay, stream)
     leg, sim = load_rig_config([path])
     peak = [a.peak_torque for a in sim.actuators]
