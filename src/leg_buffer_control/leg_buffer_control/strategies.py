@@ -307,6 +307,10 @@ class StoppingGuidanceStrategy(Strategy):
     name = 'stopping_guidance'
 
     STOPPED_SPEED = 0.01      # [m/s] CoM speed below which the stop is complete
+    # [s] time comparisons on sample stamps: the same instant is 0.00999999 s after touchdown from
+    # accumulated sim time and 0.01000001 s from a message's integer nanoseconds, which moved the
+    # force switch by a sample between the in-process path and the node set (385.3 vs 396.6 N).
+    STAMP_TOLERANCE = 1e-6
     END_TRAVEL = 0.002        # [m] CoM travel left at which the stop is complete
 
     def __init__(self, model: LegModel, leg, settings, peak_torque, velocity_gain: float,
@@ -418,7 +422,7 @@ class StoppingGuidanceStrategy(Strategy):
         self._last_imu = t
 
     def _limit(self, elapsed: float) -> np.ndarray:
-        if elapsed < self.settings.spin_up_time:
+        if elapsed < self.settings.spin_up_time - self.STAMP_TOLERANCE:
             return self.peak_torque
         return self.peak_torque * self.settings.torque_fraction
 
@@ -444,7 +448,7 @@ class StoppingGuidanceStrategy(Strategy):
         # The CoM velocity one command period ahead, as the hip's rate relative to the pinned foot.
         hip_rate = (v_cm + deceleration * self.command_lead_time) / com_share(model, q)
         limit = self._limit(elapsed)
-        if self._spin_up_then_force and elapsed >= s.force_switch_time:
+        if self._spin_up_then_force and elapsed >= s.force_switch_time - self.STAMP_TOLERANCE:
             self.mode = EFFORT
             return self._task_force(q, qd, demand, hip_rate, s.force_damping, limit)
         if self.mode == EFFORT:

@@ -217,6 +217,20 @@ def test_spin_up_then_force_spins_up_with_rates_then_is_a_force_source_and_stand
     assert np.allclose(still.values, hold_torques(MODEL, q, (8.0 + 8.0) * G) / kd)
 
 
+def test_the_force_switch_comes_at_the_same_sample_whatever_the_stamps_rounding():
+    """0.21 − 0.20 is 0.00999999999999998 in floats, a message stamp's integer nanoseconds give 0.010000000:
+    the switch at force_switch_time must fall on the same sample either way (it moved by one between the
+    in-process path and the node set: 396.6 against 385.3 N on the default rig)."""
+    settings = Settings()
+    settings.stance_control = 'spin_up_then_force'
+    s = StoppingGuidanceStrategy(MODEL, Leg, settings, (120.0, 120.0), (40.0, 40.0), 0.02, 0.001)
+    s.start(0.20, Q0, -1.4)
+    s.step(0.205, Q0, np.zeros(2))
+    assert s.mode == VELOCITY
+    s.step(0.21, Q0, np.zeros(2))
+    assert s.mode == EFFORT
+
+
 def test_in_the_controller_the_fall_retracts_only_with_stopping_guidance_and_the_stance_follows():
     import os
     import sys
