@@ -307,11 +307,11 @@ class StoppingGuidanceStrategy(Strategy):
     name = 'stopping_guidance'
 
     STOPPED_SPEED = 0.01      # [m/s] CoM speed below which the stop is complete
+    END_TRAVEL = 0.002        # [m] CoM travel left at which the stop is complete
     # [s] time comparisons on sample stamps: the same instant is 0.00999999 s after touchdown from
     # accumulated sim time and 0.01000001 s from a message's integer nanoseconds, which moved the
     # force switch by a sample between the in-process path and the node set (385.3 vs 396.6 N).
     STAMP_TOLERANCE = 1e-6
-    END_TRAVEL = 0.002        # [m] CoM travel left at which the stop is complete
 
     def __init__(self, model: LegModel, leg, settings, peak_torque, velocity_gain: float,
                  margin: float, command_lead_time: float, position_gain=(0.0, 0.0)):

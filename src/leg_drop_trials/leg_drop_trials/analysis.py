@@ -342,19 +342,25 @@ def stopping_bound(data: TrialData, speed: float | None, travel: float | None) -
 def landing_floor(data: TrialData, td: float, position_min, position_max,
                   ground_stiffness: float) -> float | None:
     """The peak ground force no planner can go below in this landing (``ground_compliant_bound``):
-    the touchdown speed (ground truth), the CoM travel the joints allow from the touchdown pose with
-    the foot where it landed (to the joint limits themselves, no margin), and the ground's own
-    sinking F/k. Link inertia, torque limits and command delays only raise the real figure, so a
-    target below it is out of any design's reach."""
+    the CoM's speed at touchdown (the hip's, ground truth, less what the joints move the CoM relative
+    to the hip: a retracting leg lands with its CoM slower than its hip), the CoM travel the joints
+    allow from the touchdown pose with the foot where it landed (to the joint limits themselves, no
+    margin), and the ground's own sinking F/k. Link inertia, torque limits and command delays only
+    raise the real figure, so a target below it is out of any design's reach."""
+    from leg_buffer_control.guidance import com_velocity
     from leg_buffer_control.joint_mapping import FootPinnedMapping
     from leg_buffer_control.strategies import available_stroke
 
-    q = data.joint_position
-    speed, _ = touchdown_speed(data, td)
-    if data.link_masses is None or q is None or not len(q) or not speed or speed <= 0.0:
+    q, qd = data.joint_position, data.joint_velocity
+    hip_speed, _ = touchdown_speed(data, td)
+    if data.link_masses is None or q is None or not len(q) or not hip_speed:
         return None
     model = LegModel(data.thigh_length, data.shank_length, *data.link_masses)
-    q0 = np.asarray(_value_at(q, td), float)
+    q0 = np.asarray(_value_at(q, td - 1e-9), float)            # the last sample in flight
+    rates = np.asarray(_value_at(qd, td - 1e-9), float) if qd is not None and len(qd) else np.zeros(2)
+    speed = -com_velocity(model, q0, rates, -hip_speed)
+    if speed <= 0.0:
+        return None
     descent = available_stroke(model, q0, position_min, position_max, 0.0)
     if descent <= 0.0:
         return None
