@@ -30,7 +30,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_support import die_with_parent, write_results  # noqa: E402
+from bench_support import die_with_parent, load_average, write_results  # noqa: E402
 
 STRATEGIES = ('velocity_planning', 'min_peak_force', 'stopping_guidance')
 # The stopping guidance's earlier default stance, run beside the default for the comparison.
@@ -67,7 +67,7 @@ def trial(args) -> dict:
     data = run_trial(strategy, scenario.drop_height, [path], duration)
     m = analyse(data)
     td, _ = touchdown(data)
-    landing = landing_metrics(data, td, getattr(data, 'contact_tangential', None))
+    landing = landing_metrics(data, td, getattr(data, 'contact_tangential', None), peak_torque=peak)
     floor = landing_floor(data, td, leg.position_min, leg.position_max, sim.contact_stiffness)
     return {'scenario': scenario.index, 'name': scenario.name, 'tag': tag, 'strategy': strategy,
             'drop_height': scenario.drop_height, 'terrain': scenario.drawn.get('terrain'),
@@ -76,7 +76,10 @@ def trial(args) -> dict:
             'peak_force': m.peak_force, 'floor': floor, 'airborne_ms': 1000.0 * (landing.airborne_time or 0.0),
             'hip_after_5ms': landing.peak_hip_torque_after_5ms / peak[0],
             'knee_after_5ms': landing.peak_knee_torque_after_5ms / peak[1],
-            'tangential': landing.peak_tangential_force, 'false_trigger': bool(landing.false_trigger)}
+            'tangential': landing.peak_tangential_force, 'false_trigger': bool(landing.false_trigger),
+            'burst_ms': 1000.0 * landing.longest_torque_burst,
+            'burst_start_ms': (1000.0 * landing.torque_burst_start
+                               if landing.torque_burst_start is not None else None)}
 
 
 def main() -> None:
@@ -91,6 +94,7 @@ def main() -> None:
     scenarios = spec.scenarios[:args.count] if args.count else spec.scenarios
     noise = {'leg_sim_bridge': {'sensors.load_cell.noise_stddev': NOISE_10X}}
     started = time.monotonic()
+    load_before = load_average()
     with tempfile.TemporaryDirectory() as folder:
         tasks = [(s, strategy, spec.duration, folder, 'set', {}) for s in scenarios for strategy in STRATEGIES]
         tasks += [(s, PLANNER, spec.duration, folder, 'joint_rates', RATES_ONLY) for s in scenarios]
@@ -104,6 +108,7 @@ def main() -> None:
                 if i % 25 == 0:
                     print(f'{i + 1}/{len(tasks)} trials, {time.monotonic() - started:.0f} s', flush=True)
     wall = time.monotonic() - started
+    load_after = load_average()
     cubic = {r['scenario']: r['peak_force'] for r in results if r['tag'] == 'set'
              and r['strategy'] == 'velocity_planning'}
     for r in results:
@@ -126,6 +131,10 @@ def main() -> None:
             'hip_after_5ms_max': max(r['hip_after_5ms'] for r in rows),
             'knee_after_5ms_max': max(r['knee_after_5ms'] for r in rows),
             'torque_over_0.9': sum(max(r['hip_after_5ms'], r['knee_after_5ms']) > 0.9 for r in rows),
+            'burst_max_ms': max(r['burst_ms'] for r in rows),
+            'bursts_over_5ms': sum(r['burst_ms'] > 5.0 for r in rows),
+            'burst_start_median_ms': float(np.median([r['burst_start_ms'] for r in rows
+                                                      if r['burst_start_ms'] is not None] or [np.nan])),
             'tangential_median': float(np.median([r['tangential'] for r in rows])),
             'false_triggers': sum(r['false_trigger'] for r in rows)}
 
@@ -144,7 +153,7 @@ def main() -> None:
         cubic_floor = next(c['floor'] for c in cubic_rows if c['scenario'] == r['scenario'])
         r['floor_x_cubic'] = cubic_floor / cubic[r['scenario']] if cubic_floor else None
     columns = ['scenario', 'terrain', 'drop_height', 'hip_mass', 'delay', 'peak_force', 'x_cubic',
-               'floor_x_cubic', 'airborne_ms', 'hip_after_5ms', 'knee_after_5ms']
+               'floor_x_cubic', 'airborne_ms', 'hip_after_5ms', 'knee_after_5ms', 'burst_ms', 'burst_start_ms']
     lines = ['', f'{PLANNER}: scenarios missing a target (ratio > 0.7, airborne, or a torque > 0.9 x peak '
              f'after 5 ms), worst first ({len(misses)} of {len(planner_rows)}):', '',
              '| ' + ' | '.join(columns) + ' |', '|' + '---|' * len(columns)]
@@ -154,9 +163,11 @@ def main() -> None:
     subset = f'the first {len(scenarios)} of' if args.count else 'all'
     command = 'python bench/robust_buffer.py' + (f' --count {args.count}' if args.count else '') + f' --jobs {args.jobs}'
     about = (f'{subset} {len(spec.scenarios)} scenarios of config/scenarios/robustness.yaml (seed {spec.seed}), '
-             f'{len(results)} trials in {wall:.0f} s wall. x_cubic: whole-trial peak contact force / the cubic\'s '
+             f'{len(results)} trials in {wall:.0f} s wall, load average (1/5/15 min) {load_before} before, '
+             f'{load_after} after, {args.jobs} workers on {os.cpu_count()} cores. x_cubic: whole-trial peak contact force / the cubic\'s '
              'in the same scenario; torques: peak outside the first 5 ms / the actuator peak; the 10 x noise '
-             'rows are ratioed to the cubic at the scenario\'s own noise; x_floor: peak / the landing\'s floor '
+             'rows are ratioed to the cubic at the scenario\'s own noise; burst: the longest unbroken stretch with a '
+             'joint above 0.9 x its peak (landing_metrics.longest_torque_burst), its start after the touchdown; x_floor: peak / the landing\'s floor '
              '(analysis.landing_floor: the CoM\'s work-energy over the joint travel to the limits and the ground\'s '
              f'sinking F/k; no planner lands below it). Floor above 0.7 x the cubic in {unreachable} of '
              f'{len(floor_share)} scenarios (median floor {np.median(floor_share):.3f} x the cubic): there the '
@@ -164,6 +175,7 @@ def main() -> None:
     path = write_results('robust_buffer', 'Robust buffer on the robustness scenario set (in-process, datasheet actuator)',
                          list(table[0]), table, notes=command,
                          extra={'trials': results, 'about': about, 'floor_above_0.7_cubic': unreachable,
+                                'load_average_before': load_before, 'load_average_after': load_after,
                                 'floor_scenarios': len(floor_share)})
     with open(path, 'a', encoding='utf-8') as stream:
         stream.write('\n\n' + about + '\n' + '\n'.join(lines) + '\n')

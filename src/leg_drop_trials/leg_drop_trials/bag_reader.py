@@ -189,6 +189,10 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
     if free_run:
         flags.append('free-running')
         warnings.append(f'NOT A LOCKSTEP TRIAL: {free_run}')
+    if info.get('clock_ticks_lost'):
+        warnings.append(f"the recorder lost {info['clock_ticks_lost']} /clock ticks (longest gap "
+                        f"{info.get('clock_max_gap_ms', float('nan')):g} ms): the phase and the commands it "
+                        'recorded in a gap are placed by interpolation (clock_map)')
     name_info = parse_trial_name(path.name)
     strategy = info.get('strategy') or name_info.get('strategy') or 'unknown'
     height = info.get('drop_height') if info.get('drop_height') is not None else name_info.get('drop_height')

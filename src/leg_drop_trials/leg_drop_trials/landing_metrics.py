@@ -12,6 +12,12 @@ Every figure is measured from the touchdown (``analysis.touchdown``) on the tria
   buffer (``IMPULSE_WINDOW``), how hard the motor worked, not only how high it peaked;
 * ``false_trigger`` / ``trigger_lead`` [s]: the controller entered BUFFERING before the real contact
   (a noisy load cell fired it in the air); the lead is how long before.
+* ``longest_torque_burst`` [s] (given the actuators' peak torques): the longest unbroken stretch after
+  the touchdown in which either joint is above ``BURST_FRACTION`` of its peak, and
+  ``torque_burst_start`` [s after touchdown]: when it began. The spin-up saturates the drives on purpose;
+  this says for how long, and how late it starts (the controller's first command acts only after the
+  detection, the command period and the bus delay: 2-6 ms after the contact on the robustness set), which
+  the fixed "after 5 ms" window alone cannot tell apart from a drive held at its limit.
 """
 from __future__ import annotations
 
@@ -22,6 +28,7 @@ import numpy as np
 SPIN_UP_WINDOW = 0.005      # [s] after touchdown: the joints' spin-up transient
 IMPULSE_WINDOW = 0.3        # [s] torque impulse over the buffer (the plans' T)
 CONTACT_THRESHOLD = 1.0     # [N] the foot counts as on the ground above this (= analysis' touchdown)
+BURST_FRACTION = 0.9        # of the actuator peak: the torque target's bound outside the spin-up
 
 
 @dataclass
@@ -38,6 +45,8 @@ class LandingMetrics:
     knee_torque_impulse: float | None = None
     false_trigger: bool | None = None
     trigger_lead: float | None = None
+    longest_torque_burst: float | None = None
+    torque_burst_start: float | None = None
 
 
 def _airborne(t: np.ndarray, normal: np.ndarray, td: float, threshold: float) -> tuple[float, int]:
@@ -63,10 +72,23 @@ def _impulse(t: np.ndarray, v: np.ndarray, start: float, end: float) -> float | 
     return float(np.trapezoid(np.abs(v[sel]), t[sel]))
 
 
+def _longest_burst(t: np.ndarray, over: np.ndarray) -> tuple[float, float | None]:
+    """Longest run of consecutive samples with ``over`` set: (its duration [s], its first time)."""
+    if not np.any(over):
+        return 0.0, None
+    edges = np.diff(np.concatenate(([0], over.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)   # ends: one past the run
+    period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    durations = t[ends - 1] - t[starts] + period
+    k = int(np.argmax(durations))
+    return float(durations[k]), float(t[starts[k]])
+
+
 def landing_metrics(data, td: float | None, contact_tangential=None,
-                    contact_threshold: float = CONTACT_THRESHOLD) -> LandingMetrics:
+                    contact_threshold: float = CONTACT_THRESHOLD, peak_torque=None) -> LandingMetrics:
     """``data`` is an ``analysis.TrialData``; ``contact_tangential`` an optional Series of Fx [N]
-    (ground truth); ``td`` the touchdown time (None: nothing after touchdown is measured)."""
+    (ground truth); ``td`` the touchdown time (None: nothing after touchdown is measured);
+    ``peak_torque`` the actuators' peak torques [hip, knee] (None: no burst figures)."""
     m = LandingMetrics()
     if td is None:
         return m
@@ -88,6 +110,11 @@ def landing_metrics(data, td: float | None, contact_tangential=None,
         m.peak_knee_torque_after_5ms = _window_peak(tau.t, knee, split, np.inf)
         m.hip_torque_impulse = _impulse(tau.t, hip, td, td + IMPULSE_WINDOW)
         m.knee_torque_impulse = _impulse(tau.t, knee, td, td + IMPULSE_WINDOW)
+        if peak_torque is not None:
+            after = tau.t >= td
+            over = np.any(np.abs(tau.v[after]) > BURST_FRACTION * np.asarray(peak_torque, float), axis=1)
+            m.longest_torque_burst, start = _longest_burst(tau.t[after], over)
+            m.torque_burst_start = None if start is None else start - td
     buffering = [t for t, name in data.phases if str(name) == 'BUFFERING']
     if buffering:
         start = float(buffering[0])

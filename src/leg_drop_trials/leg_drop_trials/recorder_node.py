@@ -315,7 +315,8 @@ class TrialRecorder(Node):
         return [StatusReport('bag', level, message, {
             'path': str(self.bag.path), 'messages': self.bag.received,
             'rate': self._rate.rate(time.monotonic()), 'subscribed': len(subscribed),
-            'waiting_for': ' '.join(missing), 'errors': self._errors})]
+            'waiting_for': ' '.join(missing), 'errors': self._errors,
+            'clock_ticks_lost': self._clock_map.lost_ticks})]
 
     def _drain(self, per_topic: int = DRAIN_BATCH) -> int:
         """Take what DDS holds for us, at most ``per_topic`` messages of each topic. Bounded: with
@@ -354,6 +355,13 @@ class TrialRecorder(Node):
             _say(f'[trial_recorder] {self.bag.path}: recording had stopped early '
                  f'({self.bag.stopped_early}); {self.bag.received} messages in the bag')
             return
+        if self._sim_time:
+            # Header-less messages (phase, commands) sent while /clock ticks were lost were placed by
+            # interpolation (clock_map): the bag says how many, for the analysis to name.
+            for key, value in (('recorder.clock_ticks_lost', str(self._clock_map.lost_ticks)),
+                               ('recorder.clock_max_gap_ms', f'{self._clock_map.max_gap_ns / 1e6:g}')):
+                self._custom[key] = value
+                self.bag.set_custom_data(key, value)
         try:
             try:
                 self.bag.add_topic(METADATA_TOPIC, METADATA_TYPE, [to_bag_qos(LATCHED_QOS)])

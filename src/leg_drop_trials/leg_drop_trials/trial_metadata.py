@@ -74,6 +74,11 @@ def decode_custom_data(custom: dict[str, str] | None) -> dict:
     except (KeyError, ValueError):
         out['drop_height'] = None
     try:
+        out['clock_ticks_lost'] = int(custom['recorder.clock_ticks_lost'])
+        out['clock_max_gap_ms'] = float(custom.get('recorder.clock_max_gap_ms', 'nan'))
+    except (KeyError, ValueError):
+        out['clock_ticks_lost'] = None
+    try:
         out['parameters'] = json.loads(custom.get('trial.parameters', '{}'))
     except ValueError:
         out['parameters'] = {}

@@ -81,6 +81,22 @@ def test_clock_map_keeps_a_span_not_a_count():
     assert clock.sim_time(late_message_sent) is None
 
 
+def test_clock_map_places_a_message_sent_in_lost_ticks():
+    """A recorder behind a keep-last /clock writer loses ticks; a phase sent 60 ms into a 100 ms gap is
+    placed on the tick of its moment, not on the one before the gap (that read a late controller as a
+    trigger before the contact), and the loss is counted."""
+    clock = SimClockMap()
+    ms = 1_000_000
+    for k in list(range(0, 50)) + list(range(151, 200)):   # ticks 50..150 never arrived
+        clock.add(k * ms + 30_000, k * ms)
+    assert clock.step_ns == ms
+    assert clock.lost_ticks == 101 and clock.max_gap_ns == 102 * ms
+    assert clock.sim_time(110 * ms + 500_000) == 110 * ms
+    assert clock.sim_time(49 * ms + 40_000) == 49 * ms      # before the gap: its own tick, as before
+    assert clock.sim_time(160 * ms + 40_000) == 160 * ms    # after it: the same
+    assert clock.sim_time(150 * ms + 999_000) == 150 * ms   # never past the next tick that arrived
+
+
 def write_bag(path, n=50, close=True):
     bag = TrialBag(path, {'trial.strategy': 'none', 'trial.drop_height_m': '0.1'})
     bag.add_topic('/sim/foot_contact_wrench', 'geometry_msgs/msg/WrenchStamped')

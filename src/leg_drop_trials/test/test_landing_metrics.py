@@ -36,6 +36,21 @@ def test_bounce_tangential_torque_split_and_impulse():
     assert m.false_trigger is False and m.trigger_lead == 0.0
 
 
+def test_torque_burst_is_the_longest_stretch_above_the_bound():
+    """Knee at 150 N m for 3 ms from the touchdown, 40 N m after; with peaks of 160 N m the bound is
+    144 N m: one burst of 3 ms starting at the touchdown. A second, later 5 ms burst is the longest."""
+    data = bouncing([(0.0, 'FALLING'), (0.201, 'BUFFERING')])
+    m = landing_metrics(data, 0.2, peak_torque=(160.0, 160.0))
+    assert m.longest_torque_burst == pytest.approx(0.003, abs=1e-9)
+    assert m.torque_burst_start == pytest.approx(0.0, abs=1e-9)
+    data.joint_effort.v[(data.joint_effort.t >= 0.3 - 1e-9) & (data.joint_effort.t < 0.305 - 1e-9), 0] = -150.0
+    m = landing_metrics(data, 0.2, peak_torque=(160.0, 160.0))
+    assert m.longest_torque_burst == pytest.approx(0.005, abs=1e-9)
+    assert m.torque_burst_start == pytest.approx(0.1, abs=1e-9)
+    assert landing_metrics(data, 0.2, peak_torque=(400.0, 400.0)).longest_torque_burst == 0.0
+    assert landing_metrics(data, 0.2).longest_torque_burst is None
+
+
 def test_a_buffer_started_in_the_air_is_a_false_trigger():
     data = bouncing([(0.0, 'FALLING'), (0.08, 'BUFFERING')])
     m = landing_metrics(data, 0.2)

@@ -47,9 +47,12 @@ from .sim_config import SimConfig, sim_config
 from .urdf import RAIL_JOINT
 
 LOAD_CELL_FRAME = 'foot_load_cell'     # the voltage's frame: the cell's axis is z (as /foot_force)
-# /clock: reliable keep-last 10 (matches rclpy's best-effort TimeSource subscription too). Depth 1
-# let a reliable reader that lagged by one step under load (a recorder, a test) lose a clock tick.
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+# /clock: reliable keep-last (matches rclpy's best-effort TimeSource subscription too). A reliable
+# reader further behind than the depth loses ticks: depth 1 lost them to a recorder one step behind,
+# depth 10 to one stalled 10 ms in a loaded realtime trial (its map then stamped the controller's
+# phase and commands up to the gap early: clock_map). 1000 = 1 s at 1 kHz; a keep-last writer never
+# waits for a reader, so the depth costs the bridge memory only.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # ~/state: latched, deep enough that a reader sees every transition (they are >= resync_quiet apart).
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
