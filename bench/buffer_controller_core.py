@@ -21,7 +21,7 @@ from leg_common.leg_config import leg_config
 from leg_buffer_control.controller import BufferController, Phase
 from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
 
-STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force')
+STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force', 'stopping_guidance')
 DT = 0.001
 TARGET_US = 20.0
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -63,8 +63,11 @@ def main() -> None:
                            '--realtime-priority', str(args.realtime_priority)], output)
     load_after = uptime()
     reference = {t['strategy']: t['peak_force'] for t in lockstep['trials']}
+    # drop_trial lists each trial whose buffer started before the real contact as '<strategy> <height> ...'
+    false_touchdowns = realtime['run'].get('false_touchdowns', [])
     rows = []
     for s in realtime['repeats']:
+        early = sum(1 for line in false_touchdowns if line.startswith(s['strategy'] + ' '))
         ref = reference.get(s['strategy'])
         ratio = s['peak_median_n'] / ref if (ref and s['peak_median_n'] is not None) else None
         valid = s['valid']
@@ -79,7 +82,8 @@ def main() -> None:
             'median / lockstep': ratio,
             'peak spread [N]': f"{_rounded(s['peak_min_n'], 1)} .. {_rounded(s['peak_max_n'], 1)}",
             'FAULTs': s['faults'], 'rejected samples': s['rejected_force'],
-            'targets met': bool(valid and s['engaged_within_target'] >= 0.95 * valid
+            'false touchdowns (all trials)': early,
+            'targets met': bool(valid and early == 0 and s['engaged_within_target'] >= 0.95 * valid
                                 and s['acting_within_target'] >= 0.95 * valid and ratio is not None
                                 and abs(ratio - 1.0) <= 0.05 and s['faults'] == 0)})
     jitter = [(e['trial'], e['step_jitter_p99_ms'], e['step_rate_hz'], e['rig_kept_pace'])

@@ -89,3 +89,5 @@ buffer_controller:
                                  #     joint states and IMU (the bridge stamps all of a step alike;
                                  #     DDS may deliver the driver's /foot_force first under load)
     diagnostics_period: 1.0      # [s]
+    rehearse_at_start: true      # a synthetic drop through a scratch controller at start-up: the first
+                                 #     touchdown then runs warm code (0.3-0.5 ms less on this machine)

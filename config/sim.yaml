@@ -65,6 +65,8 @@ leg_sim_bridge:
     command_timeout: 0.05       # [s sim] no command -> joints hold, diagnostics WARN
     realtime_factor: 1.0        # wall-clock pacing (realtime mode and free-run)
     realtime_priority: 0        # SCHED_FIFO priority of the bridge's threads (0 = normal; HIL: e.g. 50)
+    cpu: -1                     # pin the bridge's threads to this CPU (-1 = any; with leg_buffer_stack
+                                #   pinned to another, realtime trials were worse than the bridge free)
     gui: false
     sensor_data_qos: false
     imu_frame: hip

@@ -169,6 +169,9 @@ def test_arms_on_free_fall_triggers_on_contact_and_rates_integrate_to_the_plan(s
     for _ in range(fall):
         assert rig.step(0.0, az=0.2) == [0.0, 0.0]
     assert rig.wait_phase('FALLING'), rig.phases
+    # Its log line waits (a log call cost the next sample its 1 kHz step): not there during the drop.
+    wait_until(lambda: False, 0.3, spin=rig.spin)
+    assert '-> FALLING' not in process.output()
     start = forward(rig.q)
     plans_before = len(rig.plans)
     first = rig.step(350.0, az=G)             # the touchdown sample itself gets the buffer command
@@ -178,6 +181,11 @@ def test_arms_on_free_fall_triggers_on_contact_and_rates_integrate_to_the_plan(s
     for _ in range(400):
         rig.step(300.0, az=G)
     assert rig.wait_phase('HOLD'), rig.phases
+    # ... and comes, in order and naming the touchdown's moment, once the drop has ended.
+    lines = ('phase IDLE -> FALLING', 'phase FALLING -> BUFFERING at ', 'phase BUFFERING -> HOLD')
+    assert wait_until(lambda: all(line in process.output() for line in lines), 5.0), process.output()
+    output = process.output()
+    assert [output.index(line) for line in lines] == sorted(output.index(line) for line in lines)
     assert rig.velocity_commands[-1] == [0.0, 0.0]
     assert 'BUFFERING' in rig.phases and rig.phases.index('FALLING') < rig.phases.index('BUFFERING')
     # The commanded rates, integrated by the ideal leg, moved the hip along the published plan

@@ -7,6 +7,7 @@ the physics never waits for the loop), not the machine's speed."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 
 
@@ -40,3 +41,9 @@ def test_realtime_trial_buffers_the_landing(tmp_path):
     assert peaks['velocity_planning'] < 0.6 * peaks['none'], (peaks, cubic)
     report = (run / 'report.md').read_text()
     assert '## Loop timing' in report and 'touchdown -> buffer' in report
+    # The loop off the bridge's core by default (--pin-loop): leg_buffer_stack on the last CPU.
+    stack_logs = ''.join(p.read_text() for p in run.glob('logs/*/leg_buffer_stack.log'))
+    applied = [line for line in stack_logs.splitlines() if 'real-time options applied' in line]
+    assert len(applied) == 2, stack_logs[-2000:]
+    pinned = len(os.sched_getaffinity(0)) >= 2
+    assert all(('cpu, ' in line.split('applied:')[1]) == pinned for line in applied), applied

@@ -31,7 +31,7 @@ from leg_common.qos import LATCHED_QOS, stream_qos
 from leg_common.ros_params import declare_parameters
 from leg_common.take import take_pending
 
-from .controller import BufferController, ControlCommand, Phase
+from .controller import BufferController, ControlCommand, Phase, rehearse_drop
 from .parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
 from .strategies import VELOCITY
 
@@ -52,6 +52,8 @@ class BufferControllerNode(Node):
                                              on_change=self._on_parameters_set)
         self.leg = leg_config(p)
         self.core = BufferController(self.leg, controller_config(p))
+        if p['rehearse_at_start']:
+            rehearse_drop(self.leg, controller_config(p))
         self._fast_clock = FastClock(self.get_clock())      # read per sample and per check: no Time objects
         self._joint_names = list(self.leg.joint_names)
         qos = stream_qos(p['sensor_data_qos'])
@@ -82,6 +84,7 @@ class BufferControllerNode(Node):
         self._force_rate = RateMeter(window=1.0)
         self._commands = 0
         self._missing_joints = 0
+        self._quiet_lines: list[str] = []
         self._published_phase: Phase | None = None
         # One command and one plan point per force sample: published as pre-serialised CDR (byte for
         # byte rclpy's; rclpy's own conversion cost more than the controller core, cdr_template).
@@ -225,24 +228,44 @@ class BufferControllerNode(Node):
         if command.phase != self._published_phase:
             self._publish_phase()
 
+    # Phases during which a log line waits: an rclpy log call costs 0.3-2 ms here (it inspects the
+    # caller's source file, then stderr, the log file and /rosout), and the touchdown sample's line made
+    # the next sample's answer miss its 1 kHz step in realtime trials (docs/architecture.md).
+    QUIET_PHASES = (Phase.FALLING, Phase.BUFFERING)
+
     def _publish_phase(self) -> None:
         phase = self.core.phase
         previous, self._published_phase = self._published_phase, phase
         self._phase_publisher.publish(String(data=phase.value))
-        if previous is not None:
-            detail = ''
-            if phase == Phase.BUFFERING:
-                detail = (f' (touchdown speed {self.core.touchdown_speed:.3f} m/s from '
-                          f'{self.core.touchdown_speed_source})')
-            elif phase == Phase.HOLD:
-                detail = f' ({self.core.hold_reason})'
-            elif phase == Phase.FAULT:
-                detail = f' ({self.core.fault_reason})'
-            if Phase.FAULT in (phase, previous):      # dropouts and recoveries: throttled (see above)
-                self.get_logger().info(f'phase {previous.value} -> {phase.value}{detail}',
-                                       throttle_duration_sec=1.0)
-            else:
-                self.get_logger().info(f'phase {previous.value} -> {phase.value}{detail}')
+        if previous is None:
+            return
+        detail = ''
+        if phase == Phase.BUFFERING:
+            detail = (f' at {self.core.touchdown_time:.3f} s (touchdown speed {self.core.touchdown_speed:.3f} '
+                      f'm/s from {self.core.touchdown_speed_source})')
+        elif phase == Phase.HOLD:
+            detail = f' ({self.core.hold_reason})'
+        elif phase == Phase.FAULT:
+            detail = f' ({self.core.fault_reason})'
+        line = f'phase {previous.value} -> {phase.value}{detail}'
+        if phase in self.QUIET_PHASES:
+            self._quiet_lines.append(line)        # logged once the phase leaves them (below)
+            return
+        self.flush_phase_log()
+        if Phase.FAULT in (phase, previous):      # dropouts and recoveries: throttled (see above)
+            self.get_logger().info(line, throttle_duration_sec=1.0)
+        else:
+            self.get_logger().info(line)
+
+    def flush_phase_log(self) -> None:
+        """The phase changes held back during FALLING / BUFFERING, in order (each names its moment)."""
+        lines, self._quiet_lines = self._quiet_lines, []
+        for line in lines:
+            self.get_logger().info(line)
+
+    def destroy_node(self) -> None:
+        self.flush_phase_log()                  # a run stopped mid-drop still says what it did
+        super().destroy_node()
 
     # -- services --------------------------------------------------------------------------------
     def _on_arm(self, request, response):

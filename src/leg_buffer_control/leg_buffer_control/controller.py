@@ -531,6 +531,40 @@ class BufferController:
         }
 
 
+def rehearse_drop(leg: LegConfig, config: Config, stance_samples: int = 40) -> list[Phase]:
+    """A synthetic drop (hanging, free fall, touchdown, stance) through a scratch controller built from
+    ``leg`` and ``config``; returns the phases it went through. The node runs it once at start-up
+    (``rehearse_at_start``): a process's first touchdown otherwise pays Python's and numpy's first-call
+    costs (0.3-0.5 ms more in a fresh process on this machine) on exactly the sample whose answer must
+    make the next 1 kHz step. Touches nothing of the real controller."""
+    scratch = BufferController(leg, config)
+    dt, g = 0.001, leg.gravity
+    q = np.array(leg.touchdown_position, float)
+    still = np.zeros(2)
+    threshold = config.contact.force_threshold
+    phases = [scratch.phase]
+    t = 1.0
+
+    def sample(acceleration: float, force: float, position) -> None:
+        nonlocal t
+        t += dt
+        scratch.on_joint_state(t, position, still, still)
+        scratch.on_imu(t, (0.0, 0.0, acceleration))
+        command = scratch.on_force(t, force)
+        if command.phase != phases[-1]:
+            phases.append(command.phase)
+
+    for _ in range(30):                        # hanging: 1 g, unloaded
+        sample(g, 0.0, q)
+    if scratch.phase in (Phase.IDLE, Phase.HOLD):
+        scratch.arm()
+    for _ in range(150):                       # free fall, ~0.11 m
+        sample(0.0, 0.0, q)
+    for _ in range(stance_samples):            # on the ground: the load and the deceleration
+        sample(3.0 * g, 4.0 * threshold + leg.total_mass * g, q)
+    return phases
+
+
 def _finite_floats(values, length: int) -> tuple | None:
     """``values`` as a tuple of ``length`` finite floats, or None (wrong length, not numbers, NaN/inf)."""
     try:

@@ -31,11 +31,11 @@ F_p = M g + M v² / (2 d_cm) at the deepest pose stay within ``torque_fraction``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from leg_common.leg_model import LegModel, UnreachableError
+from leg_common.leg_model import LegModel
 
 def _depth_weights(model: LegModel) -> tuple[float, float]:
     """(a, b) with the CoM's depth below the hip x2_cm = a l1 cos q1 + b l2 cos(q1 + q2) (Eq. 1
@@ -104,33 +104,36 @@ def guidance_stroke(model: LegModel, mapping, allowed_descent: float, speed: flo
         raise ValueError(f'only {allowed_descent * 1000:.1f} mm of hip travel left before a joint limit')
     M = model.total_mass
     q0 = mapping.touchdown_position
-    h0 = model.com_height_above_foot(*q0)
-    limits = np.asarray(torque_limit, float)
+    h0 = model.com_height_above_foot(float(q0[0]), float(q0[1]))
+    limit1, limit2 = (float(v) for v in np.broadcast_to(np.asarray(torque_limit, float), (2,)))
+    foot_x1, foot_x2 = float(mapping.foot[0]), float(mapping.foot[1])
+    # In floats, pose by pose (the touchdown sample's work: with numpy arrays per pose the 40 candidates
+    # took up to 2 ms there, a missed control step).
     best = None
     for i in range(steps):
         descent = allowed_descent * stroke_fraction * (1.0 - i / steps)
         if descent < 1e-3:
             break
-        try:
-            q = mapping.pose(-descent)
-        except UnreachableError:
+        angles = model.inverse_angles(foot_x1, foot_x2 - descent, mapping.knee_positive)
+        if angles is None:
             continue
-        h_end = model.com_height_above_foot(*q)
+        h_end = model.com_height_above_foot(*angles)
         d_cm = h0 - h_end
         if d_cm <= 0.0:
             continue
         force = stopping_force(M, gravity, -speed, d_cm)
-        torque = np.abs(hold_torques(model, q, force))
-        candidate = GuidanceStroke(descent, float(h_end), float(d_cm), float(force), float(torque.max()),
-                                   'joint limits' if i == 0 else 'torque limit')
-        if np.all(torque <= limits):
-            return candidate
-        if best is None or candidate.peak_torque < best.peak_torque:
+        _, (j21, j22) = model.jacobian_entries(*angles)      # τ = Jᵀ [0, F] (Eq. 4, hold_torques)
+        torque1, torque2 = abs(j21 * force), abs(j22 * force)
+        candidate = (descent, h_end, d_cm, force, max(torque1, torque2))
+        if torque1 <= limit1 and torque2 <= limit2:
+            return GuidanceStroke(*(float(v) for v in candidate),
+                                  'joint limits' if i == 0 else 'torque limit')
+        if best is None or candidate[4] < best[4]:
             best = candidate
     if best is None:
         raise ValueError('no pose along the stroke is reachable with the foot pinned')
     # No stroke keeps within the limit: the one that asks the least torque (the firmware clips the rest).
-    return replace(best, limited_by='torque limit')
+    return GuidanceStroke(*(float(v) for v in best), 'torque limit')
 
 
 def limit_torques(torques, torque_limit) -> np.ndarray:

@@ -154,6 +154,9 @@ NODE_PARAMS = ParameterSet((
               'under sim time: how long a force sample waits for the joint states and IMU of its own step '
               '(same stamp) before it is acted on without them (counted: unaligned_force)', 0.0, 10.0, unit='s'),
     ParamSpec('diagnostics_period', 'double', '/diagnostics period', 0.05, 60.0, unit='s'),
+    ParamSpec('rehearse_at_start', 'bool',
+              'run a synthetic drop through a scratch controller at start-up, so the first touchdown '
+              'does not pay first-call costs (controller.rehearse_drop)'),
 ))
 
 BUFFER_CONTROLLER_PARAMS = LEG_PARAMS + CONTROLLER_PARAMS + NODE_PARAMS

@@ -174,32 +174,71 @@ class VirtualModelStrategy(Strategy):
                             t - self._t0 >= self.duration)
 
 
+def _limit_depths(model: LegModel, foot_x1: float, knee_positive: bool, hip_bounds, knee_bounds) -> list[float]:
+    """Foot depths x2 below the hip (foot at ``foot_x1``) at which a joint angle equals one of its
+    bounds on this knee branch (Eq. 1 solved for x2): the knee's from r² = l1² + l2² + 2 l1 l2 cos q2,
+    the hip's from the knee at l1 (sin q1, cos q1) with the foot l2 from it. Each root is checked
+    through Eq. 2 (``inverse_angles``): a root of the other branch is dropped."""
+    l1, l2 = model.l1, model.l2
+    candidates = []
+    for bound in knee_bounds:
+        rest = l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * math.cos(bound) - foot_x1 * foot_x1
+        if rest >= 0.0:
+            candidates.append((1, bound, math.sqrt(rest)))
+    for bound in hip_bounds:
+        offset = foot_x1 - l1 * math.sin(bound)
+        rest = l2 * l2 - offset * offset
+        if rest >= 0.0:
+            root = math.sqrt(rest)
+            candidates += [(0, bound, l1 * math.cos(bound) - root), (0, bound, l1 * math.cos(bound) + root)]
+    depths = []
+    for joint, bound, depth in candidates:
+        angles = model.inverse_angles(foot_x1, depth, knee_positive)
+        if angles is not None and abs(angles[joint] - bound) <= 1e-9:
+            depths.append(depth)
+    return depths
+
+
 def available_stroke(model: LegModel, position, position_min, position_max,
                      margin: float, iterations: int = 40) -> float:
     """Largest hip descent (m) from ``position`` with the foot pinned before a joint comes within
-    ``margin`` of its limit (bisection on Eq. 2; both joint angles are monotone in the descent
-    on the leg's folding branch)."""
+    ``margin`` of its limit (Eq. 2; both joint angles are monotone in the descent on the leg's folding
+    branch, so the first depth at which one reaches a bound is the boundary).
+
+    It runs on the touchdown sample whenever the pose moved during the fall (the stopping guidance's
+    retraction): a bisection of 40 Eq. 2 solutions took 0.1-0.4 ms there, and the touchdown's answer
+    missed its 1 kHz step. The boundary is solved in closed form (``_limit_depths``) and checked on
+    both sides; the bisection remains for a pose where that check fails."""
     mapping = FootPinnedMapping(model, position)
-    low_limit = np.asarray(position_min, float) + margin
-    high_limit = np.asarray(position_max, float) - margin
+    low1, low2 = (float(v) + margin for v in position_min)
+    high1, high2 = (float(v) - margin for v in position_max)
     reach_min = abs(model.l1 - model.l2)
-    height = float(mapping.foot[1])
-    radius_x1 = abs(float(mapping.foot[0]))
+    foot_x1, height = float(mapping.foot[0]), float(mapping.foot[1])
+    knee_positive = mapping.knee_positive
+    solve = model.inverse_angles
     # The foot must stay farther than |l1 - l2| from the hip.
-    deepest = height - math.sqrt(max(0.0, reach_min ** 2 - radius_x1 ** 2)) - 1e-9
+    deepest = height - math.sqrt(max(0.0, reach_min ** 2 - foot_x1 ** 2)) - 1e-9
 
     def inside(descent: float) -> bool:
-        try:
-            q = mapping.pose(-descent)
-        except UnreachableError:
+        angles = solve(foot_x1, height - descent, knee_positive)
+        if angles is None:
             return False
-        return bool(np.all(q >= low_limit) and np.all(q <= high_limit))
+        q1, q2 = angles
+        return low1 <= q1 <= high1 and low2 <= q2 <= high2
 
     if not inside(0.0):
         return 0.0
     low, high = 0.0, max(0.0, deepest)
     if inside(high):
         return high
+    crossings = [height - depth for depth in _limit_depths(model, foot_x1, knee_positive, (low1, high1),
+                                                           (low2, high2))]
+    crossings = [d for d in crossings if 0.0 < d < high]
+    if crossings:
+        boundary = min(crossings)
+        step = 1e-12 * max(1.0, height)
+        if inside(boundary - step) and not inside(boundary + 2.0 * step):
+            return boundary if inside(boundary) else boundary - step
     for _ in range(iterations):
         middle = 0.5 * (low + high)
         if inside(middle):

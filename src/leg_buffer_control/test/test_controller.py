@@ -7,7 +7,7 @@ from leg_common.config import load_config
 from leg_common.leg_config import leg_config
 from leg_common.param_spec import ParameterValidationError
 
-from leg_buffer_control.controller import BufferController, Phase
+from leg_buffer_control.controller import BufferController, Phase, rehearse_drop
 from leg_buffer_control.kinematics import LegKinematics
 from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS, CONFIG_FILES, NODE_NAME, controller_config
 
@@ -226,3 +226,15 @@ def test_a_new_configuration_applies_at_once_when_armed_but_not_in_a_fault_that_
     assert c.reconfigure(controller_config(params(**{'velocity_planning.duration': 0.2}))) is False
     c.reset()
     assert c.phase == Phase.IDLE and c.config.velocity_planning.duration == 0.2
+
+
+@pytest.mark.parametrize('strategy', ['none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force',
+                                      'stopping_guidance'])
+@pytest.mark.parametrize('confirmation', ['none', 'imu_or_joints'])
+def test_the_start_up_rehearsal_runs_every_strategy_through_its_touchdown_and_leaves_the_controller_alone(
+        strategy, confirmation):
+    p = params(strategy=strategy, **{'contact.confirmation': confirmation})
+    controller = BufferController(leg_config(p), controller_config(p))
+    phases = rehearse_drop(leg_config(p), controller_config(p))
+    assert phases[-2:] == [Phase.FALLING, Phase.BUFFERING]       # the trigger sample and its stance ran
+    assert controller.phase == Phase(p['start_phase']) and controller.samples['force'] == 0

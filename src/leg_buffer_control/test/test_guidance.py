@@ -11,7 +11,7 @@ from leg_buffer_control.guidance import (com_depth, com_share, com_velocity, gui
                                          hold_torques, limit_torques, retraction_rate, stopping_force)
 from leg_buffer_control.joint_mapping import FootPinnedMapping
 from leg_buffer_control.strategies import EFFORT, VELOCITY, StoppingGuidanceStrategy, available_stroke
-from leg_common.leg_model import LegModel
+from leg_common.leg_model import LegModel, UnreachableError
 
 MODEL = LegModel(0.3, 0.3, 8.0, 8.0, 3.0)
 Q0 = np.array((-math.pi / 6, math.pi / 3))        # the touchdown pose: foot under the hip
@@ -114,6 +114,78 @@ def test_the_stroke_follows_from_the_pose_the_joint_limits_the_speed_and_the_tor
     assert deep.hip_descent < slow.hip_descent
     with pytest.raises(ValueError, match='hip travel left'):
         guidance_stroke(MODEL, mapping, 0.0005, 1.0, G, (108.0, 108.0))
+
+
+def _stroke_one_pose_at_a_time(mapping, allowed, speed, limits, fraction=0.9, steps=40):
+    """The definition, pose by pose (mapping.pose, stopping_force, hold_torques): what the one-pass
+    ``guidance_stroke`` of the touchdown sample must equal."""
+    h0 = MODEL.com_height_above_foot(*mapping.touchdown_position)
+    best = None
+    for i in range(steps):
+        descent = allowed * fraction * (1.0 - i / steps)
+        if descent < 1e-3:
+            break
+        try:
+            q = mapping.pose(-descent)
+        except UnreachableError:
+            continue
+        d_cm = h0 - MODEL.com_height_above_foot(*q)
+        if d_cm <= 0.0:
+            continue
+        force = stopping_force(M, G, -speed, d_cm)
+        torque = np.abs(hold_torques(MODEL, q, force))
+        if np.all(torque <= limits):
+            return descent, force, 'joint limits' if i == 0 else 'torque limit'
+        if best is None or torque.max() < best[3]:
+            best = (descent, force, 'torque limit', torque.max())
+    return best[:3]
+
+
+def _allowed_by_bisection(q0, margin):
+    mapping = FootPinnedMapping(MODEL, q0)
+    low_limit, high_limit = np.add(Leg.position_min, margin), np.subtract(Leg.position_max, margin)
+
+    def inside(descent):
+        try:
+            q = mapping.pose(-descent)
+        except UnreachableError:
+            return False
+        return bool(np.all(q >= low_limit) and np.all(q <= high_limit))
+    low, high = 0.0, float(mapping.foot[1]) - 1e-9
+    if not inside(0.0):
+        return 0.0
+    if inside(high):
+        return high
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if inside(middle) else (low, middle)
+    return low
+
+
+def test_the_closed_form_travel_to_the_joint_limits_equals_the_bisection_on_many_poses():
+    rng = np.random.default_rng(7)
+    poses = [Q0, (-1.0, 2.0), (-0.2, 0.5), (0.3, 1.2)] + [
+        (rng.uniform(-1.4, 1.0), rng.uniform(0.2, 2.4)) for _ in range(300)]
+    poses = [q for q in poses if MODEL.forward(q)[1] > 0.05]          # feet below the hip
+    assert len(poses) > 150
+    for q0 in poses:
+        q0 = np.asarray(q0, float)
+        for margin in (0.0, 0.02, 0.1):
+            assert available_stroke(MODEL, q0, Leg.position_min, Leg.position_max, margin) == \
+                pytest.approx(_allowed_by_bisection(q0, margin), abs=1e-9), (q0, margin)
+
+
+@pytest.mark.parametrize('q0', [Q0, (-1.0, 2.0), (-0.2, 0.5), (0.3, 1.2)])
+def test_the_touchdown_samples_one_pass_searches_equal_the_pose_by_pose_definition(q0):
+    q0 = np.asarray(q0, float)
+    allowed = available_stroke(MODEL, q0, Leg.position_min, Leg.position_max, 0.02)
+    mapping = FootPinnedMapping(MODEL, q0)
+    for speed in (0.0, 0.5, 1.0, 1.6, 2.5):
+        for limits in ((108.0, 108.0), (50.0, 50.0), (45.0, 45.0), (20.0, 108.0)):
+            stroke = guidance_stroke(MODEL, mapping, allowed, speed, G, limits)
+            descent, force, limited_by = _stroke_one_pose_at_a_time(mapping, allowed, speed, np.array(limits))
+            assert (stroke.hip_descent, stroke.plateau_force, stroke.limited_by) == \
+                (pytest.approx(descent, abs=1e-12), pytest.approx(force, rel=1e-12), limited_by)
 
 
 def test_torques_are_scaled_together_and_the_retraction_stops_at_its_limit():

@@ -110,28 +110,44 @@ class LegGeometry:
         Raises UnreachableError outside |l1 - l2| <= |x| <= l1 + l2.
         """
         x1, x2 = float(x[0]), float(x[1])
-        r2 = x1 * x1 + x2 * x2
-        r = math.sqrt(r2)
-        reach_max, reach_min = self.l1 + self.l2, abs(self.l1 - self.l2)
-        tolerance = 1e-12 * reach_max
-        if r > reach_max + tolerance or r < reach_min - tolerance or r == 0.0:
+        angles = self.inverse_angles(x1, x2, knee_positive)
+        if angles is None:
+            r = math.hypot(x1, x2)
             raise UnreachableError(
                 f'foot position ({x1:.4f}, {x2:.4f}) m is {r:.4f} m from the hip; the leg reaches '
-                f'{reach_min:.4f} .. {reach_max:.4f} m')
-        cos_knee = (r2 - self.l1 ** 2 - self.l2 ** 2) / (2.0 * self.l1 * self.l2)
-        cos_hip = (r2 + self.l1 ** 2 - self.l2 ** 2) / (2.0 * self.l1 * r)
+                f'{abs(self.l1 - self.l2):.4f} .. {self.l1 + self.l2:.4f} m')
+        return np.array(angles)
+
+    def inverse_angles(self, x1: float, x2: float, knee_positive: bool = True):
+        """Eq. 2 in floats: ``(q1, q2)``, or None where the foot is out of reach (see ``inverse``).
+        Searches along a stroke call it many times on the touchdown sample (``available_stroke``,
+        ``guidance_stroke``): there, with numpy arrays per pose, 40 solutions took 0.4-2 ms — a missed
+        control step."""
+        r2 = x1 * x1 + x2 * x2
+        r = math.sqrt(r2)
+        l1, l2 = self.l1, self.l2
+        reach_max, reach_min = l1 + l2, abs(l1 - l2)
+        tolerance = 1e-12 * reach_max
+        if r > reach_max + tolerance or r < reach_min - tolerance or r == 0.0:
+            return None
+        cos_knee = (r2 - l1 ** 2 - l2 ** 2) / (2.0 * l1 * l2)
+        cos_hip = (r2 + l1 ** 2 - l2 ** 2) / (2.0 * l1 * r)
         knee = math.acos(min(1.0, max(-1.0, cos_knee)))
         offset = math.acos(min(1.0, max(-1.0, cos_hip)))
         direction = math.atan2(x1, x2)
         if knee_positive:
-            return np.array([direction - offset, knee])
-        return np.array([direction + offset, -knee])
+            return direction - offset, knee
+        return direction + offset, -knee
 
     # -- velocities (J = d[x1, x2]/d[q1, q2]) ---------------------------------------------------------
     def _jacobian_entries(self, trig):
         s1, c1, s12, c12 = trig
         return ((self.l1 * c1 + self.l2 * c12, self.l2 * c12),
                 (-(self.l1 * s1 + self.l2 * s12), -self.l2 * s12))
+
+    def jacobian_entries(self, q1, q2):
+        """((J11, J12), (J21, J22)) for floats or element-wise for arrays of poses."""
+        return self._jacobian_entries(_trig(q1, q2))
 
     def jacobian(self, q) -> np.ndarray:
         """J = d[x1, x2]/d[q1, q2]; the paper's Eq. 5 matrix is its transpose."""

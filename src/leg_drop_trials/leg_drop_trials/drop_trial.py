@@ -190,6 +190,10 @@ def parse_args(argv):
     parser.add_argument('--realtime-priority', type=int, default=None,
                         help='SCHED_FIFO priority of the bridge and leg_buffer_stack (the recorder 20 below, '
                              'at least 1); default 50 with --timing realtime, 0 (normal scheduling) in lockstep')
+    parser.add_argument('--pin-loop', action=argparse.BooleanOptionalAction, default=None,
+                        help='leg_buffer_stack pinned to the last CPU (default with --timing realtime on >= 2 '
+                             'CPUs: the bridge outranks the loop, and sharing its core the touchdown\'s answer '
+                             'missed its step more often; docs/architecture.md)')
     parser.add_argument('--jobs', type=int, default=3, help='trials run side by side (nodes mode), >= 1')
     parser.add_argument('--output', default='trials', help='parent folder of the run folder (default trials/)')
     parser.add_argument('--domain-base', type=int, default=None,
@@ -226,6 +230,10 @@ def parse_args(argv):
         args.realtime_priority = 50 if args.timing == 'realtime' else 0
     if not 0 <= args.realtime_priority <= 97:
         parser.error(f'--realtime-priority must be within 0..97 (got {args.realtime_priority})')
+    allowed = sorted(os.sched_getaffinity(0))
+    if args.pin_loop is None:
+        args.pin_loop = args.timing == 'realtime' and len(allowed) >= 2
+    args.loop_cpu = allowed[-1] if args.pin_loop else None
     if args.timing == 'realtime':
         if args.mode == 'inprocess':
             parser.error('--timing realtime needs the node processes (--mode nodes)')
@@ -273,7 +281,8 @@ def main(argv: list[str] | None = None) -> None:
     if profile:
         os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', profile)
     specs = [TrialSpec(i, s, h, tuple(args.params_file), args.duration, args.timing, args.loop,
-                       args.realtime_priority, r, bridge_writes_streams=not args.recorder_only)
+                       args.realtime_priority, r, bridge_writes_streams=not args.recorder_only,
+                       loop_cpu=args.loop_cpu)
              for i, (r, h, s) in enumerate(
         (r, h, s) for r in range(args.repeat) for h in args.height_list for s in args.strategy_list)]
     progress = Progress(len(specs))

@@ -57,6 +57,7 @@ class TrialSpec:
     realtime_priority: int = 0     # SCHED_FIFO of the bridge and the stack; 0 = normal scheduling
     repeat: int = 0                # which repetition of the same trial (--repeat)
     bridge_writes_streams: bool = True   # the bridge writes its 1 kHz streams in-process (else the recorder)
+    loop_cpu: int | None = None          # leg_buffer_stack pinned to this CPU; None = not pinned
 
     @property
     def label(self) -> str:
@@ -145,7 +146,7 @@ def timing_parameters(spec: TrialSpec) -> dict:
 
     bridge = load_config(BRIDGE_PARAMS, 'leg_sim_bridge', SIM_FILES, spec.params_files)
     return {'timing': spec.timing, 'loop': spec.loop, 'realtime_priority': spec.realtime_priority,
-            'realtime_factor': bridge['realtime_factor']}
+            'realtime_factor': bridge['realtime_factor'], 'loop_cpu': spec.loop_cpu}
 
 
 def write_json_atomically(path: str, data) -> None:
@@ -365,6 +366,8 @@ class TrialSupervisor:
                 extra['record.bag_path'] = self.bridge_part
         elif entry.executable == 'leg_buffer_stack':
             extra = {'realtime_priority': priority}
+            if self.spec.loop_cpu is not None:
+                extra['cpu'] = self.spec.loop_cpu
         command = entry.command(self.spec.strategy, self.spec.drop_height, self.spec.params_files, extra)
         env = ros_env(self.domain_id, os.path.join(self.logs, 'ros'))
         self.processes[entry.executable] = NodeProcess(

@@ -38,6 +38,7 @@ from leg_common.leg_config import LEG_PARAMS, leg_config
 from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.qos import stream_qos
+from leg_common.realtime import set_affinity
 from leg_common.ros_params import declare_parameters
 
 from .lockstep import CONTACT_FORCE, FREE_RUN, LOCKSTEP, Handshake, Pacer, StepAnswers
@@ -219,6 +220,13 @@ class LegSimBridge(Node):
             if self._priority_problem:
                 self.get_logger().warning(f"realtime_priority {p['realtime_priority']} not applied: "
                                           f'{self._priority_problem}')
+        if p['cpu'] >= 0:
+            # A loop on the same core waits for every step of the (higher-priority) bridge: in realtime
+            # trials the touchdown's answer then missed its step (docs/architecture.md).
+            problem = set_affinity([p['cpu']])
+            if problem:
+                self._priority_problem = f"{self._priority_problem or ''} cpu {p['cpu']}: {problem}".strip()
+                self.get_logger().warning(f"cpu {p['cpu']} not applied: {problem}")
         self.get_logger().info(
             f'{self.mode} at {1.0 / self.sim.time_step:.0f} Hz, drop height '
             f'{self.sim.drop_height * 1000:.0f} mm, {self.sim.contact_model} pad '

@@ -107,6 +107,8 @@ BRIDGE_PARAMS = ParameterSet((
     ParamSpec('realtime_priority', 'integer',
               'SCHED_FIFO priority of every bridge thread (0 = normal scheduling; needs CAP_SYS_NICE)',
               0, 99),
+    ParamSpec('cpu', 'integer', 'pin every bridge thread to this CPU (-1 = no pinning): a realtime trial '
+              'keeps the loop off the bridge\'s core', -1, 1023),
     ParamSpec('gui', 'bool', 'open the PyBullet GUI (needs a display)'),
     ParamSpec('sensor_data_qos', 'bool', 'best-effort sensor-data QoS on sensor and command streams'),
     ParamSpec('imu_frame', 'string', 'frame_id of /imu'),
