@@ -44,10 +44,10 @@ def _depth_weights(model: LegModel) -> tuple[float, float]:
     return ((0.5 * model.thigh_mass + model.shank_mass) / total, 0.5 * model.shank_mass / total)
 
 
-def _depth_gradient(model: LegModel, q, a: float, b: float) -> np.ndarray:
-    """∇ of a l1 cos q1 + b l2 cos(q1 + q2) over (q1, q2)."""
+def _depth_gradient(model: LegModel, q, a: float, b: float) -> tuple[float, float]:
+    """∇ of a l1 cos q1 + b l2 cos(q1 + q2) over (q1, q2), in floats (per sample: no arrays)."""
     s1, s12 = math.sin(float(q[0])), math.sin(float(q[0]) + float(q[1]))
-    return np.array((-a * model.l1 * s1 - b * model.l2 * s12, -b * model.l2 * s12))
+    return (-a * model.l1 * s1 - b * model.l2 * s12, -b * model.l2 * s12)
 
 
 def com_depth(model: LegModel, q1: float, q2: float) -> float:
@@ -57,16 +57,17 @@ def com_depth(model: LegModel, q1: float, q2: float) -> float:
 
 def com_velocity(model: LegModel, q, qd, hip_velocity: float) -> float:
     """World vertical velocity of the CoM (z up) from the hip's and the joints' rates."""
-    gradient = _depth_gradient(model, q, *_depth_weights(model))
-    return float(hip_velocity - gradient @ np.asarray(qd, float))
+    g1, g2 = _depth_gradient(model, q, *_depth_weights(model))
+    return float(hip_velocity) - (g1 * float(qd[0]) + g2 * float(qd[1]))
 
 
 def com_share(model: LegModel, q) -> float:
     """dh_cm/dx2 with the foot pinned: how much of the hip's motion relative to the foot the CoM makes."""
     a, b = _depth_weights(model)
     # h_cm = foot depth - CoM depth = (1 - a) l1 cos q1 + (1 - b) l2 cos(q1 + q2)
-    gradient = _depth_gradient(model, q, 1.0 - a, 1.0 - b)
-    return float(gradient @ model.joint_rates(q, (0.0, 1.0)))
+    g1, g2 = _depth_gradient(model, q, 1.0 - a, 1.0 - b)
+    rate1, rate2 = model.joint_rates(q, (0.0, 1.0))
+    return g1 * float(rate1) + g2 * float(rate2)
 
 
 def stopping_force(mass: float, gravity: float, velocity: float, remaining: float) -> float:
@@ -105,7 +106,10 @@ def guidance_stroke(model: LegModel, mapping, allowed_descent: float, speed: flo
     M = model.total_mass
     q0 = mapping.touchdown_position
     h0 = model.com_height_above_foot(float(q0[0]), float(q0[1]))
-    limit1, limit2 = (float(v) for v in np.broadcast_to(np.asarray(torque_limit, float), (2,)))
+    if isinstance(torque_limit, (int, float)):
+        limit1 = limit2 = float(torque_limit)
+    else:
+        limit1, limit2 = (float(v) for v in torque_limit)
     foot_x1, foot_x2 = float(mapping.foot[0]), float(mapping.foot[1])
     # In floats, pose by pose (the touchdown sample's work: with numpy arrays per pose the 40 candidates
     # took up to 2 ms there, a missed control step).

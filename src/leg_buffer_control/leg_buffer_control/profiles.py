@@ -236,6 +236,17 @@ class MinPeakForceProfile(HipProfile):
         travel_high = self._com_travel(high, speed, t3)
         if travel_high is None or travel_high > d:
             return None
+        travel_low = self._com_travel(low, speed, t3)
+        if travel_low is not None and travel_low > d:
+            force = self._illinois(low, travel_low - d, high, travel_high - d, speed, t3, d)
+        else:
+            force = self._bisect(low, high, speed, t3, d)
+        t_c, terms = self._plateau_end(force, speed, t3)
+        if t_c < 0.0:
+            return None
+        return force, t_c, terms[:3]
+
+    def _bisect(self, low: float, high: float, speed: float, t3: float, d: float) -> float:
         for _ in range(45):            # bracket / 2^45: far below a micronewton
             middle = 0.5 * (low + high)
             travel = self._com_travel(middle, speed, t3)
@@ -243,11 +254,43 @@ class MinPeakForceProfile(HipProfile):
                 low = middle               # too much travel: push harder
             else:
                 high = middle
-        force = high
-        t_c, terms = self._plateau_end(force, speed, t3)
-        if t_c < 0.0:
-            return None
-        return force, t_c, terms[:3]
+        return high
+
+    def _illinois(self, low: float, excess_low: float, high: float, excess_high: float, speed: float,
+                  t3: float, d: float) -> float:
+        """The plateau force whose CoM travel is the stroke ``d``, bracketed by ``low`` (travel too long,
+        ``excess_low`` > 0) and ``high`` (``excess_high`` <= 0): regula falsi with the Illinois
+        correction, 8-15 travel evaluations to 1e-12 of the force where the bisection took 45 — this
+        runs on the touchdown sample, whose answer has to make the next 1 kHz step. Returns the high
+        side (travel <= d), as the bisection did."""
+        tolerance = 1e-12 * high
+        kept = 0                               # which end stayed put last time: halve its excess
+        for _ in range(100):
+            if high - low <= tolerance:
+                break
+            force = 0.5 * (low + high)
+            if excess_high is not None and excess_high != excess_low:
+                secant = high - excess_high * (high - low) / (excess_high - excess_low)
+                if low < secant < high:
+                    force = secant
+            travel = self._com_travel(force, speed, t3)
+            if travel is None:                 # no plateau left: too hard; halve from here
+                high, excess_high, kept = force, None, 0
+                continue
+            excess = travel - d
+            if excess > 0.0:
+                low, excess_low = force, excess
+                if kept == 1 and excess_high is not None:
+                    excess_high *= 0.5
+                kept = 1
+            else:
+                high, excess_high = force, excess
+                if excess == 0.0:
+                    break
+                if kept == -1:
+                    excess_low *= 0.5
+                kept = -1
+        return high
 
     # -- the planned motion --------------------------------------------------------------------------
     def _pad(self, t: float) -> tuple[float, float, float, float]:

@@ -200,7 +200,7 @@ def _limit_depths(model: LegModel, foot_x1: float, knee_positive: bool, hip_boun
 
 
 def available_stroke(model: LegModel, position, position_min, position_max,
-                     margin: float, iterations: int = 40) -> float:
+                     margin: float, iterations: int = 40, mapping: FootPinnedMapping | None = None) -> float:
     """Largest hip descent (m) from ``position`` with the foot pinned before a joint comes within
     ``margin`` of its limit (Eq. 2; both joint angles are monotone in the descent on the leg's folding
     branch, so the first depth at which one reaches a bound is the boundary).
@@ -208,8 +208,10 @@ def available_stroke(model: LegModel, position, position_min, position_max,
     It runs on the touchdown sample whenever the pose moved during the fall (the stopping guidance's
     retraction): a bisection of 40 Eq. 2 solutions took 0.1-0.4 ms there, and the touchdown's answer
     missed its 1 kHz step. The boundary is solved in closed form (``_limit_depths``) and checked on
-    both sides; the bisection remains for a pose where that check fails."""
-    mapping = FootPinnedMapping(model, position)
+    both sides; the bisection remains for a pose where that check fails. ``mapping``: the pose's
+    FootPinnedMapping if the caller has one (saves building it again on that sample)."""
+    if mapping is None:
+        mapping = FootPinnedMapping(model, position)
     low1, low2 = (float(v) + margin for v in position_min)
     high1, high2 = (float(v) - margin for v in position_max)
     reach_min = abs(model.l1 - model.l2)
@@ -359,6 +361,9 @@ class StoppingGuidanceStrategy(Strategy):
         self._spin_up_then_force = settings.stance_control == 'spin_up_then_force'
         self.peak_torque = np.asarray(peak_torque, float)
         self.velocity_gain = np.asarray(velocity_gain, float)     # per joint [hip, knee]
+        # The same as floats, for the per-sample stance step.
+        self._velocity_gains = tuple(float(v) for v in np.broadcast_to(self.velocity_gain, (2,)))
+        self._peak_torques = tuple(float(v) for v in np.broadcast_to(self.peak_torque, (2,)))
         # The drive's velocity mode also holds the integral of what it is sent (kp on p_ref - q,
         # leg_common.actuator): modelled here with the drive's own VelocityReference, one per joint.
         self.position_gain = np.broadcast_to(np.asarray(position_gain, float), self.velocity_gain.shape).copy()
@@ -381,12 +386,15 @@ class StoppingGuidanceStrategy(Strategy):
         self._last_fall_time = None
         self._allowed(position)
 
-    def _allowed(self, position) -> float:
+    def _allowed(self, position, mapping: FootPinnedMapping | None = None) -> float:
         position = np.asarray(position, float)
-        if self._prepared is not None and np.all(np.abs(self._prepared[0] - position) <= 1e-3):
-            return self._prepared[1]
+        prepared = self._prepared
+        if (prepared is not None and abs(prepared[0][0] - position[0]) <= 1e-3
+                and abs(prepared[0][1] - position[1]) <= 1e-3):
+            return prepared[1]
         leg = self.leg
-        allowed = available_stroke(self.model, position, leg.position_min, leg.position_max, self.margin)
+        allowed = available_stroke(self.model, position, leg.position_min, leg.position_max, self.margin,
+                                   mapping=mapping)
         self._prepared = (position.copy(), allowed)
         return allowed
 
@@ -411,9 +419,10 @@ class StoppingGuidanceStrategy(Strategy):
         self._last_imu: float | None = None
         self.hip_velocity = float(touchdown_velocity)
         self.mapping = FootPinnedMapping(model, position)
-        allowed = self._allowed(position)
+        allowed = self._allowed(position, self.mapping)
         self.stroke = guidance_stroke(model, self.mapping, allowed, -touchdown_velocity, self.leg.gravity,
-                                      self.peak_torque * s.torque_fraction, s.stroke_fraction)
+                                      tuple(peak * s.torque_fraction for peak in self._peak_torques),
+                                      s.stroke_fraction)
         self._stopped_pose: np.ndarray | None = None
         self.last_force_demand = self.leg.weight
         for reference, q in zip(self._references, position):   # the drive's reference: at the pose now
@@ -493,11 +502,19 @@ class StoppingGuidanceStrategy(Strategy):
         if self.mode == EFFORT:
             return self._task_force(q, qd, demand, hip_rate, s.impedance_damping, limit)
         rates = model.joint_rates(q, (0.0, hip_rate))
-        if np.all(self.velocity_gain > 0.0):
-            # The feed-forward torque (Eq. 4) through the MIT velocity law τ = kd (q̇_des - q̇), within
-            # the torque the stance may use; the spin-up beyond it is clipped by the firmware.
-            feed_forward = limit_torques(hold_torques(model, q, demand), self.peak_torque * s.torque_fraction)
-            rates = rates + feed_forward / self.velocity_gain
+        gain1, gain2 = self._velocity_gains
+        if gain1 > 0.0 and gain2 > 0.0:
+            # The feed-forward torque τ = Jᵀ [0, F_d] (Eq. 4, hold_torques) through the MIT velocity law
+            # τ = kd (q̇_des - q̇), scaled together within the torque the stance may use (limit_torques);
+            # the spin-up beyond it is clipped by the firmware. In floats: this runs on the touchdown
+            # sample, whose answer has to make the next step.
+            _, (j21, j22) = model.jacobian_entries(float(q[0]), float(q[1]))
+            torque1, torque2 = j21 * demand, j22 * demand
+            cap1, cap2 = (peak * s.torque_fraction for peak in self._peak_torques)
+            ratio = max(abs(torque1) / cap1, abs(torque2) / cap2)
+            if ratio > 1.0:
+                torque1, torque2 = torque1 / ratio, torque2 / ratio
+            rates = np.array((rates[0] + torque1 / gain1, rates[1] + torque2 / gain2))
         rates = self._through_drive(t, q, rates)
         return StrategyStep((float(rates[0]), float(rates[1])), hip_rate, False)
 

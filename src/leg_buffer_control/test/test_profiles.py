@@ -183,3 +183,21 @@ def test_the_ground_compliant_floor_is_below_any_stop_and_is_the_rigid_bound_on_
     assert ground_compliant_bound(m, g, v, d, 1e12) == pytest.approx(constant_deceleration_bound(m, g, v, d))
     with pytest.raises(ValueError, match='stiffness'):
         ground_compliant_bound(m, g, v, d, 0.0)
+
+
+@pytest.mark.parametrize('speed', [0.5, 1.0, 1.4, 1.8, 2.5, 3.5])
+@pytest.mark.parametrize('stiffness', [3e4, 1e5, 3e5, 1e6])
+def test_the_plateau_force_solve_equals_the_bisection_with_a_third_of_the_evaluations(speed, stiffness):
+    p = planner(-speed, contact_stiffness=stiffness)
+    d = p.com_stroke + p.delta_static
+    bound = p.mass * speed ** 2 / (2.0 * d)
+    low, high = p.weight + 0.5 * bound, p.weight + 50.0 * bound
+    calls = []
+    travel = p._com_travel
+    p._com_travel = lambda *a: calls.append(a) or travel(*a)
+    t3 = p.end_ramp_time
+    solved = p._illinois(low, travel(low, speed, t3) - d, high, travel(high, speed, t3) - d, speed, t3, d)
+    assert len(calls) <= 20
+    assert solved == pytest.approx(p._bisect(low, high, speed, t3, d), rel=1e-10)     # float noise of the travel
+    assert solved == pytest.approx(p.plateau_force, rel=1e-10)
+    assert travel(solved, speed, t3) <= d + 1e-12         # the high side, as the bisection returns
