@@ -79,7 +79,9 @@ def _longest_burst(t: np.ndarray, over: np.ndarray) -> tuple[float, float | None
     edges = np.diff(np.concatenate(([0], over.astype(np.int8), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)   # ends: one past the run
     period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    durations = t[ends - 1] - t[starts] + period
+    # Rounded to the nanosecond: a run of five 1 ms samples is 5 ms, not 5.000000000000004 ms (a
+    # difference of float sample times), so a count of bursts longer than 5 ms does not take it in.
+    durations = np.round(t[ends - 1] - t[starts] + period, 9)
     k = int(np.argmax(durations))
     return float(durations[k]), float(t[starts[k]])
 
@@ -114,7 +116,7 @@ def landing_metrics(data, td: float | None, contact_tangential=None,
             after = tau.t >= td
             over = np.any(np.abs(tau.v[after]) > BURST_FRACTION * np.asarray(peak_torque, float), axis=1)
             m.longest_torque_burst, start = _longest_burst(tau.t[after], over)
-            m.torque_burst_start = None if start is None else start - td
+            m.torque_burst_start = None if start is None else round(start - td, 9)
     buffering = [t for t, name in data.phases if str(name) == 'BUFFERING']
     if buffering:
         start = float(buffering[0])

@@ -47,6 +47,9 @@ def test_torque_burst_is_the_longest_stretch_above_the_bound():
     m = landing_metrics(data, 0.2, peak_torque=(160.0, 160.0))
     assert m.longest_torque_burst == pytest.approx(0.005, abs=1e-9)
     assert m.torque_burst_start == pytest.approx(0.1, abs=1e-9)
+    # Exact in whole milliseconds: the robust bench counts bursts longer than 5 ms, and five samples
+    # must not count as more than 5 ms through the rounding of float sample times.
+    assert 1000.0 * m.longest_torque_burst == 5.0 and 1000.0 * m.torque_burst_start == 100.0
     assert landing_metrics(data, 0.2, peak_torque=(400.0, 400.0)).longest_torque_burst == 0.0
     assert landing_metrics(data, 0.2).longest_torque_burst is None
 
