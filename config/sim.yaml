@@ -59,6 +59,8 @@ leg_sim_bridge:
     mode: lockstep              # lockstep | realtime
     lockstep:
       timeout: 0.5              # [s wall] no command for this long -> free-run with a warning
+      first_answer_timeout: 0.2 # [s wall] the same before the loop's first answer (its first sample
+                                #   can go out before the loop's subscription matched: never answered)
       resync_quiet: 0.02        # [s wall] pause before (re-)entering lockstep (drains stale commands)
       lead_steps: 0             # >0: physics runs that many steps ahead of the command loop
                                 # (deterministic still; adds lead_steps x time_step of latency)

@@ -16,6 +16,24 @@ def test_lockstep_steps_once_per_command_then_free_runs_without_one():
     assert handshake.state == FREE_RUN and handshake.free_run_entries == 1
 
 
+def test_before_the_first_answer_the_wait_is_the_short_first_answer_timeout():
+    """A first sample the loop never saw (its subscription matched after it went out) costs
+    first_answer_timeout, not timeout; once the loop has answered, a stall gets the full timeout."""
+    handshake = Handshake(timeout=5.0, resync_quiet=0.25, first_answer_timeout=0.2)
+    handshake.published(0.0)
+    assert handshake.on_tick(0.15) is None
+    assert handshake.on_tick(0.21) == FREE_RUN
+    assert handshake.on_command(0.3) is False and handshake.state == RESYNC
+    assert handshake.on_tick(0.56) == LOCKSTEP
+    handshake.published(0.56)
+    assert handshake.on_command(0.561) is True
+    handshake.published(0.562)
+    assert handshake.on_tick(0.562 + 4.9) is None       # answered once: the full timeout applies
+    assert handshake.on_tick(0.562 + 5.01) == FREE_RUN
+    assert handshake.free_run_entries == 2
+    assert Handshake(timeout=0.5, resync_quiet=0.02).waiting_limit() == 0.5   # default: no shorter wait
+
+
 def test_commands_coming_back_resync_before_lockstep():
     handshake = Handshake(timeout=0.5, resync_quiet=0.02)
     handshake.published(0.0)

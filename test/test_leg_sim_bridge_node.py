@@ -340,6 +340,22 @@ def test_drop_height_and_noise_are_live_and_taken_at_the_next_drop(start_node, p
     assert bridge.stop(signal.SIGINT) == 0
 
 
+def test_a_first_sample_nobody_answers_costs_the_first_answer_timeout_not_the_stall_timeout(start_node, ros_context):
+    """drop_trial's bridges wait 5 s for a stalled loop; a loop that was not matched yet when the first
+    sample went out never answers it, and the bridge free-runs after lockstep.first_answer_timeout
+    (logged, not warned), then resyncs into lockstep on the loop's first answers."""
+    peer = Peer(ros_context, topics=('odometry', 'diagnostics'))
+    bridge = start_bridge(start_node, 'lockstep.timeout:=60.0', 'lockstep.first_answer_timeout:=0.2',
+                          'realtime_factor:=0.25')
+    assert peer.spin_until(lambda: peer.diagnostic('physics')[1].get('state') == 'free_run',
+                           timeout=20.0), bridge.output()
+    peer.answer_with = lambda odometry: [0.0, 0.0]      # the loop, now matched
+    assert peer.spin_until(lambda: peer.diagnostic('physics')[1].get('state') == 'lockstep'), bridge.output()
+    assert bridge.stop(signal.SIGINT) == 0
+    assert 'no answer to the first sample in 0.2 s' in bridge.output()
+    assert 'free-running on the wall clock (lockstep resumes' not in bridge.output()   # no warning
+
+
 def test_a_drop_outside_lockstep_is_refused_and_realtime_says_it_free_runs(start_node, ros_context):
     """Lockstep mode without a loop answering: the bridge free-runs and refuses the drop, saying why;
     commands coming back re-enter lockstep and the drop is taken. Realtime mode drops, and says the

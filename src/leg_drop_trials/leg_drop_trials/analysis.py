@@ -21,7 +21,6 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-import scipy.signal
 
 from leg_buffer_control.profiles import constant_deceleration_bound, ground_compliant_bound
 from leg_common.leg_model import LegGeometry, LegModel
@@ -150,6 +149,9 @@ def butter_lowpass_zero_phase(t: np.ndarray, x: np.ndarray, cutoff_hz: float) ->
         return x.copy(), 0.0
     fs = 1.0 / dt
     fc = min(cutoff_hz, 0.4 * fs)
+    # Imported here: scipy.signal takes ~1 s to import (it pulls in scipy.stats), and drop_trial
+    # imports this module before it starts any node (its start-up was 1.9 s).
+    import scipy.signal
     sections = scipy.signal.butter(2, fc, btype='lowpass', output='sos', fs=fs)
     padding = min(3 * (2 * len(sections) + 1), len(x) - 1)   # scipy's default, shortened to fit
     return scipy.signal.sosfiltfilt(sections, x, padtype='constant', padlen=padding), fc

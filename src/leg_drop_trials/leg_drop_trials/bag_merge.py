@@ -22,6 +22,7 @@ from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 
 from .bag import TrialBag, ament_share_dirs, typestore_with
+from .bag_check import YAML_LOADER
 from .bag_reader import bag_custom_data
 
 MERGING_DIR = '.merging'
@@ -41,7 +42,7 @@ def _connections(path: Path) -> list:
 
 def _mcap_files(path: Path) -> list[Path]:
     with open(path / 'metadata.yaml', encoding='utf-8') as stream:
-        info = yaml.safe_load(stream)['rosbag2_bagfile_information']
+        info = yaml.load(stream, Loader=YAML_LOADER)['rosbag2_bagfile_information']
     return [path / name for name in info['relative_file_paths']]
 
 

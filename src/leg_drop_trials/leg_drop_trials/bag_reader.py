@@ -26,7 +26,7 @@ from leg_common.interfaces import (BRIDGE_STATE, CONTACT_WRENCH, DIAGNOSTICS, EF
 from leg_common.leg_config import LEG_PARAMS
 
 from .analysis import Series, TrialData
-from .bag_check import METADATA, check_bag, read_readable
+from .bag_check import METADATA, YAML_LOADER, check_bag, read_readable
 from .trial_checks import free_run_after_release
 from .naming import parse_trial_name
 from .trial_metadata import decode_custom_data
@@ -34,6 +34,11 @@ from .trial_metadata import decode_custom_data
 # The bag's topics are the contract's absolute names (the interface table).
 VELOCITY_TOPIC = VELOCITY_COMMANDS.name
 EFFORT_TOPIC = EFFORT_COMMANDS.name
+# What read_trial_bag uses; the rest (/clock, the load cell's voltage, the metadata message: a third of
+# a trial's messages) is not deserialised.
+USED_TOPICS = frozenset(t.name for t in (CONTACT_WRENCH, FOOT_FORCE, JOINT_STATES, IMU, HIP_ODOMETRY, PLAN,
+                                         PHASE, BRIDGE_STATE, DIAGNOSTICS, VELOCITY_COMMANDS,
+                                         EFFORT_COMMANDS))
 
 
 def _stamp(header) -> float:
@@ -47,7 +52,7 @@ class BagError(ValueError):
 def bag_custom_data(path: Path) -> dict:
     try:
         with open(path / METADATA, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream) or {}
+            document = yaml.load(stream, Loader=YAML_LOADER) or {}
     except (OSError, yaml.YAMLError):
         document = {}
     custom = ((document.get('rosbag2_bagfile_information') or {}).get('custom_data') or {}
@@ -132,6 +137,8 @@ def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
     phases, command_rows, command_modes = [], [], []
     bridge_states, bridge_physics = [], []
     for topic, msgtype, log_time, raw in messages:
+        if topic not in USED_TOPICS:
+            continue
         try:
             msg = store.deserialize_cdr(raw, msgtype)
         except Exception:  # noqa: BLE001 - a type this reader does not know: not needed here

@@ -68,10 +68,13 @@ def free_space(path: str) -> int:
 
 
 def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress: Progress,
-                    stop: RunStop) -> tuple[dict, list[str], list[str]]:
+                    stop: RunStop, analysed: dict | None = None) -> tuple[dict, list[str], list[str]]:
     """Every spec through a TrialSupervisor, ``jobs`` side by side, one leased domain each. Returns the
-    bags by spec index, the failures and the trials run a second time (each with why)."""
+    bags by spec index, the failures and the trials run a second time (each with why); ``analysed``
+    (if given) gets each finished bag's (TrialData, LoopFigures, TrialMetrics) by bag path, read in
+    the trial's thread."""
     results: dict[int, str] = {}
+    analysed = {} if analysed is None else analysed
     failures: list[str] = []
     retried: list[str] = []
     free = queue.Queue()
@@ -103,7 +106,10 @@ def run_node_trials(specs, run_dir: str, domains: list[int], jobs: int, progress
             supervisor = TrialSupervisor(spec, run_dir, domain, progress, stop,
                                          ready_timeout=FIRST_READY_TIMEOUT if attempt == 1 else READY_TIMEOUT)
             try:
-                return supervisor.run()
+                bag = supervisor.run()
+                if supervisor.analysed is not None:
+                    analysed[bag] = supervisor.analysed
+                return bag
             except (LockstepLost, NotConnected) as error:
                 folder = set_aside(error.bag, 'invalid')
                 if attempt == 2:
@@ -325,10 +331,11 @@ def main(argv: list[str] | None = None) -> None:
     progress(None, f'{len(specs)} trials ({args.mode}), run folder {run_dir}'
                    + (f', ROS_DOMAIN_IDs {", ".join(map(str, domains))}' if domains else ''))
     started = time.monotonic()
+    analysed: dict = {}       # bag -> (TrialData, LoopFigures, TrialMetrics), as each trial finished
     try:
         if args.mode == 'nodes':
             results, failures, retried = run_node_trials(specs, run_dir, domains, min(args.jobs, len(specs)),
-                                                         progress, stop)
+                                                         progress, stop, analysed)
         else:
             results, failures, retried = {}, [], []
             for spec in specs:
@@ -348,7 +355,7 @@ def main(argv: list[str] | None = None) -> None:
         progress(None, f'stopped: {stop.reason}; {len(results)} of {len(specs)} trials finished')
         code = EXIT_SIGNAL.get(stop.signal, 1)
     try:
-        early = report(args, argv, specs, results, failures, wall, run_dir, progress, retried)
+        early = report(args, argv, specs, results, failures, wall, run_dir, progress, retried, analysed)
     except OSError as error:
         fail(f'cannot write the report into {run_dir}: {error.strerror} ({error.filename})')
     if failures:
@@ -364,7 +371,8 @@ def main(argv: list[str] | None = None) -> None:
     sys.exit(code)
 
 
-def report(args, argv, specs, results, failures, wall, run_dir, progress, retried=()) -> None:
+def report(args, argv, specs, results, failures, wall, run_dir, progress, retried=(), analysed=None) -> None:
+    analysed = analysed or {}
     trials = []
     for spec in specs:
         result = results.get(spec.index)
@@ -372,13 +380,16 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress, retrie
             continue
         if isinstance(result, str):
             from .bag_reader import read_trial_bag
-            trials.append(read_trial_bag(result))
+            trials.append(analysed[result][0] if result in analysed else read_trial_bag(result))
         else:
             trials.append(result)
     if not trials:
         print('drop_trial: no trial completed\n' + '\n'.join(failures), file=sys.stderr)
         return []
-    metrics = [analyse(d) for d in trials]
+    # Metrics of a bag the trial's thread analysed already are taken from there (analyse is a pure
+    # function of the TrialData); compare_to_none then fills their ratios.
+    cached = {id(entry[0]): entry[2] for entry in analysed.values()}
+    metrics = [cached[id(d)] if id(d) in cached else analyse(d) for d in trials]
     early = [f'{d.strategy} {d.drop_height * 1000:g} mm ({(m.trigger_lead or 0.0) * 1000:.0f} ms early)'
              for d, m in zip(trials, metrics) if m.false_trigger]
     compare_to_none(metrics)
@@ -399,18 +410,22 @@ def report(args, argv, specs, results, failures, wall, run_dir, progress, retrie
                 'finished': len(trials), 'planned': len(specs), 'false_touchdowns': early}})
     bags = [(spec, results[spec.index]) for spec in specs if isinstance(results.get(spec.index), str)]
     if bags:
-        report_loop_timing(bags, trials, metrics, paths, args)
+        report_loop_timing(bags, trials, metrics, paths, args, analysed)
     progress(None, f'report {paths["report"]}, summary {paths["summary"]} '
                    f'({time.monotonic() - progress.start:.1f} s in all)')
     return early
 
 
-def report_loop_timing(bags, trials, metrics, paths, args) -> None:
+def report_loop_timing(bags, trials, metrics, paths, args, analysed=None) -> None:
     """The loop figures of every bag (and, over repeats, median and spread) into report.md and summary.json."""
     import json
+    from pathlib import Path
 
     from .loop_timing import append_loop_section, format_loop_table, loop_figures, repeat_summary
-    figures = [(spec, loop_figures(bag)) for spec, bag in bags]
+    analysed = analysed or {}
+    by_source = {d.source: d for d in trials}      # read_trial_bag's source: str(Path(bag))
+    figures = [(spec, analysed[bag][1] if bag in analysed
+                else loop_figures(bag, data=by_source.get(str(Path(bag))))) for spec, bag in bags]
     rows = [(spec.label, f) for spec, f in figures]
     by_bag = {d.source: m for d, m in zip(trials, metrics)}
     repeats = repeat_summary([(spec.strategy, getattr(by_bag.get(bag), 'peak_force', None), f)

@@ -86,7 +86,8 @@ def _number(text: str):
     return value if math.isfinite(value) else None
 
 
-def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigures:
+def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None) -> LoopFigures:
+    """``data``: the bag's ``TrialData`` when the caller has read it already (else read here)."""
     from rosbags.typesys import Stores, get_typestore
 
     from .analysis import touchdown
@@ -101,7 +102,7 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001) -> LoopFigure
     figures.timing = str(parameters.get('timing', 'lockstep'))
     time_step = float(sim.get('physics.time_step', time_step))
     figures.nominal_rate_hz = float(parameters.get('realtime_factor', 1.0)) / time_step
-    td, _ = touchdown(read_trial_bag(path))
+    td, _ = touchdown(read_trial_bag(path) if data is None else data)
     figures.touchdown_time = td
     store = get_typestore(Stores.ROS2_JAZZY)
     lateness, first_command, falling_at = [], None, None

@@ -10,7 +10,6 @@ import math
 import os
 
 from .analysis import HIP_ACCEL_CUTOFF_HZ, SETTLE_BAND, TRANSIENT_WINDOW, TrialData, TrialMetrics
-from .figures import write_figures
 from .paper import PAPER_ROWS
 
 COLUMNS = (
@@ -210,6 +209,7 @@ def write_report(folder, trials: list[TrialData], metrics: list[TrialMetrics], t
     """report.md, summary.json and the figures into ``folder``; returns their paths. ``warnings``: about
     the set of trials (mixed rigs), listed first with every trial a bag check flagged."""
     os.makedirs(folder, exist_ok=True)
+    from .figures import write_figures      # matplotlib (0.4 s to import): only when drawing
     figures = write_figures(folder, trials, metrics)
     lines = [f'# {title}', '']
     if intro:

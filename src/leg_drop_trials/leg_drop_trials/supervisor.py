@@ -209,6 +209,7 @@ class TrialSupervisor:
         self._node = self._executor = self._context = None
         self._next_publisher_check = 0.0
         self._wired_once = False
+        self.analysed = None           # (TrialData, LoopFigures, TrialMetrics) of the finished bag
 
     # --- the trial ---------------------------------------------------------------------------------
     def run(self) -> str:
@@ -283,8 +284,20 @@ class TrialSupervisor:
                                            + _tail(recorder.output())))
         if self.bridge_part is not None:
             self._merge_bridge_part()
+        self._read_bag()
         self._check_lockstep_result()
         return self.bag
+
+    def _read_bag(self) -> None:
+        """The finished bag read once, here in the trial's own thread while other trials still run:
+        its TrialData, loop figures and metrics (``self.analysed``) serve the lockstep check and the
+        run's report, which had read every bag three times after the last trial (2026-12-22: ≈ 0.45 s a
+        read)."""
+        from .analysis import analyse
+        from .bag_reader import read_trial_bag
+        from .loop_timing import loop_figures
+        data = read_trial_bag(self.bag)
+        self.analysed = (data, loop_figures(self.bag, data=data), analyse(data))
 
     def _check_lockstep_result(self) -> None:
         """A lockstep trial is deterministic: what the bag shows must be the loop's answer to every step.
@@ -292,8 +305,7 @@ class TrialSupervisor:
         the unbuffered peak, 1472.0 N, and were reported valid.)"""
         if self.spec.timing != 'lockstep':
             return
-        from .loop_timing import loop_figures
-        figures = loop_figures(self.bag)
+        figures = self.analysed[1]
         problems = []
         if self.spec.strategy != 'none' and figures.touchdown_time is not None and figures.engage_ms is None:
             problems.append('the buffer never engaged after the touchdown (controller phases '

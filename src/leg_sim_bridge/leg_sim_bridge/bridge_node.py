@@ -193,7 +193,8 @@ class LegSimBridge(Node):
         # the pacing thread in realtime mode and while free-running.
         self._lock = threading.Lock()
         self._pacer = Pacer(self.sim.time_step / p['realtime_factor'])
-        self._handshake = Handshake(p['lockstep.timeout'], p['lockstep.resync_quiet'])
+        self._handshake = Handshake(p['lockstep.timeout'], p['lockstep.resync_quiet'],
+                                    p['lockstep.first_answer_timeout'])
         self._lead_steps = p['lockstep.lead_steps']
         self._publish(self.rig.reset())
         self._handshake.published(time.monotonic())
@@ -446,11 +447,19 @@ class LegSimBridge(Node):
 
     def _on_check(self) -> None:
         with self._lock:
+            answered = self._handshake.answered
+            limit = self._handshake.waiting_limit()
             transition = self._handshake.on_tick(time.monotonic())
+            if transition == FREE_RUN and not answered:
+                # Expected at a start whose first sample the loop's subscription missed: no warning.
+                self.get_logger().info(
+                    f'no answer to the first sample in {limit:g} s (the loop not running or matched '
+                    'yet): free-running on the wall clock until commands come, then lockstep')
             if transition == FREE_RUN:
-                self.get_logger().warning(
-                    f'no command for {self._handshake.timeout:g} s: free-running on the wall '
-                    'clock (lockstep resumes when commands come)')
+                if answered:
+                    self.get_logger().warning(
+                        f'no command for {limit:g} s: free-running on the wall '
+                        'clock (lockstep resumes when commands come)')
                 self._pacer.start(time.monotonic())
                 self._pacing.set()
                 self._publish_state()

@@ -9,6 +9,12 @@ free-runs paced to the wall clock; when commands come back it pauses until none 
 answers to later samples), then re-enters lockstep. ``resync`` starts that pause on request (a new
 ``resync_quiet`` set at run time): whatever the loop still had in flight is answered and dropped, and
 lockstep resumes with exactly one sample in flight.
+
+Until the loop has answered once, the wait is ``first_answer_timeout`` (when shorter): the bridge's
+first sample goes out as it starts, and a loop whose subscription matched a moment later never sees it
+(a reliable volatile writer does not resend to a late reader), so waiting ``timeout`` for its answer was
+that long lost at every such start — 5 s (drop_trial's ``timeout``) in 1 of 5 trials of a default run,
+2026-12-22. Free-running from then on, the first answers resync the hand-shake as after any free run.
 """
 from __future__ import annotations
 
@@ -55,9 +61,11 @@ class Pacer:
 class Handshake:
     """Decides when the bridge steps in lockstep mode."""
 
-    def __init__(self, timeout: float, resync_quiet: float):
+    def __init__(self, timeout: float, resync_quiet: float, first_answer_timeout: float | None = None):
         self.timeout = timeout
         self.resync_quiet = resync_quiet
+        self.first_answer_timeout = timeout if first_answer_timeout is None else first_answer_timeout
+        self.answered = False          # any command since the start (the loop is matched and alive)
         self.state = LOCKSTEP
         self.published_at = 0.0        # wall time the last sample went out (lockstep)
         self.last_command_at = 0.0     # wall time of the last command (resync)
@@ -69,6 +77,7 @@ class Handshake:
     def on_command(self, now: float) -> bool:
         """A command arrived; True if the bridge should take the next step now."""
         self.last_command_at = now
+        self.answered = True
         if self.state == LOCKSTEP:
             return True
         if self.state == FREE_RUN:
@@ -81,9 +90,13 @@ class Handshake:
         self.state = RESYNC
         self.last_command_at = now
 
+    def waiting_limit(self) -> float:
+        """[s wall] how long lockstep waits for an answer before free-running."""
+        return self.timeout if self.answered else min(self.timeout, self.first_answer_timeout)
+
     def on_tick(self, now: float) -> str | None:
         """Periodic check; returns a transition ('free_run' or 'lockstep') when one happens."""
-        if self.state == LOCKSTEP and now - self.published_at > self.timeout:
+        if self.state == LOCKSTEP and now - self.published_at > self.waiting_limit():
             self.state = FREE_RUN
             self.free_run_entries += 1
             return FREE_RUN

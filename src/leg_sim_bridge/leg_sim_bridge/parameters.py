@@ -92,6 +92,9 @@ BRIDGE_PARAMS = ParameterSet((
               choices=('lockstep', 'realtime')),
     ParamSpec('lockstep.timeout', 'double',
               'wall time to wait for a command before free-running', 0.01, 60.0, unit='s'),
+    ParamSpec('lockstep.first_answer_timeout', 'double',
+              'until the loop has answered once: wall time to wait for a command before free-running '
+              '(a loop that matched after the first sample never answers it)', 0.01, 60.0, unit='s'),
     ParamSpec('lockstep.resync_quiet', 'double',
               'quiet wall time before (re-)entering lockstep, so no stale command is in flight; '
               'a set at run time re-enters lockstep through such a quiet pause', 0.0, 5.0, unit='s',
