@@ -185,9 +185,11 @@ def parse_args(argv):
                         help='lockstep: the physics waits for every command (deterministic); realtime: the '
                              'physics runs on the wall clock and the loop keeps up as it can (one trial at a '
                              'time; the report gives the loop figures)')
-    parser.add_argument('--loop', choices=('nodes', 'stack'), default='nodes',
+    parser.add_argument('--loop', choices=('nodes', 'stack'), default=None,
                         help='nodes: force_sensor_driver and buffer_controller as two processes; stack: '
-                             'both in one leg_buffer_stack process')
+                             'both in one leg_buffer_stack process (default: stack with --timing realtime, '
+                             'the loop the robot runs — two processes answered about half the steps a step '
+                             'late there; nodes in lockstep)')
     parser.add_argument('--recorder-only', action='store_true',
                         help="the recorder takes every topic from DDS, as in a manual trial (default: the sim "
                              "bridge writes its six 1 kHz streams and /clock into the bag in-process)")
@@ -232,6 +234,8 @@ def parse_args(argv):
         parser.error(f'--jobs must be at least 1 (got {args.jobs})')
     if not 1 <= args.repeat <= 1000:
         parser.error(f'--repeat must be within 1..1000 (got {args.repeat})')
+    if args.loop is None:
+        args.loop = 'stack' if args.timing == 'realtime' else 'nodes'
     if args.realtime_priority is None:
         args.realtime_priority = 50 if args.timing == 'realtime' else 0
     if not 0 <= args.realtime_priority <= 97:
