@@ -1,6 +1,10 @@
 """Realtime drop trials: every strategy N times with the physics on the wall clock, against lockstep.
 
     scripts/bench bench/drop_trial_realtime.py [--repeat 20] [--strategies ...] [--loop stack|nodes]
+        [--heights MM] [--params-file FILE ...] [--name RESULTS_NAME]
+
+Off the default rig: ``--heights 180 --params-file bench/rigs/forest_heavy_late_noisy.yaml --name
+drop_trial_realtime_off_rig`` (the same file for the lockstep reference and the realtime trials).
 
 Runs ``drop_trial --timing lockstep`` once (the reference peaks) and ``drop_trial --timing realtime
 --repeat N`` with the same loop, then checks the targets per strategy: the buffer engaged (first non-zero
@@ -54,10 +58,17 @@ def main() -> None:
     parser.add_argument('--strategies', default=STRATEGIES)
     parser.add_argument('--loop', default='stack', choices=('stack', 'nodes'))
     parser.add_argument('--realtime-priority', type=int, default=50)
+    parser.add_argument('--heights', default=None, help='drop heights in mm (drop_trial --heights)')
+    parser.add_argument('--params-file', action='append', default=[], help='drop_trial --params-file')
+    parser.add_argument('--name', default='drop_trial_realtime', help='results file name in bench/results/')
     args = parser.parse_args()
     load_before = uptime()
     output = tempfile.mkdtemp(prefix='drop_trial_realtime_')
     common = ['--strategies', args.strategies, '--loop', args.loop]
+    if args.heights:
+        common += ['--heights', args.heights]
+    for path in args.params_file:
+        common += ['--params-file', path]
     lockstep = drop_trial(common, output)
     realtime = drop_trial([*common, '--timing', 'realtime', '--repeat', str(args.repeat),
                            '--realtime-priority', str(args.realtime_priority)], output)
@@ -89,9 +100,14 @@ def main() -> None:
     jitter = [(e['trial'], e['step_jitter_p99_ms'], e['step_rate_hz'], e['rig_kept_pace'])
               for e in realtime['loop']]
     notes = (f"scripts/bench bench/drop_trial_realtime.py --repeat {args.repeat} --loop {args.loop} "
-             f"--strategies {args.strategies}")
+             f"--strategies {args.strategies}"
+             + (f' --heights {args.heights}' if args.heights else '')
+             + ''.join(f' --params-file {p}' for p in args.params_file)
+             + (f' --name {args.name}' if args.name != 'drop_trial_realtime' else ''))
+    rig = (f", {args.heights} mm" if args.heights else '') + (
+        f", rig {', '.join(args.params_file)}" if args.params_file else '')
     path = write_results(
-        'drop_trial_realtime', f'Realtime drop trials ({args.loop} loop, {args.repeat} repetitions)',
+        args.name, f'Realtime drop trials ({args.loop} loop, {args.repeat} repetitions{rig})',
         list(rows[0].keys()) if rows else ['strategy'], rows, notes,
         extra={'load_before': load_before, 'load_after': load_after, 'lockstep_wall_s': lockstep['wall_s'],
                'realtime_wall_s': realtime['wall_s'], 'loop': realtime['loop'], 'bridge_jitter': jitter,
