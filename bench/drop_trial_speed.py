@@ -1,9 +1,10 @@
 """Lockstep speed with the real node processes: the default five-strategy run, wall time and sim/wall.
 
-    scripts/bench bench/drop_trial_speed.py [--loops nodes,stack]
+    scripts/bench bench/drop_trial_speed.py [--loops nodes,stack,stack-fifo]
 
-For each loop (``nodes``: driver + controller processes; ``stack``: leg_buffer_stack) it runs the default
-``drop_trial`` (5 strategies, 100 mm, 3 trials side by side) and reads the run's wall time and every
+For each loop (``nodes``: driver + controller processes; ``stack``: leg_buffer_stack; a ``-fifo`` suffix:
+the node set at SCHED_FIFO, ``--realtime-priority 50``, which drop_trial runs one trial at a time) it runs
+the default ``drop_trial`` (5 strategies, 100 mm, 3 trials side by side) and reads the run's wall time and every
 trial's "1 s of sim time in X s wall" line: x real time = sim seconds / wall seconds of the trial, while
 the bridge steps in lockstep (targets: >= 1 x real time, the run < 15 s). The peaks are checked against
 the baseline (within 0.5 %). Machine load (``uptime``) before and after.
@@ -32,7 +33,7 @@ def uptime() -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument('--loops', default='nodes,stack')
+    parser.add_argument('--loops', default='nodes,stack,stack-fifo')
     parser.add_argument('--jobs', type=int, default=3)
     args = parser.parse_args()
     load_before = uptime()
@@ -40,8 +41,11 @@ def main() -> None:
     for loop in args.loops.split(','):
         output = tempfile.mkdtemp(prefix=f'drop_trial_speed_{loop}_')
         started = time.monotonic()
-        result = subprocess.run(['drop_trial', '--loop', loop, '--jobs', str(args.jobs), '--output', output],
-                                capture_output=True, text=True)
+        name, fifo = (loop[:-len('-fifo')], True) if loop.endswith('-fifo') else (loop, False)
+        command = ['drop_trial', '--loop', name, '--jobs', str(args.jobs), '--output', output]
+        if fifo:
+            command += ['--realtime-priority', '50']
+        result = subprocess.run(command, capture_output=True, text=True)
         wall = time.monotonic() - started
         speeds = [float(sim) / float(w) for sim, w in
                   re.findall(r'([0-9.]+) s of sim time in ([0-9.]+) s wall', result.stdout)]

@@ -249,6 +249,13 @@ def parse_args(argv):
             parser.error('--timing realtime needs the node processes (--mode nodes)')
         args.mode = 'nodes'
         args.jobs = 1        # realtime trials side by side would share the cores: one at a time
+    elif args.realtime_priority and args.jobs > 1:
+        # Lockstep node sets under SCHED_FIFO side by side never leave the cores idle: drop_trial's own
+        # supervisors (normal priority) starved, and 3 of 5 trials were invalid (buffer never engaged;
+        # caught by the lockstep check, 2026-12-22). One at a time they are valid and 1.4-1.6 x real time.
+        print(f'drop_trial: --realtime-priority {args.realtime_priority} in lockstep runs one trial at a time, '
+              f'not {args.jobs} side by side (FIFO node sets side by side starve the supervisors)', file=sys.stderr)
+        args.jobs = 1
     if args.domain_base is not None and not 0 <= args.domain_base <= MAX_DOMAIN_ID:
         parser.error(f'--domain-base must be within 0..{MAX_DOMAIN_ID} (Fast DDS ports; got {args.domain_base})')
     for path in args.params_file:

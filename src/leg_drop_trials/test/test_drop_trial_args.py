@@ -10,3 +10,10 @@ def test_the_loop_defaults_to_the_stack_in_realtime_and_to_the_nodes_in_lockstep
     assert realtime.loop == 'stack' and realtime.realtime_priority == 50 and realtime.jobs == 1
     assert parse_args(['--timing', 'realtime', '--loop', 'nodes']).loop == 'nodes'
     assert parse_args(['--loop', 'stack']).loop == 'stack'
+
+
+def test_fifo_priority_in_lockstep_runs_one_trial_at_a_time(capsys):
+    """FIFO node sets side by side starved drop_trial's supervisors: trials invalid (2026-12-22)."""
+    assert parse_args(['--realtime-priority', '50', '--jobs', '3']).jobs == 1
+    assert 'one trial at a time, not 3 side by side' in capsys.readouterr().err
+    assert parse_args(['--jobs', '3']).jobs == 3
