@@ -86,11 +86,14 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--count', type=int, help='the first N scenarios of the seeded set (default: all)')
     parser.add_argument('--jobs', type=int, default=2)
+    parser.add_argument('--seed', type=int, help="draw the scenarios from this seed instead of the file's "
+                        '(a held-out set of the same ranges)')
+    parser.add_argument('--name', default='robust_buffer', help='results file name in bench/results/')
     args = parser.parse_args()
     from leg_common.params_file import config_path
     from leg_drop_trials.scenarios import load_scenarios
 
-    spec = load_scenarios(config_path('scenarios/robustness.yaml'))
+    spec = load_scenarios(config_path('scenarios/robustness.yaml'), seed=args.seed)
     scenarios = spec.scenarios[:args.count] if args.count else spec.scenarios
     noise = {'leg_sim_bridge': {'sensors.load_cell.noise_stddev': NOISE_10X}}
     started = time.monotonic()
@@ -161,7 +164,9 @@ def main() -> None:
         lines.append('| ' + ' | '.join(f'{r[c]:.3f}' if isinstance(r[c], float) else str(r[c])
                                        for c in columns) + ' |')
     subset = f'the first {len(scenarios)} of' if args.count else 'all'
-    command = 'python bench/robust_buffer.py' + (f' --count {args.count}' if args.count else '') + f' --jobs {args.jobs}'
+    command = ('python bench/robust_buffer.py' + (f' --count {args.count}' if args.count else '') + f' --jobs {args.jobs}'
+               + (f' --seed {args.seed}' if args.seed is not None else '')
+               + (f' --name {args.name}' if args.name != 'robust_buffer' else ''))
     about = (f'{subset} {len(spec.scenarios)} scenarios of config/scenarios/robustness.yaml (seed {spec.seed}), '
              f'{len(results)} trials in {wall:.0f} s wall, load average (1/5/15 min) {load_before} before, '
              f'{load_after} after, {args.jobs} workers on {os.cpu_count()} cores. x_cubic: whole-trial peak contact force / the cubic\'s '
@@ -172,7 +177,10 @@ def main() -> None:
              f'sinking F/k; no planner lands below it). Floor above 0.7 x the cubic in {unreachable} of '
              f'{len(floor_share)} scenarios (median floor {np.median(floor_share):.3f} x the cubic): there the '
              '0.7 x target is out of any design\'s reach. Discussion: docs/leg_buffer_control.md.')
-    path = write_results('robust_buffer', 'Robust buffer on the robustness scenario set (in-process, datasheet actuator)',
+    title = 'Robust buffer on the robustness scenario set (in-process, datasheet actuator)'
+    if args.seed is not None:
+        title += f', held-out draw (seed {args.seed})'
+    path = write_results(args.name, title,
                          list(table[0]), table, notes=command,
                          extra={'trials': results, 'about': about, 'floor_above_0.7_cubic': unreachable,
                                 'load_average_before': load_before, 'load_average_after': load_after,

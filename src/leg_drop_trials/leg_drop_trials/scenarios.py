@@ -129,8 +129,9 @@ def _draw(entry: dict, rng: np.random.Generator, where: str):
     return int(rng.integers(int(low), int(high) + 1))
 
 
-def load_scenarios(path: str | os.PathLike) -> SweepSpec:
-    """Read and expand a scenario file (the random scenarios drawn from its seed)."""
+def load_scenarios(path: str | os.PathLike, seed: int | None = None) -> SweepSpec:
+    """Read and expand a scenario file (the random scenarios drawn from its seed, or from ``seed`` when
+    given: the same ranges, a set nobody tuned for)."""
     try:
         with open(path, encoding='utf-8') as stream:
             doc = yaml.safe_load(stream)
@@ -145,7 +146,7 @@ def load_scenarios(path: str | os.PathLike) -> SweepSpec:
     unknown = sorted(set(doc) - known)
     if unknown:
         raise ScenarioFileError(f"{path}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
-    seed, count = doc.get('seed', 0), doc.get('count', 0)
+    seed, count = (doc.get('seed', 0) if seed is None else seed), doc.get('count', 0)
     for name, value in (('seed', seed), ('count', count)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise ScenarioFileError(f'{path}: {name} must be an integer >= 0, got {value!r}')

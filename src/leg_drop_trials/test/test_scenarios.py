@@ -33,6 +33,9 @@ def test_the_random_scenarios_are_the_seeds_and_within_their_ranges(tmp_path):
     assert [s.drawn for s in a.scenarios] == [s.drawn for s in b.scenarios]
     other = load_scenarios(write(tmp_path, {**SMALL, 'seed': 4}, 'other.yaml'))
     assert [s.drawn for s in other.scenarios] != [s.drawn for s in a.scenarios]
+    # A held-out draw of the same file (the benchmarks' --seed) is the other seed's set, name for name.
+    held_out = load_scenarios(write(tmp_path, SMALL, 'held_out.yaml'), seed=4)
+    assert held_out.seed == 4 and [s.drawn for s in held_out.scenarios] == [s.drawn for s in other.scenarios]
     assert len(a.scenarios) == 4 and a.scenarios[0].name == 'heavy_hip'
     for s in a.scenarios[1:]:
         assert 0.05 <= s.drop_height <= 0.2 and s.drawn['terrain'] in ('concrete', 'forest_soil')
