@@ -3,7 +3,8 @@
     scripts/bench bench/drop_trial_speed.py [--loops nodes,stack,stack-fifo]
 
 For each loop (``nodes``: driver + controller processes; ``stack``: leg_buffer_stack; a ``-fifo`` suffix:
-the node set at SCHED_FIFO, ``--realtime-priority 50``, which drop_trial runs one trial at a time) it runs
+the node set at SCHED_FIFO, ``--realtime-priority 50``, which drop_trial runs one trial at a time; a
+``-j<N>`` suffix: N trials side by side instead of ``--jobs``) it runs
 the default ``drop_trial`` (5 strategies, 100 mm, 3 trials side by side) and reads the run's wall time and every
 trial's "1 s of sim time in X s wall" line: x real time = sim seconds / wall seconds of the trial, while
 the bridge steps in lockstep (targets: >= 1 x real time, the run < 15 s). The peaks are checked against
@@ -41,9 +42,10 @@ def main() -> None:
     for loop in args.loops.split(','):
         output = tempfile.mkdtemp(prefix=f'drop_trial_speed_{loop}_')
         started = time.monotonic()
-        name, fifo = (loop[:-len('-fifo')], True) if loop.endswith('-fifo') else (loop, False)
-        command = ['drop_trial', '--loop', name, '--jobs', str(args.jobs), '--output', output]
-        if fifo:
+        name, *variants = loop.split('-')
+        jobs = next((int(v[1:]) for v in variants if re.fullmatch(r'j[0-9]+', v)), args.jobs)
+        command = ['drop_trial', '--loop', name, '--jobs', str(jobs), '--output', output]
+        if 'fifo' in variants:
             command += ['--realtime-priority', '50']
         result = subprocess.run(command, capture_output=True, text=True)
         wall = time.monotonic() - started

@@ -53,8 +53,11 @@ def _messages(source: int, mcap_path: Path):
 
 
 def merge_part_bags(trial_bag: str | os.PathLike, parts: Sequence[str | os.PathLike],
-                    remove_parts: bool = True) -> dict[str, int]:
-    """Merge ``parts`` into ``trial_bag`` (in place); {topic: messages} of the merged bag."""
+                    remove_parts: bool = True, written_messages: list | None = None) -> dict[str, int]:
+    """Merge ``parts`` into ``trial_bag`` (in place); {topic: messages} of the merged bag.
+    ``written_messages`` (a list) gets every message as written, (topic, msgtype, log_time, raw) in the
+    merged bag's order: what ``bag_reader.bag_messages`` reads from it, without reading it again
+    (a trial bag is ≈ 10,000 small messages; the merge and two reads had each taken ≈ 0.4 s)."""
     primary = Path(trial_bag)
     sources = [primary, *(Path(p) for p in parts)]
     connections = []
@@ -86,11 +89,15 @@ def merge_part_bags(trial_bag: str | os.PathLike, parts: Sequence[str | os.PathL
         for log_time, _, topic, publish_time, data in heapq.merge(
                 *streams, key=lambda m: (m[0], -m[1])):
             bag.write(topic, log_time, data, publish_time)
+            if written_messages is not None:
+                written_messages.append((topic, topics[topic].msgtype, log_time, data))
             if bag.received % CHUNK_MESSAGES == 0:
                 bag.checkpoint(fsync=False)     # chunks as small as a recording's: a cut file loses little
         written = bag.received
     if written != expected:
         shutil.rmtree(merged_path)
+        if written_messages is not None:
+            written_messages.clear()
         raise MergeError(f'merging {primary.name}: wrote {written} messages, the parts hold {expected}')
     counts = {t: i.count for t, i in bag.topics.items()}
 

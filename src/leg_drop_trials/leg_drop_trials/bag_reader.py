@@ -86,10 +86,11 @@ def _readable_messages(path: Path, files: list[Path]):
     return rows
 
 
-def bag_messages(path: str | os.PathLike) -> tuple[list | object, list[str], list[str]]:
-    """(messages as (topic, msgtype, log_time_ns, raw), flags, warnings) after verifying the bag."""
+def bag_messages(path: str | os.PathLike, messages: list | None = None) -> tuple[list | object, list[str], list[str]]:
+    """(messages as (topic, msgtype, log_time_ns, raw), flags, warnings) after verifying the bag.
+    ``messages``: the bag's messages in log-time order as its writer just wrote them (a complete bag:
+    ``merge_part_bags`` counted them), taken instead of reading the bag again."""
     path = Path(path)
-    check = check_bag(path)
     custom = bag_custom_data(path) if path.is_dir() else {}
     flags, warnings = [], []
     if custom.get('recovery.note'):
@@ -102,6 +103,9 @@ def bag_messages(path: str | os.PathLike) -> tuple[list | object, list[str], lis
             if end > last:
                 text += f'; lost span {(end - last) * 1e-9:.3f} s (last message to the recorded end)'
         warnings.append(text)
+    if messages is not None:
+        return messages, flags, warnings
+    check = check_bag(path)
     if check.complete:
         return _whole_bag_messages(path), flags, warnings
     if not path.exists():
@@ -126,10 +130,11 @@ def leg_values(metadata: dict, params_files=()) -> dict:
     return values
 
 
-def read_trial_bag(path: str | os.PathLike, params_files=()) -> TrialData:
+def read_trial_bag(path: str | os.PathLike, params_files=(), messages: list | None = None) -> TrialData:
+    """``messages``: see ``bag_messages``."""
     path = Path(path)
     store = get_typestore(Stores.ROS2_JAZZY)
-    messages, flags, warnings = bag_messages(path)
+    messages, flags, warnings = bag_messages(path, messages)
     info = decode_custom_data(bag_custom_data(path))
     leg = leg_values(info, params_files)
     names = list(leg.get('joints.names', ['hip_joint', 'knee_joint']))

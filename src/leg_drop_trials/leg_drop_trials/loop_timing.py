@@ -86,8 +86,10 @@ def _number(text: str):
     return value if math.isfinite(value) else None
 
 
-def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None) -> LoopFigures:
-    """``data``: the bag's ``TrialData`` when the caller has read it already (else read here)."""
+def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None,
+                 messages: list | None = None) -> LoopFigures:
+    """``data``: the bag's ``TrialData`` when the caller has read it already (else read here);
+    ``messages``: the bag's messages when the caller holds them (``bag_reader.bag_messages``)."""
     from rosbags.typesys import Stores, get_typestore
 
     from .analysis import touchdown
@@ -102,14 +104,14 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None) ->
     figures.timing = str(parameters.get('timing', 'lockstep'))
     time_step = float(sim.get('physics.time_step', time_step))
     figures.nominal_rate_hz = float(parameters.get('realtime_factor', 1.0)) / time_step
-    td, _ = touchdown(read_trial_bag(path) if data is None else data)
+    td, _ = touchdown(read_trial_bag(path, messages=messages) if data is None else data)
     figures.touchdown_time = td
     store = get_typestore(Stores.ROS2_JAZZY)
     lateness, first_command, falling_at = [], None, None
     phases, bridge, controller = [], None, None
     wanted = ('/foot_force', '/leg_velocity_controller/commands', '/leg_effort_controller/commands',
               '/buffer_controller/phase', '/diagnostics')
-    messages, _, _ = bag_messages(path)      # a damaged bag: what can be read (the report flags it)
+    messages, _, _ = bag_messages(path, messages)   # a damaged bag: what can be read (the report flags it)
     for topic, msgtype, log_time, raw in messages:
         if topic not in wanted:
             continue

@@ -36,6 +36,10 @@ FIRST_READY_TIMEOUT = 30.0
 SETTLE_SIM_TIME = 0.05     # [s sim] standing in lockstep after the controller reset, before the drop
 STOP_TIMEOUT = {'trial_recorder': 30.0}   # [s wall] to exit after SIGINT (else killed); the rest 10 s
 PUBLISHER_CHECK_PERIOD = 0.5              # [s wall]
+# [s wall] the supervisor's pause between two callbacks: /clock comes at 1 kHz (depth 1, best effort, so
+# the ticks of a pause are dropped by DDS, not queued), and taking each one in Python cost this process
+# ~0.4 CPU-s per trial second, beside the three node processes it waits for. The waits end at most this late.
+WAIT_PAUSE = 0.005
 LOCKSTEP = 'lockstep'
 FREE_RUN = 'free_run'
 REALTIME = 'realtime'
@@ -282,22 +286,25 @@ class TrialSupervisor:
                 os.path.join(self.bag, 'metadata.yaml'))):
             raise self._failed(TrialFailed('the recorder did not close its bag cleanly:\n'
                                            + _tail(recorder.output())))
+        messages: list | None = [] if self.bridge_part is not None else None
         if self.bridge_part is not None:
-            self._merge_bridge_part()
-        self._read_bag()
+            self._merge_bridge_part(messages)
+        self._read_bag(messages)
         self._check_lockstep_result()
         return self.bag
 
-    def _read_bag(self) -> None:
+    def _read_bag(self, messages: list | None = None) -> None:
         """The finished bag read once, here in the trial's own thread while other trials still run:
         its TrialData, loop figures and metrics (``self.analysed``) serve the lockstep check and the
         run's report, which had read every bag three times after the last trial (2026-12-22: ≈ 0.45 s a
-        read)."""
+        read). ``messages``: what the merge just wrote (then the bag is not read at all)."""
         from .analysis import analyse
-        from .bag_reader import read_trial_bag
+        from .bag_reader import bag_messages, read_trial_bag
         from .loop_timing import loop_figures
-        data = read_trial_bag(self.bag)
-        self.analysed = (data, loop_figures(self.bag, data=data), analyse(data))
+        if messages is None:
+            messages = list(bag_messages(self.bag)[0])
+        data = read_trial_bag(self.bag, messages=messages)
+        self.analysed = (data, loop_figures(self.bag, data=data, messages=messages), analyse(data))
 
     def _check_lockstep_result(self) -> None:
         """A lockstep trial is deterministic: what the bag shows must be the loop's answer to every step.
@@ -320,7 +327,7 @@ class TrialSupervisor:
         if problems:
             raise self._failed(LockstepResultInvalid('lockstep trial not valid: ' + '; '.join(problems)))
 
-    def _merge_bridge_part(self) -> None:
+    def _merge_bridge_part(self, written_messages: list | None = None) -> None:
         bridge = self.processes.get('leg_sim_bridge')
         if not os.path.isfile(os.path.join(self.bridge_part, 'metadata.yaml')):
             raise self._failed(TrialFailed(
@@ -329,7 +336,7 @@ class TrialSupervisor:
                 + (_tail(bridge.output()) if bridge else '')))
         self._check_recording(self.bridge_part, 'the sim bridge')
         try:
-            merge_part_bags(self.bag, [self.bridge_part])
+            merge_part_bags(self.bag, [self.bridge_part], written_messages=written_messages)
         except (MergeError, OSError) as error:
             raise self._failed(TrialFailed(f'joining the bridge\'s streams into the bag failed: {error} '
                                            f'(both bags are kept: {self.bag}, {self.bridge_part})'))
@@ -525,6 +532,7 @@ class TrialSupervisor:
             if predicate():
                 return
             self._executor.spin_once(timeout_sec=0.02)
+            time.sleep(WAIT_PAUSE)
         raise self._failed(failure(f'timed out after {timeout:g} s waiting for {what}'
                                        + (f' ({seen()})' if seen is not None else '')))
 

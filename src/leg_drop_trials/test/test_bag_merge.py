@@ -98,3 +98,21 @@ def test_refuses_a_topic_with_two_writers(tmp_path):
         merge_part_bags(trial, [other])
     _, messages = read_mcap(trial)
     assert len(messages) == 50, 'the trial bag is untouched'
+
+
+def test_the_messages_handed_on_are_the_merged_bag_as_its_reader_reads_it(tmp_path):
+    """drop_trial analyses a trial from the messages the merge wrote instead of reading the bag back: they
+    must be what bag_reader reads from the merged bag, message for message and in its order, and give the
+    same trial data."""
+    from leg_drop_trials.bag_reader import bag_messages, read_trial_bag
+
+    trial, part = make_trial(tmp_path)
+    written: list = []
+    merge_part_bags(trial, [part], written_messages=written)
+    from_disk = [(topic, msgtype, log_time, bytes(raw)) for topic, msgtype, log_time, raw in bag_messages(trial)[0]]
+    assert [(topic, msgtype, log_time, bytes(raw)) for topic, msgtype, log_time, raw in written] == from_disk
+    assert len(written) == 100
+    handed, read = read_trial_bag(trial, messages=written), read_trial_bag(trial)
+    assert np.array_equal(handed.contact_force.t, read.contact_force.t)
+    assert np.array_equal(handed.contact_force.v, read.contact_force.v)
+    assert np.array_equal(handed.commands.v, read.commands.v)
