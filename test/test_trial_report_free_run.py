@@ -36,7 +36,7 @@ def test_a_bridge_that_free_ran_after_the_release_is_marked(start_node, ros_prob
     start_node('force_sensor_driver', '--ros-args', '-p', 'use_sim_time:=true')
     controller = start_node('buffer_controller', '--ros-args', '-p', 'use_sim_time:=true',
                             '-p', 'strategy:=velocity_planning')
-    start_node('leg_sim_bridge')
+    bridge = start_node('leg_sim_bridge')
     # Lockstep established (the bridge free-runs until the loop answers, then settles into lockstep).
     assert ros_probe.spin_until(lambda: states and states[-1].source == 'lockstep', 60.0), \
         [s.source for s in states]
@@ -55,7 +55,11 @@ def test_a_bridge_that_free_ran_after_the_release_is_marked(start_node, ros_prob
         assert ros_probe.spin_until(lambda: sim_time() > released + LANDED, 300.0), (sim_time(), released)
     finally:
         controller.send(signal.SIGCONT)
-    assert ros_probe.spin_until(lambda: states[-1].source == 'lockstep', 30.0), [s.source for s in states]
+    # Failed once in a full suite (2026-12-25: no lockstep within 30 s of the SIGCONT; 6 of 6 passed alone,
+    # 3 of them under a busy loop per core): the nodes' own account of it, for the next time.
+    assert ros_probe.spin_until(lambda: states[-1].source == 'lockstep', 30.0), (
+        [s.source for s in states], 'bridge:\n' + bridge.output()[-3000:],
+        'controller:\n' + controller.output()[-3000:])
     ros_probe.spin_for(1.0)
     assert recorder.stop(signal.SIGINT, timeout=30.0) == 0
     result = subprocess.run(['trial_report', str(bag), '--drop-height', '0.1', '--output', str(tmp_path / 'r')],

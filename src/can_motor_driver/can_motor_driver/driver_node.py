@@ -123,7 +123,7 @@ class CanMotorDriver(Node):
     def spin(self, executor) -> None:
         """Run alone (``leg_common.node_main``): the command topics served by ``leg_common.hot_loop`` (no
         executor turn per command), the watchdog and the joint-state publication at their periods from
-        the same thread; the executor every 0.1 s (hot_loop.SERVICE_PERIOD) for services and diagnostics."""
+        the same thread; the executor every 20 ms for services and diagnostics."""
         from leg_common.hot_loop import spin_hot
         spin_hot(self, executor, self._command_subscriptions,
                  timers=self._hot_timers, with_info=True)

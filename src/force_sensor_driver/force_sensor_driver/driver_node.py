@@ -101,7 +101,7 @@ class ForceSensorDriver(Node):
 
     def spin(self, executor) -> None:
         """Run alone (``leg_common.node_main``): the voltage subscription or the CAN reader's guard served
-        by ``leg_common.hot_loop`` (no executor turn per sample); the executor every 0.1 s (hot_loop.SERVICE_PERIOD) for the rest."""
+        by ``leg_common.hot_loop`` (no executor turn per sample); the executor every 20 ms for the rest."""
         from leg_common.hot_loop import spin_hot
         spin_hot(self, executor, [self.voltage_subscription], [self.can_guard])
 

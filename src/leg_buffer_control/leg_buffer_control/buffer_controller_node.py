@@ -102,7 +102,7 @@ class BufferControllerNode(Node):
     def spin(self, executor) -> None:
         """Run alone (``leg_common.node_main``): the inputs served by ``leg_common.hot_loop`` in the order
         a step's samples must be seen (/clock, joint states, IMU, then the force sample that acts on
-        them), the staleness check at its period; the executor gets a turn every 0.1 s (hot_loop.SERVICE_PERIOD) for the rest."""
+        them), the staleness check at its period; the executor gets a turn every 20 ms for the rest."""
         from leg_common.hot_loop import spin_hot
         clock = getattr(self._time_source, '_clock_sub', None)
         spin_hot(self, executor, [clock, *self.input_subscriptions, self._force_subscription],

@@ -21,8 +21,8 @@ four callbacks per 1 kHz step that alone took a core. ``spin`` waits on the hot 
 joint states, IMU, the voltage subscription or the CAN source's guard condition), takes everything
 they hold in that order as raw CDR, decodes only the fields the callbacks read (``leg_common.cdr_view``:
 building rclpy's Python messages was the next largest cost) and runs the nodes' own callbacks, then the
-controller's stale-input check (its timer's job, here after every wake-up); every
-``hot_loop.SERVICE_PERIOD`` (one executor turn costs about a millisecond here) it gives the
+controller's stale-input check (its timer's job, here after every wake-up); every ``SERVICE_PERIOD``
+(one executor turn costs about a millisecond here) it gives the
 executor a non-blocking turn for the rest (timers, services, diagnostics). One thread, so the cores
 never see two callbacks at once.
 
@@ -57,9 +57,7 @@ CRITICAL_PHASES = ('FALLING', 'BUFFERING')
 # DDS inputs, the ADC samples to their command frames, the motor replies to joint states, the staleness
 # check and the motor watchdog, the executor's turn.
 LOOP_SECTIONS = ('wait', 'dds_inputs', 'adc_samples', 'motor_replies', 'checks_watchdog', 'executor')
-# [s] the socket loop's executor turn for services, diagnostics and the nodes' timers (the motor bus's
-# reopening too); the sim loop (spin_hot) turns at hot_loop.SERVICE_PERIOD.
-SERVICE_PERIOD = 0.02
+SERVICE_PERIOD = 0.02       # [s] the executor's turn for services, diagnostics and the nodes' timers
 HOT_WAIT = 0.001            # [s] longest wait on the hot entities before checking the executor's turn
 
 
@@ -165,7 +163,8 @@ class LegBufferStack:
             def after_pass():
                 check_inputs()
                 self._motor_watchdog(time.monotonic())
-            spin_hot(self.nodes, executor, subscriptions, guards, after_pass=after_pass, max_wait=HOT_WAIT)
+            spin_hot(self.nodes, executor, subscriptions, guards, service_period=SERVICE_PERIOD,
+                     after_pass=after_pass, max_wait=HOT_WAIT)
             return
         decoders = []
         for subscription in subscriptions:

@@ -4,13 +4,12 @@ One ``SingleThreadedExecutor`` turn rebuilds, in Python, a wait set of every ent
 parameter services, timers, QoS-event handlers): about 1 ms on this machine, and it serves ONE callback.
 A lockstep step went through four of them (bridge, driver, controller twice): 3.5 ms a step, 0.28 x real
 time (bench/results/leg_sim_bridge_lockstep.md). ``spin_hot`` instead waits on the hot subscriptions (and
-guard conditions), the nodes' services and their other guard conditions only, takes everything the hot
-subscriptions hold as raw CDR, decodes the fields the callbacks read (``leg_common.cdr_view``; an rclpy
-message where it has no decoder) and runs the node's own callbacks; calls the node's own hot timers (a
-staleness check, a lockstep watchdog) when due, on their clocks, from the same thread, kept from the
-executor; and gives the executor a non-blocking turn (``executor_turn``: everything ready) every
-``service_period``, or at once when a service request waits, for everything else (services, parameters,
-diagnostics, the other timers). One thread: the callbacks never run concurrently, as under the executor.
+guard conditions) only, takes everything they hold as raw CDR, decodes the fields the callbacks read
+(``leg_common.cdr_view``; an rclpy message where it has no decoder) and runs the node's own callbacks;
+calls the node's own hot timers (a staleness check, a lockstep watchdog) when due, on their clocks, from
+the same thread, kept from the executor; and gives the executor a non-blocking turn every
+``service_period`` for everything else (services, parameters, diagnostics, the other timers). One
+thread: the callbacks never run concurrently, as under the executor.
 
 The separate nodes run it for one node; ``leg_buffer_stack`` for its composed nodes when its inputs are
 DDS topics (the sim), with a per-pass hook for its checks (on CAN it selects on the sockets instead).
@@ -21,38 +20,7 @@ import time
 from contextlib import ExitStack
 from typing import Callable, Sequence
 
-# [s] between the executor's non-blocking turns (services, parameters, diagnostics, the other timers: none
-# faster than 1 Hz). Each turn costs ~1 ms of Python whether or not anything is ready: at 0.02 s an idle
-# buffer_controller took 4 % of a core, and a default drop_trial run has a dozen such nodes side by side.
-SERVICE_PERIOD = 0.1
-
-
-# Callbacks one executor turn serves at most (the rest wait for the next turn).
-TURN_LIMIT = 20
-# [s] a service request or a stop signal brings the executor's turn forward, but not closer than this to
-# the last one (a request the executor leaves unserved must not turn the wait into a busy loop).
-EARLIEST_TURN = 0.002
-# [s] the longest wait: a context shut down from another thread (not by a stop signal, which wakes the
-# wait) ends the loop at most this late, whatever the service period.
-LONGEST_WAIT = 0.5
-
-
-def executor_turn(executor, limit: int = TURN_LIMIT) -> int:
-    """A non-blocking executor turn that serves everything ready, up to ``limit`` callbacks; returns how
-    many it served. rclpy's ``spin_once`` serves one: with a turn every ``SERVICE_PERIOD`` the parameter
-    requests the recorder sends every node queued ahead of drop_trial's reset and drop calls, and a FIFO
-    lockstep trial dropped 0.6-1.4 s late (1.7 s of sim time after its start against 0.16-0.64 s)."""
-    from rclpy.executors import ConditionReachedException, ShutdownException, TimeoutException
-    for served in range(limit):
-        try:
-            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
-        except (ShutdownException, TimeoutException, ConditionReachedException):
-            return served
-        handler()
-        if handler.exception() is not None:
-            raise handler.exception()
-        handler.result()
-    return limit
+SERVICE_PERIOD = 0.02       # [s] between the executor's non-blocking turns
 
 
 def decoder_for(subscription) -> Callable | None:
@@ -86,24 +54,17 @@ def spin_hot(nodes, executor, subscriptions: Sequence, guards: Sequence = (), ti
     wall_timers = [t for t in timers if t.clock.clock_type != ClockType.ROS_TIME or not t.clock.ros_time_is_active]
     nodes = list(nodes) if isinstance(nodes, (list, tuple)) else [nodes]
     context = nodes[0].context
-    # The executor's work that should not wait for its period, waited on here too: service requests
-    # (drop_trial's reset and drop, parameters) bring its turn forward; the nodes' other guard conditions
-    # (the stop signals) are called from here as the hot ones are (a wait that saw a guard triggered has
-    # reset it: the executor's own wait would no longer see it).
-    services = [service for node in nodes for service in node.services]
-    side_guards = [g for node in nodes for g in node.guards if g not in guards]
-    wait_set = WaitSet(len(subscriptions), len(guards) + len(side_guards), 0, 0, len(services), 0,
-                       context.handle)
+    wait_set = WaitSet(len(subscriptions), len(guards), 0, 0, 0, 0, context.handle)
     with ExitStack() as held:
-        for entity in (*subscriptions, *guards, *timers, *services, *side_guards):
+        for entity in (*subscriptions, *guards, *timers):
             held.enter_context(entity.handle)       # nothing destroyed under the wait
         for node in nodes:
             held.enter_context(kept_from_executor(
                 node, [s for s in subscriptions if s in node._subscriptions],
                 [g for g in guards if g in node._guards], [t for t in timers if t in node._timers]))
-        next_turn = last_turn = 0.0
+        next_turn = 0.0
         while context.ok():
-            timeout = min(max(next_turn - time.monotonic(), 0.0), LONGEST_WAIT)
+            timeout = max(next_turn - time.monotonic(), 0.0)
             if max_wait is not None:
                 timeout = min(timeout, max_wait)
             for timer in wall_timers:
@@ -113,10 +74,8 @@ def spin_hot(nodes, executor, subscriptions: Sequence, guards: Sequence = (), ti
             wait_set.clear_entities()
             for subscription in subscriptions:
                 wait_set.add_subscription(subscription.handle)
-            for guard in (*guards, *side_guards):
+            for guard in guards:
                 wait_set.add_guard_condition(guard.handle)
-            for service in services:
-                wait_set.add_service(service.handle)
             wait_set.wait(int(timeout * 1e9))
             ready = wait_set.get_ready_entities('subscription')
             for subscription, decode in served:
@@ -127,9 +86,9 @@ def spin_hot(nodes, executor, subscriptions: Sequence, guards: Sequence = (), ti
                             subscription.callback(message, info)
                         else:
                             subscription.callback(message)
-            if guards or side_guards:
+            if guards:
                 triggered = wait_set.get_ready_entities('guard_condition')
-                for guard in (*guards, *side_guards):
+                for guard in guards:
                     if guard.handle.pointer in triggered:
                         guard.callback()
             for timer in timers:
@@ -139,12 +98,10 @@ def spin_hot(nodes, executor, subscriptions: Sequence, guards: Sequence = (), ti
             if after_pass is not None:
                 after_pass()
             now = time.monotonic()
-            if services and now - last_turn >= EARLIEST_TURN and wait_set.get_ready_entities('service'):
-                next_turn = now             # a request waits: the executor's turn now
             if now >= next_turn:
-                next_turn, last_turn = now + service_period, now
+                next_turn = now + service_period
                 try:
-                    executor_turn(executor)
+                    executor.spin_once(timeout_sec=0.0)
                 except RCLError:
                     if context.ok():
                         raise

@@ -505,7 +505,7 @@ class LegSimBridge(Node):
         if self.mode == LOCKSTEP:
             # Each command steps the rig in its own callback; served by leg_common.hot_loop (an
             # executor turn per command was a third of a lockstep step), the lockstep watchdog at its
-            # period, services (drop, reset) within hot_loop.SERVICE_PERIOD (0.1 s).
+            # period, services (drop, reset) within 20 ms.
             from leg_common.hot_loop import spin_hot
             spin_hot(self, executor, [s for _, s in self._command_subscriptions],
                      timers=[self._check_timer])
