@@ -57,7 +57,8 @@ def merge_part_bags(trial_bag: str | os.PathLike, parts: Sequence[str | os.PathL
     """Merge ``parts`` into ``trial_bag`` (in place); {topic: messages} of the merged bag.
     ``written_messages`` (a list) gets every message as written, (topic, msgtype, log_time, raw) in the
     merged bag's order: what ``bag_reader.bag_messages`` reads from it, without reading it again
-    (a trial bag is ≈ 10,000 small messages; the merge and two reads had each taken ≈ 0.4 s)."""
+    (a trial bag is ≈ 10,000 small messages; the analysis' two reads of it had cost 236-385 ms of CPU,
+    166-179 ms from this list)."""
     primary = Path(trial_bag)
     sources = [primary, *(Path(p) for p in parts)]
     connections = []

@@ -286,8 +286,9 @@ class TrialSupervisor:
                 os.path.join(self.bag, 'metadata.yaml'))):
             raise self._failed(TrialFailed('the recorder did not close its bag cleanly:\n'
                                            + _tail(recorder.output())))
-        messages: list | None = [] if self.bridge_part is not None else None
+        messages = None
         if self.bridge_part is not None:
+            messages = []
             self._merge_bridge_part(messages)
         self._read_bag(messages)
         self._check_lockstep_result()
@@ -297,7 +298,7 @@ class TrialSupervisor:
         """The finished bag read once, here in the trial's own thread while other trials still run:
         its TrialData, loop figures and metrics (``self.analysed``) serve the lockstep check and the
         run's report, which had read every bag three times after the last trial (2026-12-22: ≈ 0.45 s a
-        read). ``messages``: what the merge just wrote (then the bag is not read at all)."""
+        read). ``messages``: what the merge just wrote (then only the bag's metadata is read)."""
         from .analysis import analyse
         from .bag_reader import bag_messages, read_trial_bag
         from .loop_timing import loop_figures
