@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The default drop_trial run, an earlier revision against the working tree, side by side: the two
-# alternate (A B A B ...) so both see the same machine; wall time, exit code and the five peaks of each.
+# alternate (A B A B ...) so both see the same machine; wall time, CPU time, exit code and the five peaks of each.
 #   bench/ab_main_job.sh REVISION [RUNS] [drop_trial options...]     (default 3 runs, --loop stack)
 # REVISION is checked out into a git worktree with its own venv (scripts/setup --no-run, ~80 s the
 # first time; kept under $AB_CACHE, default /tmp/leg_ab) so its nodes, config and drop_trial are its own.
@@ -37,13 +37,15 @@ one() {   # one() SIDE RUN: one default run of that side; prints a table row
     export ROS_DOMAIN_ID=60
     started=$(date +%s.%N)
     set +e
-    drop_trial "${options[@]}" --output "$out/$side$run" > "$out/$side$run.log" 2>&1
+    /usr/bin/time -f '%U %S' -o "$out/$side$run.cpu" \
+      drop_trial "${options[@]}" --output "$out/$side$run" > "$out/$side$run.log" 2>&1
     code=$?
     set -e
     wall=$(echo "$(date +%s.%N) - $started" | bc)
     peaks=$(grep -E '^ *(none|velocity_planning|vmc|sigmoid|min_peak_force) +[0-9]+ ' "$out/$side$run.log" \
             | awk '{printf "%s %s; ", $1, $3}')
-    printf '| %s | %s | %.1f | %s | %s | %s |\n' "$side" "$run" "$wall" "$code" "$peaks" \
+    cpu=$(awk '{print $1 + $2}' "$out/$side$run.cpu")     # user + system of drop_trial and its nodes
+    printf '| %s | %s | %.1f | %.1f | %s | %s | %s |\n' "$side" "$run" "$wall" "$cpu" "$code" "$peaks" \
            "$(cut -d' ' -f1-3 /proc/loadavg)"
   )
 }
@@ -60,6 +62,8 @@ load_after="$(uptime)"
 median() { sort -n | awk '{v[NR]=$1} END {print (NR % 2) ? v[(NR+1)/2] : (v[NR/2] + v[NR/2+1]) / 2}'; }
 a=$(printf '%s\n' "${rows[@]}" | awk -F'|' '$2 ~ /A/ {print $4}' | median)
 b=$(printf '%s\n' "${rows[@]}" | awk -F'|' '$2 ~ /B/ {print $4}' | median)
+cpu_a=$(printf '%s\n' "${rows[@]}" | awk -F'|' '$2 ~ /A/ {print $5}' | median)
+cpu_b=$(printf '%s\n' "${rows[@]}" | awk -F'|' '$2 ~ /B/ {print $5}' | median)
 result="$root/bench/results/ab_main_job.md"
 {
   echo "# The default drop_trial run: $commit (A) against the working tree (B), side by side"
@@ -68,11 +72,12 @@ result="$root/bench/results/ab_main_job.md"
   echo
   echo "Command: \`bench/ab_main_job.sh $revision $runs ${options[*]}\` (A and B alternate)"
   echo
-  echo "| side | run | wall [s] | exit | peaks [N] | load (1/5/15 min) after |"
-  echo "|---|---|---|---|---|---|"
+  echo "| side | run | wall [s] | CPU [s] | exit | peaks [N] | load (1/5/15 min) after |"
+  echo "|---|---|---|---|---|---|---|"
   printf '%s\n' "${rows[@]}"
   echo
   echo "Median wall: A $a s, B $b s, B / A $(printf '%.3f' "$(echo "scale=4; $b / $a" | bc)")."
+  echo "Median CPU (user + system, drop_trial and its nodes): A $cpu_a s, B $cpu_b s, B / A $(printf '%.3f' "$(echo "scale=4; $cpu_b / $cpu_a" | bc)")."
   echo "Machine load before: \`$load_before\`; after: \`$load_after\`."
 } > "$result"
 cat "$result"

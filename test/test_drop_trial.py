@@ -43,8 +43,9 @@ def node_run(tmp_path_factory):
     params = folder / 'my_rig.yaml'
     params.write_text('buffer_controller:\n  ros__parameters:\n    start_phase: ARMED\n')
     result = subprocess.run(
-        ['drop_trial', '--strategies', ','.join(STRATEGIES), '--jobs', '2', '--domain-base', str(domain),
-         '--output', str(folder), '--params-file', str(params)], env=env, capture_output=True, text=True,
+        ['drop_trial', '--strategies', ','.join(STRATEGIES), '--loop', 'nodes', '--jobs', '2',
+         '--domain-base', str(domain), '--output', str(folder), '--params-file', str(params)],
+        env=env, capture_output=True, text=True,
         timeout=300)
     clean_shared_memory()
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
@@ -202,6 +203,28 @@ def test_inprocess_matches_node_set(node_run):
     for trial in summary['trials']:
         peak = analyse(run_trial(trial['strategy'], trial['drop_height'])).peak_force
         assert peak == pytest.approx(trial['peak_force'], rel=1e-9), (trial['strategy'], peak, trial['peak_force'])
+
+
+def test_the_default_loop_is_leg_buffer_stack_and_gives_the_in_process_peak(tmp_path, run_env):
+    """drop_trial's default loop, lockstep as realtime, is leg_buffer_stack: the driver and the controller
+    in one process, the loop the robot runs. In lockstep it gives the separate nodes' commands step for
+    step (test/test_leg_buffer_stack.py), so the in-process peak to round-off, as node_run's separate
+    nodes do (test_inprocess_matches_node_set)."""
+    from leg_drop_trials.analysis import analyse
+    from leg_drop_trials.inprocess import run_trial
+
+    domain, env = run_env
+    result = subprocess.run(['drop_trial', '--strategies', 'stopping_guidance', '--jobs', '1',
+                             '--domain-base', str(domain), '--output', str(tmp_path)],
+                            env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    run_dir, = tmp_path.glob('*_drop_trial')
+    logs = {p.name for p in run_dir.glob('logs/*/*.log')}
+    assert 'leg_buffer_stack.log' in logs, logs
+    assert not logs & {'force_sensor_driver.log', 'buffer_controller.log'}, logs
+    trial, = json.loads((run_dir / 'summary.json').read_text())['trials']
+    peak = analyse(run_trial('stopping_guidance', trial['drop_height'])).peak_force
+    assert trial['peak_force'] == pytest.approx(peak, rel=1e-9), (trial['peak_force'], peak)
 
 
 def test_trial_report_on_the_bags(node_run, tmp_path):
@@ -382,7 +405,7 @@ def test_a_second_sigint_kills_every_node_and_cleans_the_domains_shared_memory(t
               env, tmp_path)
     run.wait_for(lambda line: 'nodes connected' in line, 120)
     run_dir, = tmp_path.glob('*_drop_trial')
-    assert len(processes_of(run_dir)) == 4
+    assert len(processes_of(run_dir)) == 3       # recorder, leg_buffer_stack (the default loop), bridge
     run.process.send_signal(signal.SIGINT)
     time.sleep(0.1)
     run.process.send_signal(signal.SIGINT)

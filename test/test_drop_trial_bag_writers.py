@@ -3,7 +3,13 @@ bag a recorder taking everything from DDS gives (``--recorder-only``), message f
 
 In lockstep the recorder maps every message to the /clock last published before it was sent, which is the
 step that produced it, so both bags must hold the same bridge messages with the same log times and bytes,
-the same recorder topics, and the same figures. Read back with the independent mcap reader."""
+the same recorder topics, and the same figures. Read back with the independent mcap reader.
+
+Run with the separate nodes (``--loop nodes``), where every loop message compared here is sent before
+the command that lets the bridge step. leg_buffer_stack (the default loop) sends /foot_force after the
+command, as both loops send ~/plan and ~/phase: its log time is then the step during which it was sent,
+one step after its sample's whenever the bridge stepped first (its header stamp still names the sample),
+and which of the two it is varies with the timing — seen as a one-step difference between two such bags."""
 from __future__ import annotations
 
 import json
@@ -24,7 +30,7 @@ def run_trial(tmp_path, name: str, *extra: str):
     folder = tmp_path / name
     domain = next_domain_id()
     result = subprocess.run(
-        ['drop_trial', '--strategies', 'velocity_planning', '--jobs', '1', '--duration', '0.5',
+        ['drop_trial', '--strategies', 'velocity_planning', '--loop', 'nodes', '--jobs', '1', '--duration', '0.5',
          '--domain-base', str(domain), '--output', str(folder), *extra],
         env=ros_env(domain, folder / 'ros_log'), capture_output=True, text=True, timeout=300)
     clean_shared_memory()

@@ -22,7 +22,6 @@
   <exec_depend>force_sensor_driver</exec_depend>
   <exec_depend>leg_buffer_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>can_motor_driver</exec_depend>
@@ -36,6 +35,7 @@
        rosdep pip keys; requirements.txt pins their versions. -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-scipy</test_depend>
   <test_depend>python3-psutil</test_depend>
 
   <export>

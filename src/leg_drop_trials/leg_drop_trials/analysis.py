@@ -149,12 +149,48 @@ def butter_lowpass_zero_phase(t: np.ndarray, x: np.ndarray, cutoff_hz: float) ->
         return x.copy(), 0.0
     fs = 1.0 / dt
     fc = min(cutoff_hz, 0.4 * fs)
-    # Imported here: scipy.signal takes ~1 s to import (it pulls in scipy.stats), and drop_trial
-    # imports this module before it starts any node (its start-up was 1.9 s).
-    import scipy.signal
-    sections = scipy.signal.butter(2, fc, btype='lowpass', output='sos', fs=fs)
-    padding = min(3 * (2 * len(sections) + 1), len(x) - 1)   # scipy's default, shortened to fit
-    return scipy.signal.sosfiltfilt(sections, x, padtype='constant', padlen=padding), fc
+    b, a = butter2_lowpass(fc, fs)
+    padding = min(9, len(x) - 1)      # scipy's sosfiltfilt default for one section, shortened to fit
+    padded = np.concatenate([np.full(padding, x[0]), x, np.full(padding, x[-1])])
+    zi = steady_state(b, a)
+    forward = biquad(b, a, padded, zi * padded[0])
+    backward = biquad(b, a, forward[::-1], zi * forward[-1])[::-1]
+    return backward[padding:len(backward) - padding], fc
+
+
+# What scipy.signal.butter(2, ..., output='sos') and sosfiltfilt(padtype='constant') compute, written out
+# for the one section: importing scipy.signal cost 1.3 CPU-s in every process that analyses a bag
+# (drop_trial, trial_report, leg_drop; 2026-12-25), for a filter of three lines.
+# test_analysis.py checks it against scipy to 1e-12.
+def butter2_lowpass(cutoff_hz: float, fs: float) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """2nd-order Butterworth low-pass by the bilinear transform, the cutoff pre-warped:
+    ``(b0, b1, b2), (a1, a2)`` of H(z) = (b0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2)."""
+    k = math.tan(math.pi * cutoff_hz / fs)
+    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
+    b0 = k * k * norm
+    return (b0, 2.0 * b0, b0), (2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm)
+
+
+def steady_state(b, a) -> np.ndarray:
+    """The transposed direct form II state of a section at rest under a unit input (scipy's
+    lfilter_zi): the filter starts as if the first sample had always been there."""
+    gain = sum(b) / (1.0 + a[0] + a[1])
+    z2 = b[2] - a[1] * gain
+    return np.array([b[1] - a[0] * gain + z2, z2])
+
+
+def biquad(b, a, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
+    """One section, transposed direct form II (scipy's sosfilt), from state ``zi``."""
+    b0, b1, b2 = b
+    a1, a2 = a
+    z1, z2 = float(zi[0]), float(zi[1])
+    y = np.empty(len(x))
+    for i, xi in enumerate(x.tolist()):
+        yi = b0 * xi + z1
+        z1 = b1 * xi - a1 * yi + z2
+        z2 = b2 * xi - a2 * yi
+        y[i] = yi
+    return y
 
 
 MIN_FLIGHT = 0.02   # [s] unloaded at least this long before a touchdown (a free fall, not a glitch)

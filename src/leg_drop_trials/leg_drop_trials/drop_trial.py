@@ -185,11 +185,13 @@ def parse_args(argv):
                         help='lockstep: the physics waits for every command (deterministic); realtime: the '
                              'physics runs on the wall clock and the loop keeps up as it can (one trial at a '
                              'time; the report gives the loop figures)')
-    parser.add_argument('--loop', choices=('nodes', 'stack'), default=None,
-                        help='nodes: force_sensor_driver and buffer_controller as two processes; stack: '
-                             'both in one leg_buffer_stack process (default: stack with --timing realtime, '
-                             'the loop the robot runs — two processes answered about half the steps a step '
-                             'late there; nodes in lockstep)')
+    # One loop process in both timings: in lockstep it gives the separate nodes' commands step for step
+    # (test/test_leg_buffer_stack.py) in less CPU (bench/results/main_job_loops.md); realtime needs it.
+    parser.add_argument('--loop', choices=('nodes', 'stack'), default='stack',
+                        help='stack (default): force_sensor_driver and buffer_controller composed in one '
+                             'leg_buffer_stack process, the loop the robot runs (in realtime two processes '
+                             'answered about half the steps a step late; in lockstep the same commands in 0.8 '
+                             'x the CPU); nodes: the two as separate processes')
     parser.add_argument('--recorder-only', action='store_true',
                         help="the recorder takes every topic from DDS, as in a manual trial (default: the sim "
                              "bridge writes its six 1 kHz streams and /clock into the bag in-process)")
@@ -234,8 +236,6 @@ def parse_args(argv):
         parser.error(f'--jobs must be at least 1 (got {args.jobs})')
     if not 1 <= args.repeat <= 1000:
         parser.error(f'--repeat must be within 1..1000 (got {args.repeat})')
-    if args.loop is None:
-        args.loop = 'stack' if args.timing == 'realtime' else 'nodes'
     if args.realtime_priority is None:
         args.realtime_priority = 50 if args.timing == 'realtime' else 0
     if not 0 <= args.realtime_priority <= 97:

@@ -106,6 +106,23 @@ def test_butterworth_keeps_dc_and_removes_high_frequency():
     assert np.allclose(y[50:-50], 9.81, atol=0.15)
 
 
+@pytest.mark.parametrize('cutoff', [30.0, 100.0, 400.0])
+def test_butterworth_is_scipys_butter_and_sosfiltfilt(cutoff):
+    """The filter written out for its one section gives what scipy.signal gives (butter(2, output='sos'),
+    sosfiltfilt with constant padding), on a noisy accelerometer-like trace and on short ones."""
+    import scipy.signal
+
+    fs = 1000.0
+    rng = np.random.default_rng(7)
+    for n in (8, 11, 1500):
+        t = np.arange(n) / fs
+        x = 9.81 + 30.0 * np.exp(-((t - 0.4 * t[-1]) / 0.01) ** 2) + rng.normal(0.0, 0.5, n)
+        y, fc = butter_lowpass_zero_phase(t, x, cutoff)
+        sections = scipy.signal.butter(2, fc, btype='lowpass', output='sos', fs=fs)
+        expected = scipy.signal.sosfiltfilt(sections, x, padtype='constant', padlen=min(9, n - 1))
+        np.testing.assert_allclose(y, expected, rtol=1e-12, atol=1e-12 * np.abs(x).max())
+
+
 @pytest.mark.parametrize('frequency', [50.0, 100.0, 200.0])
 def test_butterworth_is_second_order_at_the_cutoff_and_zero_phase(frequency):
     # Run forward and backward, a 2nd-order Butterworth (bilinear, prewarped at fc) passes a sine with
