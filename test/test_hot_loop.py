@@ -77,3 +77,40 @@ def test_spin_hot_serves_inputs_periodic_calls_and_services(ros_context):
         ros_context.try_shutdown()
         loop.join(timeout=5.0)
     assert not loop.is_alive()                                    # the loop ends with the context
+
+
+def test_kept_from_executor_hides_a_subscriptions_event_handlers_when_asked(ros_context):
+    """A hidden subscription's QoS event handlers left in the executor's view put its events into every
+    wait set, and those woke the wait as data came for the subscription: an executor turning with a
+    timeout spun until the timeout ran out (drop_trial's supervisor with its 1 kHz /clock hidden: a
+    whole core). ``with_event_handlers=True`` hides them for the block and gives them back after it."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from leg_common.take import kept_from_executor, take_pending
+
+    node = rclpy.create_node('hidden_clock_test', context=ros_context)
+    peer = rclpy.create_node('hidden_clock_peer', context=ros_context)
+    subscription = node.create_subscription(Clock, '/hidden_clock', lambda m: None,
+                                            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    publisher = peer.create_publisher(Clock, '/hidden_clock', 10)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    handlers = list(subscription.event_handlers)
+    assert handlers and all(h in list(node.waitables) for h in handlers)
+    added = []
+    for handler in handlers:
+        original = handler.add_to_wait_set
+        handler.add_to_wait_set = lambda wait_set, original=original: (added.append(1), original(wait_set))
+    assert wait_until(lambda: publisher.get_subscription_count() > 0, 10.0)
+    with kept_from_executor(node, [subscription], with_event_handlers=True):
+        assert not any(h in list(node.waitables) for h in handlers)
+        publisher.publish(Clock())
+        time.sleep(0.2)
+        executor.spin_once(timeout_sec=0.1)           # data waits on the hidden subscription meanwhile
+        assert added == []                             # its events were in no wait set
+        assert len(list(take_pending(subscription))) == 1   # still there for its owner to take
+    assert all(h in list(node.waitables) for h in handlers)     # given back: destroy_node destroys them
+    assert subscription in list(node.subscriptions)

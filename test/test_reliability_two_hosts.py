@@ -1,4 +1,4 @@
-"""Two hosts: the sim bridge in one network namespace, driver + controller + recorder in another,
+"""Two hosts: the sim bridge in one network namespace, the loop (leg_buffer_stack) + recorder in another,
 DDS only over the veth pair between them; the trial gives the same peak force as on one host,
 with each of the three discovery set-ups docs/reliability.md gives for two real
 machines. Runs scripts/two_host_trial --compare (needs root for ip netns, as scripts/test has)."""

@@ -17,6 +17,7 @@ import os
 import signal
 import threading
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import Callable
 
@@ -36,10 +37,10 @@ FIRST_READY_TIMEOUT = 30.0
 SETTLE_SIM_TIME = 0.05     # [s sim] standing in lockstep after the controller reset, before the drop
 STOP_TIMEOUT = {'trial_recorder': 30.0}   # [s wall] to exit after SIGINT (else killed); the rest 10 s
 PUBLISHER_CHECK_PERIOD = 0.5              # [s wall]
-# [s wall] the supervisor's pause between two callbacks: /clock comes at 1 kHz (depth 1, best effort, so
-# the ticks of a pause are dropped by DDS, not queued), and taking each one in Python cost this process
-# ~0.4 CPU-s per trial second, beside the three node processes it waits for. The waits end at most this late.
-WAIT_PAUSE = 0.005
+# [s wall] a wait's longest turn: it wakes for the node's events (a service answer, the bridge's state)
+# and else looks at /clock this often. (/clock served by the executor at 1 kHz, each tick a callback in
+# Python, had cost this process ~0.4 CPU-s per trial second; 0.13 with a 5 ms pause after every turn.)
+WAIT_TURN = 0.02
 LOCKSTEP = 'lockstep'
 FREE_RUN = 'free_run'
 REALTIME = 'realtime'
@@ -210,7 +211,7 @@ class TrialSupervisor:
         self.released_at: float | None = None
         self.unanswered_calls = 0      # calls whose effect was seen before (or without) their answer
         self.free_run_entries = 0
-        self._node = self._executor = self._context = None
+        self._node = self._executor = self._context = self._clock = self._clock_hidden = None
         self._next_publisher_check = 0.0
         self._wired_once = False
         self.analysed = None           # (TrialData, LoopFigures, TrialMetrics) of the finished bag
@@ -435,8 +436,14 @@ class TrialSupervisor:
         self._node = rclpy.create_node(f'drop_trial_{self.spec.index}', context=self._context)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
-        self._node.create_subscription(Clock, CLOCK, self._on_clock,
-                                       QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        # /clock is taken when a wait looks at the time, kept from the executor: at 1 kHz it woke this
+        # process every millisecond (0.13 of a core while a trial stepped, with a 5 ms pause), for a time
+        # the waits need only at their own pace. Depth 1, best effort: the newest tick, nothing queued.
+        from leg_common.take import kept_from_executor
+        self._clock = self._node.create_subscription(
+            Clock, CLOCK, self._on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._clock_hidden = ExitStack()
+        self._clock_hidden.enter_context(kept_from_executor(self._node, [self._clock], with_event_handlers=True))
         self._node.create_subscription(
             TimeReference, BRIDGE_STATE, self._on_bridge_state,
             QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -447,6 +454,8 @@ class TrialSupervisor:
     def _close_ros(self) -> None:
         if self._executor is not None:
             self._executor.shutdown(timeout_sec=1.0)
+        if self._clock_hidden is not None:
+            self._clock_hidden.close()          # back in the node's list: destroy_node destroys it
         if self._node is not None:
             self._node.destroy_node()
         if self._context is not None:
@@ -454,6 +463,11 @@ class TrialSupervisor:
 
     def _on_clock(self, message) -> None:
         self.sim_time = message.clock.sec + message.clock.nanosec * 1e-9
+
+    def _take_clock(self) -> None:
+        from leg_common.take import take_pending
+        for message, _ in take_pending(self._clock):
+            self._on_clock(message)
 
     def _on_bridge_state(self, message) -> None:
         """sensor_msgs/TimeReference: source = stepping state, time_ref = the last release (sim)."""
@@ -530,10 +544,10 @@ class TrialSupervisor:
             if self._wired_once and time.monotonic() >= self._next_publisher_check:
                 self._next_publisher_check = time.monotonic() + PUBLISHER_CHECK_PERIOD
                 self._check_publishers()
+            self._take_clock()
             if predicate():
                 return
-            self._executor.spin_once(timeout_sec=0.02)
-            time.sleep(WAIT_PAUSE)
+            self._executor.spin_once(timeout_sec=WAIT_TURN)
         raise self._failed(failure(f'timed out after {timeout:g} s waiting for {what}'
                                        + (f' ({seen()})' if seen is not None else '')))
 
