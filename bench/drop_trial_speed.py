@@ -9,7 +9,8 @@ cache dropped before the run, as on a fresh machine — root only) it runs the d
 (5 strategies, 100 mm, 3 trials side by side) and reads the run's wall time, its CPU time (user + system
 of drop_trial and every node process) and every trial's "1 s of sim time in X s wall" line: x real time =
 sim seconds / wall seconds of the trial, while the bridge steps in lockstep (targets: >= 1 x real time,
-the run < 15 s). ``--rounds N`` runs the loops N times alternating (A B C A B C ...: each sees the same
+the run < 15 s) and, before each run, how long a fixed CPU loop takes (the machine's speed of the
+moment). ``--rounds N`` runs the loops N times alternating (A B C A B C ...: each sees the same
 machine) and reports every run and each loop's median. The peaks are checked against the baseline
 (within 0.5 %). Machine load (``uptime``) before and after.
 """
@@ -45,6 +46,14 @@ def drop_page_cache() -> None:
         stream.write('3\n')
 
 
+def machine_speed() -> float:
+    """[s wall] a fixed CPU loop (sum(range(30_000_000))) just before a run: this machine's speed swung
+    2 x within the hour (0.36-0.73 s, 2026-12-25), so a run's time says little without it."""
+    started = time.perf_counter()
+    sum(range(30_000_000))
+    return time.perf_counter() - started
+
+
 def one_run(loop: str, jobs_default: int) -> dict:
     output = tempfile.mkdtemp(prefix=f'drop_trial_speed_{loop}_')
     name, *variants = loop.split('-')
@@ -54,6 +63,7 @@ def one_run(loop: str, jobs_default: int) -> dict:
         command += ['--realtime-priority', '50']
     if 'cold' in variants:
         drop_page_cache()
+    speed = machine_speed()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.monotonic()
     result = subprocess.run(command, capture_output=True, text=True)
@@ -68,7 +78,7 @@ def one_run(loop: str, jobs_default: int) -> dict:
     shutil.rmtree(output, ignore_errors=True)
     peaks = {t['strategy']: t['peak_force'] for t in summary['trials']}
     worst = max(abs(peaks[s] / BASELINE[s] - 1.0) for s in BASELINE if s in peaks)
-    return {'loop': loop, 'run wall [s]': wall, 'CPU [s]': cpu,
+    return {'loop': loop, 'fixed loop before [s]': speed, 'run wall [s]': wall, 'CPU [s]': cpu,
             'trials wall [s]': summary['run']['wall_time_s'],
             'x real time (trial median)': sorted(speeds)[len(speeds) // 2] if speeds else None,
             'x real time (min)': min(speeds) if speeds else None,
