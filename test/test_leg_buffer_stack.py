@@ -152,3 +152,19 @@ def test_stack_gives_the_commands_of_the_separate_nodes(strategy, start_node, ro
     _same(composed, core_commands)
     buffered = [v for m, v in composed if v != (0.0, 0.0)]
     assert len(buffered) > 100, f'only {len(buffered)} buffer commands'
+
+
+def test_a_parameter_of_one_composed_node_is_not_called_ignored_by_the_others(start_node):
+    """rclpy gives a -p to every node of the process: drop_trial's `strategy`, `touchdown.drop_height` (the
+    controller's) and `realtime_priority` (the stack's) had each composed node warn "is not used by ...;
+    ignored" for the others' in every stack trial's log. A name no composed node has is still named."""
+    stack = start_node('leg_buffer_stack', '--ros-args', '-p', 'use_sim_time:=true', '-p', 'strategy:=vmc',
+                       '-p', 'touchdown.drop_height:=0.15', '-p', 'realtime_priority:=0',
+                       '-p', 'calibration.gain:=67.0', '-p', 'no_such_parameter:=1')
+    assert wait_until(lambda: 'one process:' in stack.output(), 60.0), stack.output()[-3000:]
+    output = stack.output()
+    assert stack.stop() == 0
+    for name in ('strategy', 'touchdown.drop_height', 'realtime_priority', 'calibration.gain'):
+        assert f"parameter '{name}' is not used" not in output, output[-3000:]
+    assert "parameter 'no_such_parameter' is not used by buffer_controller; ignored" in output, output[-3000:]
+    assert "strategy=vmc" in output, output[-3000:]          # the controller took it

@@ -51,7 +51,7 @@ def test_hz_reports_a_rate(ros_context, start_node):
         executor.spin_once(timeout_sec=0.01)
         return re.search(r'/foot_force: [0-9.]+ Hz .*\(n=\d+\)', hz.output()) is not None
     assert wait_until(reported, 30), hz.output()
-    assert hz.stop() == 0
+    assert hz.stop() == 0, hz.output()[-3000:]
     missing = start_node('leg_hz', '/nothing', '--wait', '0.5')
     assert missing.wait(30) == 1
     assert 'no publisher of /nothing' in missing.output()

@@ -45,7 +45,7 @@ from rclpy.parameter import Parameter
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, StatusReport
 from leg_common.node_main import make_main
-from leg_common.ros_params import declare_parameters
+from leg_common.ros_params import compose_parameter_names, declare_parameters
 from leg_common.stop_signals import install_stop_signals
 
 from .parameters import CONFIG_FILES, NODE_NAME, STACK_PARAMS
@@ -68,8 +68,15 @@ class LegBufferStack:
     NODE_NAME = NODE_NAME
 
     def __init__(self):
+        from can_motor_driver.parameters import ALL_DRIVER_PARAMS
         from force_sensor_driver.driver_node import ForceSensorDriver
+        from force_sensor_driver.parameters import DRIVER_PARAMS
         from leg_buffer_control.buffer_controller_node import BufferControllerNode
+        from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS
+
+        # A -p given to this process reaches every composed node: each knows the others' names.
+        compose_parameter_names([spec.name for specs in (STACK_PARAMS, BUFFER_CONTROLLER_PARAMS, DRIVER_PARAMS,
+                                                         ALL_DRIVER_PARAMS) for spec in specs])
 
         # Only the controller runs on the node clock (sim time: its staleness check); the driver copies
         # its samples' stamps and this node reports on the steady clock: no /clock subscription for them.

@@ -120,6 +120,18 @@ def _freeze_use_sim_time(node: Node) -> None:
             additional_constraints='read-only at run time (set at start-up: -p use_sim_time:=true)'))
 
 
+# The parameters of every node composed in this process (leg_buffer_stack registers them before it builds
+# its nodes): rclpy gives a ``-p`` override to every node of the process, so a name that another node of
+# the composition declares is that node's, not "ignored" — each composed node had warned about the
+# others' (`strategy`, `touchdown.drop_height`, `realtime_priority`) in every stack trial's log.
+_COMPOSED_PARAMETER_NAMES: set[str] = set()
+
+
+def compose_parameter_names(names: Iterable[str]) -> None:
+    """Declare that this process composes nodes with these parameters (see _COMPOSED_PARAMETER_NAMES)."""
+    _COMPOSED_PARAMETER_NAMES.update(names)
+
+
 def declare_parameters(node: Node, specs: ParameterSet | Iterable[ParamSpec],
                        config_files: Iterable[str] = ('leg.yaml',),
                        on_change: OnChange | None = None, config_node: str | None = None) -> dict[str, Any]:
@@ -152,7 +164,7 @@ def declare_parameters(node: Node, specs: ParameterSet | Iterable[ParamSpec],
             ) from error
         values[spec.name] = validate(spec, parameter.value)
     spec_set.check_rules(values)
-    known = set(spec_set.names) | set(defaults) | {USE_SIM_TIME}
+    known = set(spec_set.names) | set(defaults) | {USE_SIM_TIME} | _COMPOSED_PARAMETER_NAMES
     for name in sorted(set(overrides) - known):
         node.get_logger().warning(f"parameter '{name}' is not used by {node.get_name()}; ignored")
     _freeze_use_sim_time(node)

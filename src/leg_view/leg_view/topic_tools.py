@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
+from leg_common.stop_signals import install_stop_signals
 from leg_drop_trials.recorder_node import message_class
 
 from .rates import RateWindow, format_message, to_plain
@@ -53,6 +54,12 @@ def _start(name: str, argv: list[str] | None):
     argv = sys.argv if argv is None else argv
     rclpy.init(args=argv)
     node = Node(name, start_parameter_services=False)
+    # SIGINT/SIGTERM end the spin between two callbacks, as in the nodes (leg_common.stop_signals), which
+    # removes both ways rclpy's default handling can fail a stop: a KeyboardInterrupt inside a pybind call,
+    # an RCLError from a wait after the handler shut the context down. leg_hz exited 1 on SIGINT once in
+    # a full suite (test_hz_reports_a_rate, 2026-12-25; its output was not kept, and 25 SIGINTs at random
+    # moments afterwards all stopped cleanly), so which of the two it was is not known.
+    install_stop_signals(node)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     return node, executor, remove_ros_args(argv)[1:]
