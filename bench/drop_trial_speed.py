@@ -1,8 +1,9 @@
 """Lockstep speed with the real node processes: the default five-strategy run, wall time, CPU and sim/wall.
 
-    scripts/bench bench/drop_trial_speed.py [--loops stack,nodes,stack-fifo] [--rounds N] [--name NAME]
+    scripts/bench bench/drop_trial_speed.py [--loops composed,stack,nodes,stack-fifo] [--rounds N] [--name NAME]
 
-For each loop (``stack``: leg_buffer_stack, drop_trial's default; ``nodes``: driver + controller processes;
+For each loop (``composed``: leg_buffer_stack with the sim bridge in its process, drop_trial's lockstep
+default; ``stack``: leg_buffer_stack beside a bridge process; ``nodes``: driver + controller processes;
 a ``-fifo`` suffix: the node set at SCHED_FIFO, ``--realtime-priority 50``, which drop_trial runs one trial
 at a time; a ``-j<N>`` suffix: N trials side by side instead of ``--jobs``; a ``-cold`` suffix: the page
 cache dropped before the run, as on a fresh machine — root only) it runs the default ``drop_trial``
@@ -87,7 +88,7 @@ def one_run(loop: str, jobs_default: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument('--loops', default='stack,nodes,stack-fifo')
+    parser.add_argument('--loops', default='composed,stack,nodes,composed-fifo')
     parser.add_argument('--jobs', type=int, default=3)
     parser.add_argument('--rounds', type=int, default=1, help='run the loops this many times, alternating')
     parser.add_argument('--name', default='drop_trial_speed', help='bench/results/<name>.md')

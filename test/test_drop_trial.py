@@ -205,25 +205,33 @@ def test_inprocess_matches_node_set(node_run):
         assert peak == pytest.approx(trial['peak_force'], rel=1e-9), (trial['strategy'], peak, trial['peak_force'])
 
 
-def test_the_default_loop_is_leg_buffer_stack_and_gives_the_in_process_peak(tmp_path, run_env):
-    """drop_trial's default loop, lockstep as realtime, is leg_buffer_stack: the driver and the controller
-    in one process, the loop the robot runs. In lockstep it gives the separate nodes' commands step for
-    step (test/test_leg_buffer_stack.py), so the in-process peak to round-off, as node_run's separate
-    nodes do (test_inprocess_matches_node_set). The cubic: stopping_guidance's node-set peak moved by
-    0.27 % once (397.6 against 396.6 N, a full suite on 2026-12-25) when the leg stood 0.69 s of sim time
-    before the release instead of ~0.05 s; that dependence on the standing time is open (docs/architecture.md)."""
+@pytest.mark.parametrize('loop', [None, 'stack'])
+def test_the_lockstep_loops_give_the_in_process_peak(loop, tmp_path, run_env):
+    """drop_trial's lockstep default (``None``: ``composed``, the loop and the sim bridge in one
+    leg_buffer_stack process) and ``--loop stack`` (the loop in one process, the bridge in another) give
+    the separate nodes' commands step for step (test/test_leg_buffer_stack.py), so the in-process peak to
+    round-off, as node_run's separate nodes do (test_inprocess_matches_node_set). The cubic:
+    stopping_guidance's node-set peak moved by 0.27 % once (397.6 against 396.6 N, a full suite on
+    2026-12-25) when the leg stood 0.69 s of sim time before the release instead of ~0.05 s; that
+    dependence on the standing time is open (docs/architecture.md)."""
     from leg_drop_trials.analysis import analyse
     from leg_drop_trials.inprocess import run_trial
 
     domain, env = run_env
     result = subprocess.run(['drop_trial', '--strategies', 'velocity_planning', '--jobs', '1',
-                             '--domain-base', str(domain), '--output', str(tmp_path)],
+                             '--domain-base', str(domain), '--output', str(tmp_path),
+                             *(['--loop', loop] if loop else [])],
                             env=env, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     run_dir, = tmp_path.glob('*_drop_trial')
     logs = {p.name for p in run_dir.glob('logs/*/*.log')}
     assert 'leg_buffer_stack.log' in logs, logs
     assert not logs & {'force_sensor_driver.log', 'buffer_controller.log'}, logs
+    assert ('leg_sim_bridge.log' in logs) == (loop == 'stack'), logs
+    stack_log, = run_dir.glob('logs/*/leg_buffer_stack.log')
+    text = stack_log.read_text()
+    assert ('<-> leg_sim_bridge (lockstep)' in text) == (loop is None), text[-3000:]
+    assert 'is not used by' not in text, text[-3000:]        # every -p reached a node that reads it
     trial, = json.loads((run_dir / 'summary.json').read_text())['trials']
     peak = analyse(run_trial('velocity_planning', trial['drop_height'])).peak_force
     assert trial['peak_force'] == pytest.approx(peak, rel=1e-9), (trial['peak_force'], peak)

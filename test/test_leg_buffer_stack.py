@@ -168,3 +168,19 @@ def test_a_parameter_of_one_composed_node_is_not_called_ignored_by_the_others(st
         assert f"parameter '{name}' is not used" not in output, output[-3000:]
     assert "parameter 'no_such_parameter' is not used by buffer_controller; ignored" in output, output[-3000:]
     assert "strategy=vmc" in output, output[-3000:]          # the controller took it
+
+
+@pytest.mark.parametrize('arguments, problem', [
+    (('-p', 'sim_bridge:=true', '-p', 'mode:=realtime'),
+     "parameter 'sim_bridge' = true needs leg_sim_bridge's mode lockstep (it is 'realtime')"),
+    (('-p', 'sim_bridge:=true', '-p', 'motor_driver:=true'),
+     "parameters 'motor_driver' and 'sim_bridge' are both true"),
+])
+def test_the_composed_sim_bridge_is_refused_in_realtime_and_beside_the_motors(arguments, problem, start_node):
+    """Composed, the rig would step in the loop's own thread: in realtime a late answer could never show.
+    The commands go to the CAN motors or to the simulated leg, never both. Either stops the process
+    before anything runs, naming the parameter (exit 2)."""
+    stack = start_node('leg_buffer_stack', '--ros-args', '-p', 'use_sim_time:=true', *arguments)
+    assert wait_until(lambda: stack.poll() is not None, 60.0), stack.output()[-3000:]
+    assert stack.poll() == 2, stack.output()[-3000:]
+    assert problem in stack.output(), stack.output()[-3000:]

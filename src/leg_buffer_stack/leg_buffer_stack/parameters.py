@@ -9,6 +9,8 @@ CONFIG_FILES = ('leg_buffer_stack.yaml',)
 STACK_PARAMS = (
     ParamSpec('motor_driver', 'bool', 'compose can_motor_driver too (robot); false: commands go out on the '
               'command topics (sim bridge)'),
+    ParamSpec('sim_bridge', 'bool', 'compose leg_sim_bridge too (simulation, lockstep only): the rig steps in '
+              'this process, samples and commands on the same topics through DDS inside the process'),
     ParamSpec('realtime_priority', 'integer', 'SCHED_FIFO priority of every thread (0 = normal scheduling)',
               0, 98),
     ParamSpec('lock_memory', 'bool', 'mlockall(MCL_CURRENT | MCL_FUTURE) after start-up'),

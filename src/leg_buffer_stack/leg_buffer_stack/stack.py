@@ -15,6 +15,15 @@ The hot path is direct calls, no DDS hop inside the loop::
 In the sim the command topic is the loop's output to the bridge; on the robot it is published for
 observers only, after the frames went out.
 
+With ``sim_bridge:=true`` (lockstep simulation) ``leg_sim_bridge`` is composed too: the rig that stands
+in for the leg, on the wall clock, in the same process and loop. Samples and commands still travel on
+their topics -- Fast DDS delivers them inside the process, without a wake-up of another process -- so the
+nodes and their contract are those of the separate processes; one wait set serves the bridge's command
+topics (each command steps the rig) and the loop's inputs. A lockstep step then costs the physics, the
+publishes and the controller, not two cross-process hand-overs (docs/architecture.md: 3.2 x real time
+standing against 1.9 x with the bridge in a process of its own). Refused in realtime mode: the rig would
+step in the loop's thread, so a late answer could never be seen.
+
 The loop is not rclpy's executor: with three nodes (each with its parameter services, timers and
 service servers) one ``spin_once`` rebuilds a wait set of ~40 entities in Python per callback, and at
 four callbacks per 1 kHz step that alone took a core. ``spin`` waits on the hot entities only (/clock,
@@ -44,7 +53,9 @@ from rclpy.parameter import Parameter
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, StatusReport
+from leg_common.hot_loop import spin_hot
 from leg_common.node_main import make_main
+from leg_common.param_spec import ParameterValidationError
 from leg_common.ros_params import compose_parameter_names, declare_parameters
 from leg_common.stop_signals import install_stop_signals
 
@@ -74,16 +85,28 @@ class LegBufferStack:
         from leg_buffer_control.buffer_controller_node import BufferControllerNode
         from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS
 
+        try:    # the simulation's package: not needed on the robot (package.xml does not depend on it)
+            from leg_sim_bridge.parameters import BRIDGE_PARAMS, SIM_PARAMS
+        except ImportError:
+            BRIDGE_PARAMS = SIM_PARAMS = ()
+
         # A -p given to this process reaches every composed node: each knows the others' names.
         compose_parameter_names([spec.name for specs in (STACK_PARAMS, BUFFER_CONTROLLER_PARAMS, DRIVER_PARAMS,
-                                                         ALL_DRIVER_PARAMS) for spec in specs])
+                                                         ALL_DRIVER_PARAMS, BRIDGE_PARAMS, SIM_PARAMS)
+                                 for spec in specs])
 
         # Only the controller runs on the node clock (sim time: its staleness check); the driver copies
         # its samples' stamps and this node reports on the steady clock: no /clock subscription for them.
         wall = [Parameter('use_sim_time', value=False)]
         self.node = Node(NODE_NAME, parameter_overrides=wall)
         self.params = p = declare_parameters(self.node, STACK_PARAMS, CONFIG_FILES)
+        if p['motor_driver'] and p['sim_bridge']:
+            self.node.destroy_node()
+            raise ParameterValidationError(
+                "parameters 'motor_driver' and 'sim_bridge' are both true: the commands go to the CAN motors "
+                '(robot) or to the simulated leg, not both')
         self.nodes: list[Node] = []
+        self.bridge = None
         try:
             # The controller first: the executor serves its joint-state and IMU subscriptions before
             # the driver's voltage one when a step's samples are ready together.
@@ -99,6 +122,9 @@ class LegBufferStack:
                 self.motor = CanMotorDriver(command_subscriptions=False, polled_bus=True)
                 self.nodes.append(self.motor)
                 self.motor.joint_state_sink = self.controller.on_joint_state_message
+            if p['sim_bridge']:
+                self.bridge = self._compose_bridge(wall)
+                self.nodes.append(self.bridge)
         except Exception:
             self.destroy_node()
             raise
@@ -119,6 +145,27 @@ class LegBufferStack:
         install_stop_signals(self.node)
         DiagnosticsPublisher(self.node, self._health, p['diagnostics_period'])
 
+    @staticmethod
+    def _compose_bridge(wall):
+        try:
+            from leg_sim_bridge.bridge_node import LegSimBridge
+            from leg_sim_bridge.lockstep import LOCKSTEP
+        except ImportError as error:
+            raise ParameterValidationError(f"parameter 'sim_bridge' = true needs the leg_sim_bridge package "
+                                           f'({error})') from error
+
+        # Created last: its first samples (the reset pose, the primed steps) go out when the loop's
+        # subscriptions exist, so the loop answers them at its first wait.
+        bridge = LegSimBridge(parameter_overrides=wall)
+        if bridge.mode != LOCKSTEP:
+            bridge.on_shutdown()
+            bridge.destroy_node()
+            raise ParameterValidationError(
+                f"parameter 'sim_bridge' = true needs leg_sim_bridge's mode lockstep (it is {bridge.mode!r}): "
+                'composed, the rig would step in the loop\'s own thread and a late answer could never show; '
+                'run leg_sim_bridge as a process of its own for realtime')
+        return bridge
+
     def apply_realtime_options(self) -> None:
         """After start-up, when the executor's and DDS's threads exist."""
         p = self.params
@@ -134,6 +181,7 @@ class LegBufferStack:
                    if (p[k] if k != 'cpu' else p[k] >= 0) and k not in self.problems]
         self.node.get_logger().info(
             f"one process: force_sensor_driver -> buffer_controller{' -> can_motor_driver' if self.motor else ''}"
+            f"{' <-> leg_sim_bridge (lockstep)' if self.bridge else ''}"
             f"; real-time options applied: {', '.join(applied) or 'none'}"
             + ''.join(f'; {k} NOT applied: {v}' for k, v in self.problems.items()))
 
@@ -156,11 +204,17 @@ class LegBufferStack:
         from contextlib import ExitStack
 
         from leg_common import cdr_view
-        from leg_common.hot_loop import spin_hot
         from leg_common.take import kept_from_executor
 
         self.apply_realtime_options()      # now every thread (executor, DDS) exists
         subscriptions, guards = self.hot_entities()
+        if self.bridge is not None:
+            # The bridge's command topics first: a command steps the rig, whose samples are then ready
+            # for the loop at the next wait.
+            commands, timers = self.bridge.lockstep_hot_entities()
+            spin_hot(self.nodes, executor, [*commands, *subscriptions], guards, timers=timers,
+                     service_period=SERVICE_PERIOD, after_pass=self.controller.check_inputs, max_wait=HOT_WAIT)
+            return
         if not self.driver.can_polled:
             # The sim (voltage topic) or a CAN interface without a socket: wait on the DDS entities and
             # the CAN reader thread's guard condition, the staleness check and the motor watchdog after
@@ -275,7 +329,7 @@ class LegBufferStack:
     def _health(self) -> list[StatusReport]:
         values = {'samples': self._sample_to_command.count, 'gc_collections': self.gate.collections,
                   'gc_collections_falling_or_buffering': self.gate.collections_critical,
-                  'motor_driver': self.motor is not None,
+                  'motor_driver': self.motor is not None, 'sim_bridge': self.bridge is not None,
                   'wakeups_timeout': self._wakeups[0], 'wakeups_socket': self._wakeups[1],
                   'wakeups_motor_bus': self._wakeups[2],
                   **{f'{k}_problem': v for k, v in self.problems.items()}}

@@ -1,7 +1,9 @@
 """drop_trial: the main job. A simulated drop per strategy and height, recorded, analysed, reported.
 
-For every trial a ``TrialSupervisor`` starts the node set of ``trial_nodes`` (leg_sim_bridge,
-force_sensor_driver, buffer_controller, trial_recorder) as separate processes, as a launch file would,
+For every trial a ``TrialSupervisor`` starts the node set of ``trial_nodes`` for ``--loop`` (lockstep's
+default: leg_buffer_stack with the sim bridge composed, beside trial_recorder; realtime's: leg_buffer_stack
+and leg_sim_bridge; ``nodes``: leg_sim_bridge, force_sensor_driver, buffer_controller) as processes, as a
+launch file would,
 each trial on a ROS_DOMAIN_ID of its own that no other run on this machine holds (a lock per domain id),
 so trials and runs can go side by side. It drops the leg, runs ``--duration`` of sim time after the
 release, stops the nodes (recorder last: it drains and closes the bag), then analyses the bags and writes
@@ -38,9 +40,11 @@ from .supervisor import (FIRST_READY_TIMEOUT, READY_TIMEOUT, DiskFull, LockstepL
                          TrialCancelled, TrialFailed, TrialInterrupted, TrialSpec, TrialSupervisor, is_disk_full,
                          resolved_parameters, write_json_atomically)
 from .trial_metadata import git_revision
+from .trial_nodes import TRIAL_NODES_OF_LOOP
 
 DEFAULT_STRATEGIES = ('none', 'velocity_planning', 'vmc', 'sigmoid', 'min_peak_force')
 DEFAULT_HEIGHTS_MM = (100.0,)
+LOOPS = tuple(TRIAL_NODES_OF_LOOP)
 # Domains a run takes by default: tests take 1..100 (leg_common.testing), runs the rest.
 DEFAULT_DOMAINS = range(101, MAX_DOMAIN_ID + 1)
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -185,13 +189,16 @@ def parse_args(argv):
                         help='lockstep: the physics waits for every command (deterministic); realtime: the '
                              'physics runs on the wall clock and the loop keeps up as it can (one trial at a '
                              'time; the report gives the loop figures)')
-    # One loop process in both timings: in lockstep it gives the separate nodes' commands step for step
-    # (test/test_leg_buffer_stack.py) in less CPU (bench/results/main_job_loops.md); realtime needs it.
-    parser.add_argument('--loop', choices=('nodes', 'stack'), default='stack',
-                        help='stack (default): force_sensor_driver and buffer_controller composed in one '
-                             'leg_buffer_stack process, the loop the robot runs (in realtime two processes '
-                             'answered about half the steps a step late; in lockstep the same commands in 0.8 '
-                             'x the CPU); nodes: the two as separate processes')
+    # Lockstep: the loop and the rig in one process, the commands of the separate nodes step for step
+    # (test/test_leg_buffer_stack.py, test_drop_trial.py) in a fraction of the wall time
+    # (bench/results/main_job_loops.md); realtime: the loop in one process, the rig in its own.
+    parser.add_argument('--loop', choices=LOOPS, default=None,
+                        help='composed (lockstep default): leg_buffer_stack with the sim bridge composed '
+                             '(sim_bridge:=true), the loop and the rig in one process, samples and commands on '
+                             'their topics inside it; stack (realtime default): force_sensor_driver and '
+                             'buffer_controller composed in one leg_buffer_stack process, the loop the robot runs, '
+                             'the bridge a process of its own (in realtime two loop processes answered about '
+                             'half the steps a step late); nodes: every node a process of its own')
     parser.add_argument('--recorder-only', action='store_true',
                         help="the recorder takes every topic from DDS, as in a manual trial (default: the sim "
                              "bridge writes its six 1 kHz streams and /clock into the bag in-process)")
@@ -244,6 +251,11 @@ def parse_args(argv):
     if args.pin_loop is None:
         args.pin_loop = args.timing == 'realtime' and len(allowed) >= 2
     args.loop_cpu = allowed[-1] if args.pin_loop else None
+    if args.loop is None:
+        args.loop = 'stack' if args.timing == 'realtime' else 'composed'
+    if args.timing == 'realtime' and args.loop == 'composed':
+        parser.error('--loop composed steps the rig in the loop\'s own process: lockstep only (realtime: '
+                     '--loop stack or nodes)')
     if args.timing == 'realtime':
         if args.mode == 'inprocess':
             parser.error('--timing realtime needs the node processes (--mode nodes)')

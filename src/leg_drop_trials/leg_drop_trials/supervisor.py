@@ -28,7 +28,7 @@ from .bag_merge import MergeError, merge_part_bags
 from .naming import trial_name
 from .topics import DEFAULT_TOPICS
 from .trial_nodes import (BRIDGE_STATE, BRIDGE_STREAMS, CLOCK, CONTROLLER_RESET_SERVICE, DROP_SERVICE,
-                          SIM_TRIAL_NODES, STACK_TRIAL_NODES, TrialNode, expected_publishers)
+                          TRIAL_NODES_OF_LOOP, TrialNode, expected_publishers, for_node)
 
 READY_TIMEOUT = 60.0       # [s wall] start-up of the four processes and discovery
 # [s wall] the first attempt's start-up wait: every node process alive this long and still not all in the
@@ -58,7 +58,8 @@ class TrialSpec:
     params_files: tuple[str, ...]
     duration: float
     timing: str = LOCKSTEP         # lockstep | realtime (the bridge on the wall clock)
-    loop: str = 'nodes'            # nodes (driver + controller processes) | stack (leg_buffer_stack)
+    loop: str = 'nodes'            # nodes (driver + controller processes) | stack (leg_buffer_stack) |
+    #                                composed (leg_buffer_stack with the sim bridge; lockstep)
     realtime_priority: int = 0     # SCHED_FIFO of the bridge and the stack; 0 = normal scheduling
     repeat: int = 0                # which repetition of the same trial (--repeat)
     bridge_writes_streams: bool = True   # the bridge writes its 1 kHz streams in-process (else the recorder)
@@ -186,7 +187,7 @@ class TrialSupervisor:
         self.domain_id = domain_id
         self.progress = progress
         self.stop = stop or RunStop()
-        self.nodes = nodes or (STACK_TRIAL_NODES if spec.loop == 'stack' else SIM_TRIAL_NODES)
+        self.nodes = nodes or TRIAL_NODES_OF_LOOP[spec.loop]
         if spec.bridge_writes_streams:
             # The recorder waits for (and subscribes) only what the bridge does not write itself.
             from dataclasses import replace
@@ -381,18 +382,24 @@ class TrialSupervisor:
             if self.bridge_part is not None:
                 extra['topics'] = [t for t in DEFAULT_TOPICS if t not in BRIDGE_STREAMS]
         elif entry.executable == 'leg_sim_bridge':
-            extra = {'mode': self.spec.timing,
-                     'realtime_priority': min(priority + BRIDGE_PRIORITY_ABOVE, 98) if priority else 0}
-            if self.bridge_part is not None:
-                extra['record.bag_path'] = self.bridge_part
+            extra = self._bridge_parameters(min(priority + BRIDGE_PRIORITY_ABOVE, 98) if priority else 0)
         elif entry.executable == 'leg_buffer_stack':
             extra = {'realtime_priority': priority}
             if self.spec.loop_cpu is not None:
                 extra['cpu'] = self.spec.loop_cpu
+            if 'leg_sim_bridge' in entry.members:
+                # One process: the stack's priority covers all its threads (one loop, no world to outrank).
+                extra.update(for_node('leg_sim_bridge', self._bridge_parameters(0)))
         command = entry.command(self.spec.strategy, self.spec.drop_height, self.spec.params_files, extra)
         env = ros_env(self.domain_id, os.path.join(self.logs, 'ros'))
         self.processes[entry.executable] = NodeProcess(
             command, env, os.path.join(self.logs, f'{entry.executable}.log'))
+
+    def _bridge_parameters(self, priority: int) -> dict:
+        values = {'mode': self.spec.timing, 'realtime_priority': priority}
+        if self.bridge_part is not None:
+            values['record.bag_path'] = self.bridge_part
+        return values
 
     def stop_nodes(self) -> None:
         """SIGINT once to each; the loop first (the bridge stops stepping), the recorder last (it drains

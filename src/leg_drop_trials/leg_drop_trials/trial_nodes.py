@@ -170,6 +170,30 @@ LEG_BUFFER_STACK = TrialNode('leg_buffer_stack', 'leg_buffer_stack', wave=0, sim
 STACK_TRIAL_NODES = (RECORDER, LEG_BUFFER_STACK, SIM_BRIDGE)
 
 
+def for_node(node_name: str, values: dict) -> dict:
+    """``-p node:name:=value`` (rcl): a parameter for one node of a composed process only."""
+    return {f'{node_name}:{name}': value for name, value in values.items()}
+
+
+def composed_trial_parameters(strategy, drop_height) -> dict:
+    return {**controller_trial_parameters(strategy, drop_height),
+            **for_node(SIM_BRIDGE.executable, SIM_BRIDGE.trial(strategy, drop_height))}
+
+
+# The loop and the rig in one process (drop_trial --loop composed, lockstep only): leg_buffer_stack with
+# sim_bridge:=true, the samples and the commands on their topics inside the process. The bridge's
+# parameters addressed to its node (``leg_sim_bridge:name``): the stack's own node and the controller
+# declare ``diagnostics_period`` too. Started with the recorder (wave 0): nothing here free-runs.
+COMPOSED_LOOP = replace(
+    LEG_BUFFER_STACK, listens=(), publishes=LEG_BUFFER_STACK.publishes + SIM_BRIDGE.publishes,
+    services=LEG_BUFFER_STACK.services + SIM_BRIDGE.services, trial=composed_trial_parameters,
+    supervised={'sim_bridge': True, **for_node(SIM_BRIDGE.executable, SIM_BRIDGE.supervised)},
+    members=LEG_BUFFER_STACK.members + (SIM_BRIDGE.executable,),
+    publisher_of={**LEG_BUFFER_STACK.publisher_of, **{t: SIM_BRIDGE.executable for t in SIM_BRIDGE.publishes}})
+COMPOSED_TRIAL_NODES = (RECORDER, COMPOSED_LOOP)
+TRIAL_NODES_OF_LOOP = {'nodes': SIM_TRIAL_NODES, 'stack': STACK_TRIAL_NODES, 'composed': COMPOSED_TRIAL_NODES}
+
+
 def _robot(node: TrialNode, **changes) -> TrialNode:
     return replace(node, sim_time=False, **changes)
 

@@ -138,8 +138,10 @@ def set_realtime_priority(priority: int, pacer_thread: int | None = None) -> str
 
 
 class LegSimBridge(Node):
-    def __init__(self):
-        super().__init__(NODE_NAME)
+    def __init__(self, parameter_overrides=None):
+        """``parameter_overrides``: rclpy's, over the command line's (``leg_buffer_stack`` composes the bridge
+        on the wall clock while its controller runs on sim time)."""
+        super().__init__(NODE_NAME, parameter_overrides=parameter_overrides)
         p = declare_parameters(self, LEG_PARAMS + SIM_PARAMS + BRIDGE_PARAMS, CONFIG_FILES,
                                on_change=self._on_parameters_set)
         self.params = p
@@ -496,6 +498,12 @@ class LegSimBridge(Node):
                     return          # shut down (SIGINT/SIGTERM) between two steps
                 self._pacer.took()
 
+    def lockstep_hot_entities(self):
+        """(subscriptions, timers) a lockstep loop serves outside the executor: the command topics (each
+        message steps the rig) and the lockstep watchdog. Used by ``spin`` and by ``leg_buffer_stack``
+        when it composes the bridge (``sim_bridge:=true``)."""
+        return [s for _, s in self._command_subscriptions], [self._check_timer]
+
     def spin(self, executor) -> None:
         """``leg_common.node_main`` runs this instead of ``executor.spin()``. Realtime: sleep to each
         step's deadline, take the commands DDS holds (the newest wins), step and publish; the executor
@@ -507,8 +515,8 @@ class LegSimBridge(Node):
             # executor turn per command was a third of a lockstep step), the lockstep watchdog at its
             # period, services (drop, reset) within 20 ms.
             from leg_common.hot_loop import spin_hot
-            spin_hot(self, executor, [s for _, s in self._command_subscriptions],
-                     timers=[self._check_timer])
+            subscriptions, timers = self.lockstep_hot_entities()
+            spin_hot(self, executor, subscriptions, timers=timers)
             return
         from leg_common.cdr_view import float64_multi_array
         from leg_common.take import kept_from_executor, take_pending
