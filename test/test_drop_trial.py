@@ -415,7 +415,7 @@ def test_a_second_sigint_kills_every_node_and_cleans_the_domains_shared_memory(t
               env, tmp_path)
     run.wait_for(lambda line: 'nodes connected' in line, 120)
     run_dir, = tmp_path.glob('*_drop_trial')
-    assert len(processes_of(run_dir)) == 3       # recorder, leg_buffer_stack (the default loop), bridge
+    assert len(processes_of(run_dir)) == 2       # recorder, leg_buffer_stack with the bridge (the default)
     run.process.send_signal(signal.SIGINT)
     time.sleep(0.1)
     run.process.send_signal(signal.SIGINT)
@@ -575,7 +575,8 @@ def test_a_node_set_that_never_connects_is_started_again_and_the_run_says_so(tmp
     output = result.stdout + result.stderr
     assert result.returncode == 0, output[-3000:]
     assert first.exists()
-    assert 'waiting for trial_recorder' in output and 'running it again' in output, output[-3000:]
+    # The default loop starts with the recorder (one wave): the wait that times out is the wiring's.
+    assert 'waiting for the nodes to connect' in output and 'running it again' in output, output[-3000:]
     assert 'subscriptions not seen: trial_recorder on /clock (its subscribers seen: [' in output, output[-3000:]
     run_dir, = (tmp_path / 'out').glob('*_drop_trial')
     summary = json.loads((run_dir / 'summary.json').read_text())

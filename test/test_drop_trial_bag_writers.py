@@ -9,7 +9,10 @@ Run with the separate nodes (``--loop nodes``), where every loop message compare
 the command that lets the bridge step. leg_buffer_stack (the default loop) sends /foot_force after the
 command, as both loops send ~/plan and ~/phase: its log time is then the step during which it was sent,
 one step after its sample's whenever the bridge stepped first (its header stamp still names the sample),
-and which of the two it is varies with the timing — seen as a one-step difference between two such bags."""
+and which of the two it is varies with the timing — seen as a one-step difference between two such bags.
+The composed loop (``--loop composed``, lockstep's default: the bridge in leg_buffer_stack's process)
+writes the loop's answers into the bridge's part bag itself; there the bridge cannot step before the
+answer is out, so each lies at its sample's step: the same bag again, /foot_force and ~/plan included."""
 from __future__ import annotations
 
 import json
@@ -23,14 +26,14 @@ BRIDGE_STREAMS = ('/clock', '/joint_states', '/imu', '/foot_load_cell/voltage', 
                   '/sim/hip_odometry')
 
 
-def run_trial(tmp_path, name: str, *extra: str):
+def run_trial(tmp_path, name: str, *extra: str, loop: str = 'nodes'):
     from leg_common.processes import clean_shared_memory, ros_env
     from leg_common.testing import next_domain_id
 
     folder = tmp_path / name
     domain = next_domain_id()
     result = subprocess.run(
-        ['drop_trial', '--strategies', 'velocity_planning', '--loop', 'nodes', '--jobs', '1', '--duration', '0.5',
+        ['drop_trial', '--strategies', 'velocity_planning', '--loop', loop, '--jobs', '1', '--duration', '0.5',
          '--domain-base', str(domain), '--output', str(folder), *extra],
         env=ros_env(domain, folder / 'ros_log'), capture_output=True, text=True, timeout=300)
     clean_shared_memory()
@@ -119,3 +122,34 @@ def test_bridge_written_bag_equals_recorder_written_bag(tmp_path):
     def peak(run):
         return json.loads((run / 'summary.json').read_text())['trials'][0]['peak_force']
     assert peak(split_run) == pytest.approx(peak(dds_run), rel=1e-9)
+
+
+def test_the_composed_loop_writes_its_answers_at_the_steps_a_recorder_gives_them(tmp_path):
+    """With the bridge in leg_buffer_stack's process the loop's outputs go into the bridge's part bag, at
+    the sim time of the step they answer; the recorder takes none of them (its 1 kHz cost). The bag must
+    be the bag the separate nodes and a recorder taking everything from DDS give, message for message."""
+    composed_run, composed_bag = run_trial(tmp_path, 'composed', loop='composed')
+    dds_run, dds_bag = run_trial(tmp_path, 'dds', '--recorder-only')
+    _, composed, order = read_messages(composed_bag)
+    _, dds, _ = read_messages(dds_bag)
+    assert order == sorted(order), 'the merged MCAP is in log-time order'
+    assert sorted(composed) == sorted(dds), 'the same topics'
+    answers = {'/foot_force': lambda m: m.wrench.force.z, '/leg_velocity_controller/commands': lambda m: tuple(m.data)}
+    for topic, values in {**STREAM_VALUES, **answers}.items():
+        mine, theirs = after_release(composed, topic, values), after_release(dds, topic, values)
+        assert len(mine) == 450, topic
+        assert same_steps(mine, theirs), f'{topic}: the composed bag differs from the recorded one'
+    for topic in ('/foot_force', '/buffer_controller/plan'):
+        # Stamped with their sample's step, and logged at it: no step later, however the loop ran.
+        stamps = [(t, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) for t, _, m in composed[topic]]
+        assert stamps and all(t == stamp for t, stamp in stamps), topic
+    phases = [m.data for _, _, m in composed['/buffer_controller/phase']]
+    assert phases[0] == 'IDLE' and 'BUFFERING' in phases, phases
+    recorder_log, = composed_run.glob('logs/*/trial_recorder.log')
+    subscribed = [line for line in recorder_log.read_text().splitlines() if 'subscribed /' in line]
+    assert subscribed and not [line for line in subscribed if any(f'subscribed {t} ' in line for t in (
+        *answers, '/buffer_controller/plan', '/buffer_controller/phase'))], subscribed
+
+    def peak(run):
+        return json.loads((run / 'summary.json').read_text())['trials'][0]['peak_force']
+    assert peak(composed_run) == pytest.approx(peak(dds_run), rel=1e-9)

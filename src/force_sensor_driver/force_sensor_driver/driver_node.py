@@ -77,6 +77,8 @@ class ForceSensorDriver(Node):
         # Names from the interface table: relative, remappable (-r foot_force:=...).
         self._publisher = self.create_publisher(WrenchStamped, FOOT_FORCE.node_name(NODE_NAME),
                                                 stream_qos(p['sensor_data_qos']))
+        # (publisher, type) of every output, for a composition that records them in-process.
+        self.output_publishers = ((self._publisher, FOOT_FORCE.type),)
         self._rate = RateMeter(window=1.0)
         self._freshness = Freshness(p['input_timeout'])
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)

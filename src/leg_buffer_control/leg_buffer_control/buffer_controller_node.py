@@ -64,6 +64,10 @@ class BufferControllerNode(Node):
             Float64MultiArray, EFFORT_COMMANDS.node_name(NODE_NAME), stream_qos())
         self._phase_publisher = self.create_publisher(String, PHASE.node_name(NODE_NAME), LATCHED_QOS)
         self._plan_publisher = self.create_publisher(TwistStamped, PLAN.node_name(NODE_NAME), stream_qos())
+        # (publisher, type) of every output, for a composition that records them in-process.
+        self.output_publishers = (
+            (self._velocity_publisher, VELOCITY_COMMANDS.type), (self._effort_publisher, EFFORT_COMMANDS.type),
+            (self._phase_publisher, PHASE.type), (self._plan_publisher, PLAN.type))
         # Joint states and IMU first: when a step's samples are ready together, the executor serves
         # subscriptions in creation order, so the force callback sees this step's pose.
         joint_states = (self.create_subscription(JointState, JOINT_STATES.node_name(NODE_NAME),
@@ -232,6 +236,10 @@ class BufferControllerNode(Node):
     # caller's source file, then stderr, the log file and /rosout), and the touchdown sample's line made
     # the next sample's answer miss its 1 kHz step in realtime trials (docs/architecture.md).
     QUIET_PHASES = (Phase.FALLING, Phase.BUFFERING)
+
+    def republish_phase(self) -> None:
+        """The current phase once more (latched): for a recorder attached after start-up."""
+        self._phase_publisher.publish(String(data=self.core.phase.value))
 
     def _publish_phase(self) -> None:
         phase = self.core.phase

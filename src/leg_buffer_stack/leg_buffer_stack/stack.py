@@ -125,6 +125,7 @@ class LegBufferStack:
             if p['sim_bridge']:
                 self.bridge = self._compose_bridge(wall)
                 self.nodes.append(self.bridge)
+                self._record_loop_outputs()
         except Exception:
             self.destroy_node()
             raise
@@ -165,6 +166,15 @@ class LegBufferStack:
                 'composed, the rig would step in the loop\'s own thread and a late answer could never show; '
                 'run leg_sim_bridge as a process of its own for realtime')
         return bridge
+
+    def _record_loop_outputs(self) -> None:
+        """With the bridge writing a part bag (``record.bag_path``, a drop_trial): the loop's outputs --
+        /foot_force, the commands, the plan, the phase -- go into it as well, at the sim time of the step
+        they answer, so the recorder takes none of them at 1 kHz through DDS (its largest cost in a
+        lockstep trial after start-up)."""
+        outputs = (*self.driver.output_publishers, *self.controller.output_publishers)
+        if all([self.bridge.record_alongside(publisher, msgtype) for publisher, msgtype in outputs]):
+            self.controller.republish_phase()     # latched: published at start-up, before the bag took it
 
     def apply_realtime_options(self) -> None:
         """After start-up, when the executor's and DDS's threads exist."""

@@ -27,7 +27,7 @@ from .bag import PROGRESS_FILE
 from .bag_merge import MergeError, merge_part_bags
 from .naming import trial_name
 from .topics import DEFAULT_TOPICS
-from .trial_nodes import (BRIDGE_STATE, BRIDGE_STREAMS, CLOCK, CONTROLLER_RESET_SERVICE, DROP_SERVICE,
+from .trial_nodes import (BRIDGE_STATE, CLOCK, CONTROLLER_RESET_SERVICE, DROP_SERVICE,
                           TRIAL_NODES_OF_LOOP, TrialNode, expected_publishers, for_node)
 
 READY_TIMEOUT = 60.0       # [s wall] start-up of the four processes and discovery
@@ -188,10 +188,13 @@ class TrialSupervisor:
         self.progress = progress
         self.stop = stop or RunStop()
         self.nodes = nodes or TRIAL_NODES_OF_LOOP[spec.loop]
-        if spec.bridge_writes_streams:
-            # The recorder waits for (and subscribes) only what the bridge does not write itself.
+        # What the node processes write into part bags of their own (the bridge's streams; composed, the
+        # loop's outputs too): the recorder waits for (and subscribes) only the rest.
+        self.written_in_process = {t for n in self.nodes for t in n.writes} if spec.bridge_writes_streams \
+            else set()
+        if self.written_in_process:
             from dataclasses import replace
-            self.nodes = tuple(replace(n, records=tuple(t for t in n.records if t not in BRIDGE_STREAMS))
+            self.nodes = tuple(replace(n, records=tuple(t for t in n.records if t not in self.written_in_process))
                                if n.executable == 'trial_recorder' else n for n in self.nodes)
         self._stepping = REALTIME if spec.timing == REALTIME else LOCKSTEP
         name = trial_name(spec.strategy, spec.drop_height)
@@ -380,7 +383,7 @@ class TrialSupervisor:
             extra = {'bag_path': self.bag, 'trial.metadata_file': self.metadata_file,
                      'realtime_priority': max(1, priority - RECORDER_PRIORITY_BELOW) if priority else 0}
             if self.bridge_part is not None:
-                extra['topics'] = [t for t in DEFAULT_TOPICS if t not in BRIDGE_STREAMS]
+                extra['topics'] = [t for t in DEFAULT_TOPICS if t not in self.written_in_process]
         elif entry.executable == 'leg_sim_bridge':
             extra = self._bridge_parameters(min(priority + BRIDGE_PRIORITY_ABOVE, 98) if priority else 0)
         elif entry.executable == 'leg_buffer_stack':

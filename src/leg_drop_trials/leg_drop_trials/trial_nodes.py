@@ -79,6 +79,9 @@ class TrialNode:
     # The ROS node name when it is not the executable's (``-r __node:=``): leg_drop's own recorder
     # beside a user's trial_recorder.
     node_name: str = ''
+    # The topics it writes into a part bag of its own in a supervised trial (``record.bag_path``): the
+    # recorder does not take them from DDS (leg_drop_trials.bag_merge joins the bags).
+    writes: tuple[str, ...] = ()
 
     @property
     def node_names(self) -> tuple[str, ...]:
@@ -145,7 +148,7 @@ BUFFER_CONTROLLER = TrialNode('leg_buffer_control', 'buffer_controller', wave=0,
 SIM_BRIDGE = TrialNode('leg_sim_bridge', 'leg_sim_bridge', wave=1, sim_time=False,
                        listens=(VELOCITY_COMMANDS, EFFORT_COMMANDS),
                        publishes=(CLOCK, JOINT_STATES, IMU, VOLTAGE, CONTACT_WRENCH, HIP_ODOMETRY, BRIDGE_STATE),
-                       services=(DROP_SERVICE,), trial=sim_trial_parameters,
+                       services=(DROP_SERVICE,), trial=sim_trial_parameters, writes=BRIDGE_STREAMS,
                        supervised={'lockstep.resync_quiet': RESYNC_QUIET, 'lockstep.timeout': SUPERVISED_LOCKSTEP_TIMEOUT,
                                    'diagnostics_period': 0.2})
 
@@ -181,7 +184,8 @@ def composed_trial_parameters(strategy, drop_height) -> dict:
 
 
 # The loop and the rig in one process (drop_trial --loop composed, lockstep only): leg_buffer_stack with
-# sim_bridge:=true, the samples and the commands on their topics inside the process. The bridge's
+# sim_bridge:=true, the samples and the commands on their topics inside the process, the loop's outputs
+# written into the bridge's part bag beside its streams (the recorder takes the rest). The bridge's
 # parameters addressed to its node (``leg_sim_bridge:name``): the stack's own node and the controller
 # declare ``diagnostics_period`` too. Started with the recorder (wave 0): nothing here free-runs.
 COMPOSED_LOOP = replace(
@@ -189,6 +193,7 @@ COMPOSED_LOOP = replace(
     services=LEG_BUFFER_STACK.services + SIM_BRIDGE.services, trial=composed_trial_parameters,
     supervised={'sim_bridge': True, **for_node(SIM_BRIDGE.executable, SIM_BRIDGE.supervised)},
     members=LEG_BUFFER_STACK.members + (SIM_BRIDGE.executable,),
+    writes=BRIDGE_STREAMS + LEG_BUFFER_STACK.publishes,      # the loop's outputs too (stack.py)
     publisher_of={**LEG_BUFFER_STACK.publisher_of, **{t: SIM_BRIDGE.executable for t in SIM_BRIDGE.publishes}})
 COMPOSED_TRIAL_NODES = (RECORDER, COMPOSED_LOOP)
 TRIAL_NODES_OF_LOOP = {'nodes': SIM_TRIAL_NODES, 'stack': STACK_TRIAL_NODES, 'composed': COMPOSED_TRIAL_NODES}

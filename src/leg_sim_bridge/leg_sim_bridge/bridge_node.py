@@ -179,6 +179,7 @@ class LegSimBridge(Node):
         self._odometry_pub = self.create_publisher(Odometry, HIP_ODOMETRY.node_name(NODE_NAME), qos)
         self._prepare_messages()
         self._bag = self._open_bag(p['record.bag_path'])
+        self._published_ns = 0              # the last step's sim time [ns] (its /clock)
         self._command_subscriptions = (
             ('velocity', self.create_subscription(Float64MultiArray, VELOCITY_COMMANDS.node_name(NODE_NAME),
                                                   lambda m: self._on_command('velocity', m), qos)),
@@ -312,6 +313,7 @@ class LegSimBridge(Node):
 
     def _publish(self, s: RigSample) -> None:
         nanoseconds = int(round(s.time * 1e9))
+        self._published_ns = nanoseconds
         sec, nanosec = nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000
         templates = self._templates
         q, qd, tau = s.joint_position, s.joint_velocity, s.joint_effort
@@ -361,6 +363,31 @@ class LegSimBridge(Node):
                                 (self._odometry_pub, HIP_ODOMETRY)):
             bag.add_topic(publisher.topic_name, spec.type, [to_bag_qos(publisher.qos_profile)])
         return bag
+
+    def record_alongside(self, publisher, msgtype: str) -> bool:
+        """A publisher of another node of this process (``leg_buffer_stack`` with ``sim_bridge:=true``)
+        written into this bridge's part bag too, each message at the sim time of the last step published:
+        the time a recorder's /clock map gives it (the loop answers the step whose /clock went out last),
+        here without a DDS hop and without the recorder taking it. False when no part bag is written."""
+        if self._bag is None:
+            return False
+        from rclpy.serialization import serialize_message
+
+        from leg_common.trial_bag import to_bag_qos
+        topic, publish, bag, lock = publisher.topic_name, publisher.publish, self._bag, self._lock
+        bag.add_topic(topic, msgtype, [to_bag_qos(publisher.qos_profile)])
+
+        def publish_and_record(message) -> None:
+            publish(message)
+            data = message if isinstance(message, (bytes, bytearray, memoryview)) else serialize_message(message)
+            with lock:          # the free-run pacing thread writes the bag too
+                if bag.stopped_early is None and not bag.closed:
+                    try:
+                        bag.write(topic, self._published_ns, data, self._published_ns)
+                    except OSError as error:
+                        self._stop_bag(error)
+        publisher.publish = publish_and_record
+        return True
 
     def _checkpoint_bag(self) -> None:
         with self._lock:
