@@ -227,10 +227,10 @@ def test_the_lockstep_loops_give_the_in_process_peak(loop, tmp_path, run_env):
     logs = {p.name for p in run_dir.glob('logs/*/*.log')}
     assert 'leg_buffer_stack.log' in logs, logs
     assert not logs & {'force_sensor_driver.log', 'buffer_controller.log'}, logs
-    assert ('leg_sim_bridge.log' in logs) == (loop == 'stack'), logs
+    assert ('leg_sim_bridge.log' in logs) == ('trial_recorder.log' in logs) == (loop == 'stack'), logs
     stack_log, = run_dir.glob('logs/*/leg_buffer_stack.log')
     text = stack_log.read_text()
-    assert ('<-> leg_sim_bridge (lockstep)' in text) == (loop is None), text[-3000:]
+    assert ('<-> leg_sim_bridge (lockstep), trial_recorder' in text) == (loop is None), text[-3000:]
     assert 'is not used by' not in text, text[-3000:]        # every -p reached a node that reads it
     trial, = json.loads((run_dir / 'summary.json').read_text())['trials']
     peak = analyse(run_trial('velocity_planning', trial['drop_height'])).peak_force
@@ -415,7 +415,7 @@ def test_a_second_sigint_kills_every_node_and_cleans_the_domains_shared_memory(t
               env, tmp_path)
     run.wait_for(lambda line: 'nodes connected' in line, 120)
     run_dir, = tmp_path.glob('*_drop_trial')
-    assert len(processes_of(run_dir)) == 2       # recorder, leg_buffer_stack with the bridge (the default)
+    assert len(processes_of(run_dir)) == 1       # leg_buffer_stack with the bridge and the recorder (the default)
     run.process.send_signal(signal.SIGINT)
     time.sleep(0.1)
     run.process.send_signal(signal.SIGINT)
@@ -569,14 +569,14 @@ def test_a_node_set_that_never_connects_is_started_again_and_the_run_says_so(tmp
                         f'exec {shutil.which("trial_recorder", path=env["PATH"])} "$@"\n')
     recorder.chmod(0o755)
     env = {**env, 'PATH': f'{wrappers}:{env["PATH"]}'}
+    # --loop stack: the recorder a process of its own (the default composes it into the loop's).
     result = subprocess.run(['drop_trial', '--strategies', 'velocity_planning', '--jobs', '1', '--duration', '0.3',
-                             '--domain-base', str(domain), '--output', str(tmp_path / 'out')],
+                             '--loop', 'stack', '--domain-base', str(domain), '--output', str(tmp_path / 'out')],
                             env=env, capture_output=True, text=True, timeout=600)
     output = result.stdout + result.stderr
     assert result.returncode == 0, output[-3000:]
     assert first.exists()
-    # The default loop starts with the recorder (one wave): the wait that times out is the wiring's.
-    assert 'waiting for the nodes to connect' in output and 'running it again' in output, output[-3000:]
+    assert 'waiting for trial_recorder' in output and 'running it again' in output, output[-3000:]
     assert 'subscriptions not seen: trial_recorder on /clock (its subscribers seen: [' in output, output[-3000:]
     run_dir, = (tmp_path / 'out').glob('*_drop_trial')
     summary = json.loads((run_dir / 'summary.json').read_text())

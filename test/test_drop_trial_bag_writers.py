@@ -125,9 +125,10 @@ def test_bridge_written_bag_equals_recorder_written_bag(tmp_path):
 
 
 def test_the_composed_loop_writes_its_answers_at_the_steps_a_recorder_gives_them(tmp_path):
-    """With the bridge in leg_buffer_stack's process the loop's outputs go into the bridge's part bag, at
-    the sim time of the step they answer; the recorder takes none of them (its 1 kHz cost). The bag must
-    be the bag the separate nodes and a recorder taking everything from DDS give, message for message."""
+    """With the bridge and the recorder in leg_buffer_stack's process the loop's outputs go into the
+    bridge's part bag, at the sim time of the step they answer; the recorder takes none of them (its 1 kHz
+    cost) and reads the composed nodes' parameters directly. The bag must be the bag the separate nodes and
+    a recorder taking everything from DDS give, message for message."""
     composed_run, composed_bag = run_trial(tmp_path, 'composed', loop='composed')
     dds_run, dds_bag = run_trial(tmp_path, 'dds', '--recorder-only')
     _, composed, order = read_messages(composed_bag)
@@ -143,10 +144,15 @@ def test_the_composed_loop_writes_its_answers_at_the_steps_a_recorder_gives_them
         # Stamped with their sample's step, and logged at it: no step later, however the loop ran.
         stamps = [(t, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) for t, _, m in composed[topic]]
         assert stamps and all(t == stamp for t, stamp in stamps), topic
+    info, _, _ = read_messages(composed_bag)
+    captured = json.loads(info['custom_data']['trial.node_parameters'])
+    for node in ('/leg_sim_bridge', '/buffer_controller', '/force_sensor_driver', '/leg_buffer_stack'):
+        assert captured.get(node), (node, sorted(captured))      # read in-process, no service round trip
+    assert captured['/buffer_controller']['strategy'] == 'velocity_planning'
     phases = [m.data for _, _, m in composed['/buffer_controller/phase']]
     assert phases[0] == 'IDLE' and 'BUFFERING' in phases, phases
-    recorder_log, = composed_run.glob('logs/*/trial_recorder.log')
-    subscribed = [line for line in recorder_log.read_text().splitlines() if 'subscribed /' in line]
+    recorder_log, = composed_run.glob('logs/*/leg_buffer_stack.log')      # the recorder composed too
+    subscribed = [line for line in recorder_log.read_text().splitlines() if '[trial_recorder]: subscribed /' in line]
     assert subscribed and not [line for line in subscribed if any(f'subscribed {t} ' in line for t in (
         *answers, '/buffer_controller/plan', '/buffer_controller/phase'))], subscribed
 

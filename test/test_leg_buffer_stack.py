@@ -175,11 +175,12 @@ def test_a_parameter_of_one_composed_node_is_not_called_ignored_by_the_others(st
      "parameter 'sim_bridge' = true needs leg_sim_bridge's mode lockstep (it is 'realtime')"),
     (('-p', 'sim_bridge:=true', '-p', 'motor_driver:=true'),
      "parameters 'motor_driver' and 'sim_bridge' are both true"),
+    (('-p', 'trial_recorder:=true'), "parameter 'trial_recorder' = true needs 'sim_bridge' = true"),
 ])
 def test_the_composed_sim_bridge_is_refused_in_realtime_and_beside_the_motors(arguments, problem, start_node):
     """Composed, the rig would step in the loop's own thread: in realtime a late answer could never show.
-    The commands go to the CAN motors or to the simulated leg, never both. Either stops the process
-    before anything runs, naming the parameter (exit 2)."""
+    The commands go to the CAN motors or to the simulated leg, never both; the recorder is composed only
+    with the simulated leg. Each stops the process before anything runs, naming the parameter (exit 2)."""
     stack = start_node('leg_buffer_stack', '--ros-args', '-p', 'use_sim_time:=true', *arguments)
     assert wait_until(lambda: stack.poll() is not None, 60.0), stack.output()[-3000:]
     assert stack.poll() == 2, stack.output()[-3000:]

@@ -11,6 +11,8 @@ STACK_PARAMS = (
               'command topics (sim bridge)'),
     ParamSpec('sim_bridge', 'bool', 'compose leg_sim_bridge too (simulation, lockstep only): the rig steps in '
               'this process, samples and commands on the same topics through DDS inside the process'),
+    ParamSpec('trial_recorder', 'bool', "compose trial_recorder too (with sim_bridge: a drop trial's bag written "
+              "in this process; its batch_period 0, it drains at the loop's executor turns)"),
     ParamSpec('realtime_priority', 'integer', 'SCHED_FIFO priority of every thread (0 = normal scheduling)',
               0, 98),
     ParamSpec('lock_memory', 'bool', 'mlockall(MCL_CURRENT | MCL_FUTURE) after start-up'),

@@ -22,7 +22,9 @@ nodes and their contract are those of the separate processes; one wait set serve
 topics (each command steps the rig) and the loop's inputs. A lockstep step then costs the physics, the
 publishes and the controller, not two cross-process hand-overs (docs/architecture.md: 3.2 x real time
 standing against 1.9 x with the bridge in a process of its own). Refused in realtime mode: the rig would
-step in the loop's thread, so a late answer could never be seen.
+step in the loop's thread, so a late answer could never be seen. With ``trial_recorder:=true`` too (a
+drop_trial) the trial's recorder is a node of the process as well: one process a trial, its callbacks at
+the loop's executor turns.
 
 The loop is not rclpy's executor: with three nodes (each with its parameter services, timers and
 service servers) one ``spin_once`` rebuilds a wait set of ~40 entities in Python per callback, and at
@@ -85,14 +87,18 @@ class LegBufferStack:
         from leg_buffer_control.buffer_controller_node import BufferControllerNode
         from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS
 
-        try:    # the simulation's package: not needed on the robot (package.xml does not depend on it)
+        try:    # the simulation's packages: not needed on the robot (package.xml does not depend on them)
             from leg_sim_bridge.parameters import BRIDGE_PARAMS, SIM_PARAMS
         except ImportError:
             BRIDGE_PARAMS = SIM_PARAMS = ()
+        try:
+            from leg_drop_trials.parameters import RECORDER_PARAMS
+        except ImportError:
+            RECORDER_PARAMS = ()
 
         # A -p given to this process reaches every composed node: each knows the others' names.
         compose_parameter_names([spec.name for specs in (STACK_PARAMS, BUFFER_CONTROLLER_PARAMS, DRIVER_PARAMS,
-                                                         ALL_DRIVER_PARAMS, BRIDGE_PARAMS, SIM_PARAMS)
+                                                         ALL_DRIVER_PARAMS, BRIDGE_PARAMS, SIM_PARAMS, RECORDER_PARAMS)
                                  for spec in specs])
 
         # Only the controller runs on the node clock (sim time: its staleness check); the driver copies
@@ -105,8 +111,13 @@ class LegBufferStack:
             raise ParameterValidationError(
                 "parameters 'motor_driver' and 'sim_bridge' are both true: the commands go to the CAN motors "
                 '(robot) or to the simulated leg, not both')
+        if p['trial_recorder'] and not p['sim_bridge']:
+            self.node.destroy_node()
+            raise ParameterValidationError(
+                "parameter 'trial_recorder' = true needs 'sim_bridge' = true: the recorder is composed only with "
+                'the simulated leg, whose lockstep waits for it (on the robot it runs as a process of its own)')
         self.nodes: list[Node] = []
-        self.bridge = None
+        self.bridge = self.recorder = None
         try:
             # The controller first: the executor serves its joint-state and IMU subscriptions before
             # the driver's voltage one when a step's samples are ready together.
@@ -122,14 +133,28 @@ class LegBufferStack:
                 self.motor = CanMotorDriver(command_subscriptions=False, polled_bus=True)
                 self.nodes.append(self.motor)
                 self.motor.joint_state_sink = self.controller.on_joint_state_message
+            if p['trial_recorder']:
+                # Before the bridge, whose first samples then find the loop ready to answer (built after,
+                # its start-up outlasted the bridge's first-answer wait: a free-run at the start).
+                self.recorder = self._compose_recorder()
+                self.nodes.append(self.recorder)
             if p['sim_bridge']:
                 self.bridge = self._compose_bridge(wall)
                 self.nodes.append(self.bridge)
                 self._record_loop_outputs()
         except Exception:
+            if self.recorder is not None:
+                self.recorder.on_shutdown()       # a complete (empty) bag, not a folder without metadata
             self.destroy_node()
             raise
         self.nodes.append(self.node)
+        if self.recorder is not None:
+            # Last, in the executor's order too: its /clock subscription is ready at every turn, and an
+            # executor turn serves one callback -- the others' timers and services come first. Last at
+            # shutdown as well: it drains what the others sent, then closes the bag.
+            self.nodes.remove(self.recorder)
+            self.nodes.append(self.recorder)
+            self.recorder.capture_parameters_of(self.nodes)
         self._phase = self.controller.core.phase
         self._sample_to_command = LatencyRing()
         self._entered = 0
@@ -167,6 +192,17 @@ class LegBufferStack:
                 'run leg_sim_bridge as a process of its own for realtime')
         return bridge
 
+    @staticmethod
+    def _compose_recorder():
+        try:
+            from leg_drop_trials.recorder_node import TrialRecorder
+        except ImportError as error:
+            raise ParameterValidationError(f"parameter 'trial_recorder' = true needs the leg_drop_trials package "
+                                           f'({error})') from error
+        # On sim time as given (its log times); no pause after a take: its callbacks run in the loop's
+        # thread, at the executor turns (every SERVICE_PERIOD), each draining all it has.
+        return TrialRecorder(parameter_overrides=[Parameter('batch_period', value=0.0)])
+
     def _record_loop_outputs(self) -> None:
         """With the bridge writing a part bag (``record.bag_path``, a drop_trial): the loop's outputs --
         /foot_force, the commands, the plan, the phase -- go into it as well, at the sim time of the step
@@ -191,7 +227,7 @@ class LegBufferStack:
                    if (p[k] if k != 'cpu' else p[k] >= 0) and k not in self.problems]
         self.node.get_logger().info(
             f"one process: force_sensor_driver -> buffer_controller{' -> can_motor_driver' if self.motor else ''}"
-            f"{' <-> leg_sim_bridge (lockstep)' if self.bridge else ''}"
+            f"{' <-> leg_sim_bridge (lockstep)' if self.bridge else ''}{', trial_recorder' if self.recorder else ''}"
             f"; real-time options applied: {', '.join(applied) or 'none'}"
             + ''.join(f'; {k} NOT applied: {v}' for k, v in self.problems.items()))
 
@@ -340,6 +376,7 @@ class LegBufferStack:
         values = {'samples': self._sample_to_command.count, 'gc_collections': self.gate.collections,
                   'gc_collections_falling_or_buffering': self.gate.collections_critical,
                   'motor_driver': self.motor is not None, 'sim_bridge': self.bridge is not None,
+                  'trial_recorder': self.recorder is not None,
                   'wakeups_timeout': self._wakeups[0], 'wakeups_socket': self._wakeups[1],
                   'wakeups_motor_bus': self._wakeups[2],
                   **{f'{k}_problem': v for k, v in self.problems.items()}}

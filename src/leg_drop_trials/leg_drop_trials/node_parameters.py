@@ -93,6 +93,18 @@ class NodeParameterCapture:
                 if self.on_capture is not None:
                     self.on_capture(target)
 
+    def capture_local(self, node) -> None:
+        """A node of this process (a composition): its parameters read directly, in the form the services
+        give. (Through its services from a recorder in the same process the answers came only after
+        seconds of the loop's executor turns, or not before a short trial ended.)"""
+        target = node.get_fully_qualified_name()
+        if target in self.skip or target in self.values:
+            return
+        self.values[target] = {name: parameter_value_to_python(parameter.get_parameter_value())
+                               for name, parameter in sorted(node.get_parameters_by_prefix('').items())}
+        if self.on_capture is not None:
+            self.on_capture(target)
+
     def close(self) -> None:
         for query in self._queries.values():
             query.close()

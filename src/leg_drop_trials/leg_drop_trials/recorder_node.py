@@ -58,8 +58,10 @@ DRAIN_BATCH = 256          # messages of each topic one executor turn takes at m
 SHUTDOWN_DRAIN_S = 2.0     # [s] longest the stop drains what arrived before the signal
 
 class TrialRecorder(Node):
-    def __init__(self):
-        super().__init__(TRIAL_RECORDER)
+    def __init__(self, parameter_overrides=None):
+        """``parameter_overrides``: rclpy's, over the command line's (``leg_buffer_stack`` composes the
+        recorder with ``batch_period`` 0: no pause in the loop's thread)."""
+        super().__init__(TRIAL_RECORDER, parameter_overrides=parameter_overrides)
         p = declare_parameters(self, RECORDER_PARAMS, config_files=('trial_recorder.yaml',),
                                config_node=TRIAL_RECORDER)     # also when renamed (leg_drop's recorder)
         try:
@@ -176,6 +178,13 @@ class TrialRecorder(Node):
                 self.bag.set_custom_data(key, value)
         self._metadata_publisher.publish(String(data=json.dumps(self._custom, sort_keys=True)))
 
+    def capture_parameters_of(self, nodes) -> None:
+        """The other nodes of this process (``leg_buffer_stack`` composing the recorder): their parameters
+        read directly, not asked for through their services."""
+        for node in nodes:
+            if node is not self:
+                self._node_parameters.capture_local(node)
+
     def _discover(self) -> None:
         self._node_parameters.poll()
         for topic, type_name in self._wanted.items():
@@ -232,7 +241,7 @@ class TrialRecorder(Node):
                 return
             wait = self._next_drain - time.monotonic()
             if wait > 0.0:
-                time.sleep(wait)
+                time.sleep(wait)        # batch_period 0 (composed): never
             self._draining = True
             try:
                 self._drain()

@@ -195,7 +195,7 @@ class TrialSupervisor:
         if self.written_in_process:
             from dataclasses import replace
             self.nodes = tuple(replace(n, records=tuple(t for t in n.records if t not in self.written_in_process))
-                               if n.executable == 'trial_recorder' else n for n in self.nodes)
+                               if n.records else n for n in self.nodes)
         self._stepping = REALTIME if spec.timing == REALTIME else LOCKSTEP
         name = trial_name(spec.strategy, spec.drop_height)
         if spec.timing != LOCKSTEP:
@@ -286,7 +286,7 @@ class TrialSupervisor:
     def _checked_bag(self) -> str:
         """After the nodes stopped: the recorder closed a complete bag (else TrialFailed)."""
         self._check_recording()
-        recorder = self.processes.get('trial_recorder')
+        recorder = self._recorder_process()
         if recorder is not None and (recorder.process.returncode != 0 or not os.path.isfile(
                 os.path.join(self.bag, 'metadata.yaml'))):
             raise self._failed(TrialFailed('the recorder did not close its bag cleanly:\n'
@@ -380,23 +380,36 @@ class TrialSupervisor:
         extra = {}
         priority = self.spec.realtime_priority
         if entry.executable == 'trial_recorder':
-            extra = {'bag_path': self.bag, 'trial.metadata_file': self.metadata_file,
-                     'realtime_priority': max(1, priority - RECORDER_PRIORITY_BELOW) if priority else 0}
-            if self.bridge_part is not None:
-                extra['topics'] = [t for t in DEFAULT_TOPICS if t not in self.written_in_process]
+            extra = self._recorder_parameters(max(1, priority - RECORDER_PRIORITY_BELOW) if priority else 0)
         elif entry.executable == 'leg_sim_bridge':
             extra = self._bridge_parameters(min(priority + BRIDGE_PRIORITY_ABOVE, 98) if priority else 0)
         elif entry.executable == 'leg_buffer_stack':
             extra = {'realtime_priority': priority}
             if self.spec.loop_cpu is not None:
                 extra['cpu'] = self.spec.loop_cpu
+            # Composed: the stack's priority covers every thread of the process (one loop, no world to
+            # outrank, the recorder's callbacks in the loop's thread).
             if 'leg_sim_bridge' in entry.members:
-                # One process: the stack's priority covers all its threads (one loop, no world to outrank).
                 extra.update(for_node('leg_sim_bridge', self._bridge_parameters(0)))
+            if 'trial_recorder' in entry.members:
+                extra.update(for_node('trial_recorder', self._recorder_parameters(0)))
         command = entry.command(self.spec.strategy, self.spec.drop_height, self.spec.params_files, extra)
         env = ros_env(self.domain_id, os.path.join(self.logs, 'ros'))
         self.processes[entry.executable] = NodeProcess(
             command, env, os.path.join(self.logs, f'{entry.executable}.log'))
+
+    def _recorder_parameters(self, priority: int) -> dict:
+        values = {'bag_path': self.bag, 'trial.metadata_file': self.metadata_file, 'realtime_priority': priority}
+        if self.bridge_part is not None:
+            values['topics'] = [t for t in DEFAULT_TOPICS if t not in self.written_in_process]
+        return values
+
+    def _recorder_process(self) -> NodeProcess | None:
+        """The process that writes the trial's bag: trial_recorder's, or the one that composes it."""
+        for entry in self.nodes:
+            if entry.executable == 'trial_recorder' or 'trial_recorder' in entry.members:
+                return self.processes.get(entry.executable)
+        return None
 
     def _bridge_parameters(self, priority: int) -> dict:
         values = {'mode': self.spec.timing, 'realtime_priority': priority}
@@ -407,13 +420,14 @@ class TrialSupervisor:
     def stop_nodes(self) -> None:
         """SIGINT once to each; the loop first (the bridge stops stepping), the recorder last (it drains
         what it was sent and closes the bag). A node that does not exit in time is killed."""
-        loop = [(k, p) for k, p in self.processes.items() if k != 'trial_recorder']
+        recorder = self._recorder_process()
+        loop = [(k, p) for k, p in self.processes.items() if p is not recorder]
         for _, process in loop:
             process.send(signal.SIGINT)
         for key, process in loop:
             process.stop(signal.SIGINT, timeout=STOP_TIMEOUT.get(key, 10.0))
-        if 'trial_recorder' in self.processes:
-            self.processes['trial_recorder'].stop(signal.SIGINT, timeout=STOP_TIMEOUT['trial_recorder'])
+        if recorder is not None:
+            recorder.stop(signal.SIGINT, timeout=STOP_TIMEOUT['trial_recorder'])
 
     def _check_alive(self) -> None:
         for key, process in self.processes.items():

@@ -180,22 +180,25 @@ def for_node(node_name: str, values: dict) -> dict:
 
 def composed_trial_parameters(strategy, drop_height) -> dict:
     return {**controller_trial_parameters(strategy, drop_height),
-            **for_node(SIM_BRIDGE.executable, SIM_BRIDGE.trial(strategy, drop_height))}
+            **for_node(SIM_BRIDGE.executable, SIM_BRIDGE.trial(strategy, drop_height)),
+            **for_node(RECORDER.executable, RECORDER.trial(strategy, drop_height))}
 
 
-# The loop and the rig in one process (drop_trial --loop composed, lockstep only): leg_buffer_stack with
-# sim_bridge:=true, the samples and the commands on their topics inside the process, the loop's outputs
-# written into the bridge's part bag beside its streams (the recorder takes the rest). The bridge's
-# parameters addressed to its node (``leg_sim_bridge:name``): the stack's own node and the controller
-# declare ``diagnostics_period`` too. Started with the recorder (wave 0): nothing here free-runs.
+# The loop, the rig and the recorder in one process (drop_trial --loop composed, lockstep only):
+# leg_buffer_stack with sim_bridge:=true and trial_recorder:=true, the samples and the commands on their
+# topics inside the process, the loop's outputs written into the bridge's part bag beside its streams (the
+# recorder takes the rest). Parameters for one composed node are addressed to it (``leg_sim_bridge:name``,
+# ``trial_recorder:name``): the stack's own node and the controller declare ``diagnostics_period`` too.
 COMPOSED_LOOP = replace(
-    LEG_BUFFER_STACK, listens=(), publishes=LEG_BUFFER_STACK.publishes + SIM_BRIDGE.publishes,
+    LEG_BUFFER_STACK, listens=RECORDER.listens, records=RECORDER.records,
+    publishes=LEG_BUFFER_STACK.publishes + SIM_BRIDGE.publishes,
     services=LEG_BUFFER_STACK.services + SIM_BRIDGE.services, trial=composed_trial_parameters,
-    supervised={'sim_bridge': True, **for_node(SIM_BRIDGE.executable, SIM_BRIDGE.supervised)},
-    members=LEG_BUFFER_STACK.members + (SIM_BRIDGE.executable,),
-    writes=BRIDGE_STREAMS + LEG_BUFFER_STACK.publishes,      # the loop's outputs too (stack.py)
-    publisher_of={**LEG_BUFFER_STACK.publisher_of, **{t: SIM_BRIDGE.executable for t in SIM_BRIDGE.publishes}})
-COMPOSED_TRIAL_NODES = (RECORDER, COMPOSED_LOOP)
+    supervised={'sim_bridge': True, 'trial_recorder': True,
+                **for_node(SIM_BRIDGE.executable, SIM_BRIDGE.supervised)},
+    members=LEG_BUFFER_STACK.members + (SIM_BRIDGE.executable, RECORDER.executable),
+    publisher_of={**LEG_BUFFER_STACK.publisher_of, **{t: SIM_BRIDGE.executable for t in SIM_BRIDGE.publishes}},
+    writes=BRIDGE_STREAMS + LEG_BUFFER_STACK.publishes)      # the loop's outputs too (stack.py)
+COMPOSED_TRIAL_NODES = (COMPOSED_LOOP,)
 TRIAL_NODES_OF_LOOP = {'nodes': SIM_TRIAL_NODES, 'stack': STACK_TRIAL_NODES, 'composed': COMPOSED_TRIAL_NODES}
 
 

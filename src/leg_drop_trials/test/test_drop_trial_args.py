@@ -29,15 +29,17 @@ def test_a_composed_rig_is_refused_in_realtime(capsys):
 def test_the_composed_loop_gives_the_bridge_its_parameters_alone():
     """rcl gives a plain -p to every node of a process: the bridge's ``diagnostics_period`` (5 Hz in a
     trial) would reach the stack's own node and the controller too, and its ``mode`` / ``drop.height``
-    would be declared by no one else. Addressed as ``leg_sim_bridge:name`` they reach the bridge only."""
-    from leg_drop_trials.trial_nodes import COMPOSED_LOOP, SIM_BRIDGE
+    would be declared by no one else. Addressed as ``leg_sim_bridge:name`` (``trial_recorder:name``) they
+    reach the bridge (the recorder) only."""
+    from leg_drop_trials.trial_nodes import COMPOSED_LOOP, RECORDER, SIM_BRIDGE
 
     command = COMPOSED_LOOP.command('vmc', 0.15)
     values = dict(a.split(':=', 1) for a in command if ':=' in a)
-    assert values['sim_bridge'] == 'true' and values['strategy'] == 'vmc'
+    assert values['sim_bridge'] == values['trial_recorder'] == 'true' and values['strategy'] == 'vmc'
     assert values['leg_sim_bridge:drop.height'] == '0.15'
     assert values['leg_sim_bridge:diagnostics_period'] == '0.2'
-    for name in (*SIM_BRIDGE.trial('vmc', 0.15), *SIM_BRIDGE.supervised):
+    assert values['trial_recorder:trial.strategy'] == 'vmc'
+    for name in (*SIM_BRIDGE.trial('vmc', 0.15), *SIM_BRIDGE.supervised, *RECORDER.trial('vmc', 0.15)):
         assert name not in values, name
     assert set(SIM_BRIDGE.publishes) <= set(COMPOSED_LOOP.publishes)
     assert all(COMPOSED_LOOP.publisher_of[t] == 'leg_sim_bridge' for t in SIM_BRIDGE.publishes)
