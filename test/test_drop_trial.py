@@ -210,15 +210,15 @@ def test_the_lockstep_loops_give_the_in_process_peak(loop, tmp_path, run_env):
     """drop_trial's lockstep default (``None``: ``composed``, the loop and the sim bridge in one
     leg_buffer_stack process) and ``--loop stack`` (the loop in one process, the bridge in another) give
     the separate nodes' commands step for step (test/test_leg_buffer_stack.py), so the in-process peak to
-    round-off, as node_run's separate nodes do (test_inprocess_matches_node_set). The cubic:
-    stopping_guidance's node-set peak moved by 0.27 % once (397.6 against 396.6 N, a full suite on
-    2026-12-25) when the leg stood 0.69 s of sim time before the release instead of ~0.05 s; that
-    dependence on the standing time is open (docs/architecture.md)."""
+    round-off, as node_run's separate nodes do (test_inprocess_matches_node_set). With
+    stopping_guidance too: its peak had moved to 397.6 N against 396.6 N when the leg was released at
+    another sim time (the free-fall window compared on stamps without a tolerance, so confirmed a sample
+    later in some trials: leg_buffer_control.stamps)."""
     from leg_drop_trials.analysis import analyse
     from leg_drop_trials.inprocess import run_trial
 
     domain, env = run_env
-    result = subprocess.run(['drop_trial', '--strategies', 'velocity_planning', '--jobs', '1',
+    result = subprocess.run(['drop_trial', '--strategies', 'velocity_planning,stopping_guidance', '--jobs', '2',
                              '--domain-base', str(domain), '--output', str(tmp_path),
                              *(['--loop', loop] if loop else [])],
                             env=env, capture_output=True, text=True, timeout=600)
@@ -228,13 +228,14 @@ def test_the_lockstep_loops_give_the_in_process_peak(loop, tmp_path, run_env):
     assert 'leg_buffer_stack.log' in logs, logs
     assert not logs & {'force_sensor_driver.log', 'buffer_controller.log'}, logs
     assert ('leg_sim_bridge.log' in logs) == ('trial_recorder.log' in logs) == (loop == 'stack'), logs
-    stack_log, = run_dir.glob('logs/*/leg_buffer_stack.log')
-    text = stack_log.read_text()
+    text = ''.join(log.read_text() for log in run_dir.glob('logs/*/leg_buffer_stack.log'))
     assert ('<-> leg_sim_bridge (lockstep), trial_recorder' in text) == (loop is None), text[-3000:]
     assert 'is not used by' not in text, text[-3000:]        # every -p reached a node that reads it
-    trial, = json.loads((run_dir / 'summary.json').read_text())['trials']
-    peak = analyse(run_trial('velocity_planning', trial['drop_height'])).peak_force
-    assert trial['peak_force'] == pytest.approx(peak, rel=1e-9), (trial['peak_force'], peak)
+    trials = json.loads((run_dir / 'summary.json').read_text())['trials']
+    assert sorted(t['strategy'] for t in trials) == ['stopping_guidance', 'velocity_planning']
+    for trial in trials:
+        peak = analyse(run_trial(trial['strategy'], trial['drop_height'])).peak_force
+        assert trial['peak_force'] == pytest.approx(peak, rel=1e-9), (trial['strategy'], trial['peak_force'], peak)
 
 
 def test_trial_report_on_the_bags(node_run, tmp_path):

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+from .stamps import exceeded, reached
+
 
 class ContactDetector:
     """One touchdown per arming: force threshold with hysteresis and persistence, optional rate
@@ -109,7 +111,7 @@ class ContactDetector:
             return self._check_candidate(t, force)
         persistence = getattr(s, 'persistence_time', 0.0)
         by_level = (self._above >= s.debounce_samples
-                    and t - self._above_since >= persistence - 1e-9)
+                    and reached(t - self._above_since, persistence))
         by_rate = (s.force_rate_threshold > 0.0 and rate >= s.force_rate_threshold
                    and force >= s.force_rate_min_force)
         if not (by_level or by_rate):
@@ -145,7 +147,7 @@ class ContactDetector:
             self.touchdown_time, self.confirmed_time = self._candidate, t
             self._candidate = None
             return True
-        if force < s.release_threshold or t - self._candidate > s.confirmation_window + 1e-9:
+        if force < s.release_threshold or exceeded(t - self._candidate, s.confirmation_window):
             self.rejected_candidates += 1        # a glitch: the leg did not feel it
             self._candidate = None
             self.ready = False                   # the next candidate needs the foot unloaded first
@@ -180,7 +182,7 @@ class FreeFallDetector:
         if magnitude < self.settings.acceleration_threshold:
             if self.fall_start is None:
                 self.fall_start = t
-            if not self.confirmed and t - self.fall_start >= self.settings.min_duration:
+            if not self.confirmed and reached(t - self.fall_start, self.settings.min_duration):
                 self.confirmed = True
                 return True
         elif not self.confirmed:

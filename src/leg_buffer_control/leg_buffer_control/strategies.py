@@ -19,6 +19,7 @@ from .guidance import (GuidanceStroke, com_share, com_velocity, guidance_stroke,
                        limit_torques, retraction_rate, stopping_force)
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
 from .pad_estimate import PadStiffnessEstimator
+from .stamps import reached
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
 
 VELOCITY, EFFORT = 'velocity', 'effort'
@@ -70,7 +71,7 @@ class HoldStrategy(Strategy):
         self._t0 = t
 
     def step(self, t, position, velocity):
-        return StrategyStep((0.0, 0.0), None, t - self._t0 >= self.duration)
+        return StrategyStep((0.0, 0.0), None, reached(t - self._t0, self.duration))
 
 
 class ProfileStrategy(Strategy):
@@ -129,7 +130,7 @@ class ProfileStrategy(Strategy):
     def step(self, t, position, velocity):
         profile, mapping = self.profile, self.mapping
         elapsed = t - self._t0 + self.command_lead_time
-        if elapsed >= profile.duration:
+        if reached(elapsed, profile.duration):
             return StrategyStep((0.0, 0.0), 0.0, True)
         displacement, hip_velocity = profile.state(elapsed)
         try:
@@ -171,7 +172,7 @@ class VirtualModelStrategy(Strategy):
         push = max(0.0, push)      # a foot can only push on the ground
         torques = jacobian.T @ np.array([0.0, push])
         return StrategyStep((float(torques[0]), float(torques[1])), None,
-                            t - self._t0 >= self.duration)
+                            reached(t - self._t0, self.duration))
 
 
 def _limit_depths(model: LegModel, foot_x1: float, knee_positive: bool, hip_bounds, knee_bounds) -> list[float]:
@@ -349,10 +350,6 @@ class StoppingGuidanceStrategy(Strategy):
 
     STOPPED_SPEED = 0.01      # [m/s] CoM speed below which the stop is complete
     END_TRAVEL = 0.002        # [m] CoM travel left at which the stop is complete
-    # [s] time comparisons on sample stamps: the same instant is 0.00999999 s after touchdown from
-    # accumulated sim time and 0.01000001 s from a message's integer nanoseconds, which moved the
-    # force switch by a sample between the in-process path and the node set (385.3 vs 396.6 N).
-    STAMP_TOLERANCE = 1e-6
 
     def __init__(self, model: LegModel, leg, settings, peak_torque, velocity_gain: float,
                  margin: float, command_lead_time: float, position_gain=(0.0, 0.0)):
@@ -470,14 +467,14 @@ class StoppingGuidanceStrategy(Strategy):
         self._last_imu = t
 
     def _limit(self, elapsed: float) -> np.ndarray:
-        if elapsed < self.settings.spin_up_time - self.STAMP_TOLERANCE:
+        if not reached(elapsed, self.settings.spin_up_time):
             return self.peak_torque
         return self.peak_torque * self.settings.torque_fraction
 
     def step(self, t, position, velocity):
         s, model, leg = self.settings, self.model, self.leg
         elapsed = t - self._t0
-        if elapsed >= s.hold_time:
+        if reached(elapsed, s.hold_time):
             return StrategyStep((0.0, 0.0), 0.0, True)
         q = np.asarray(position, float)
         qd = np.asarray(velocity, float)
@@ -496,7 +493,7 @@ class StoppingGuidanceStrategy(Strategy):
         # The CoM velocity one command period ahead, as the hip's rate relative to the pinned foot.
         hip_rate = (v_cm + deceleration * self.command_lead_time) / com_share(model, q)
         limit = self._limit(elapsed)
-        if self._spin_up_then_force and elapsed >= s.force_switch_time - self.STAMP_TOLERANCE:
+        if self._spin_up_then_force and reached(elapsed, s.force_switch_time):
             self.mode = EFFORT
             return self._task_force(q, qd, demand, hip_rate, s.force_damping, limit)
         if self.mode == EFFORT:

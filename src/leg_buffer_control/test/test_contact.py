@@ -113,6 +113,27 @@ def test_free_fall_arms_after_min_duration_and_ignores_short_dips():
     assert detector.fall_start == pytest.approx(0.2, abs=DT / 2)
 
 
+def _confirming_sample(stamps) -> int:
+    detector = FreeFallDetector(FreeFallSettings(acceleration_threshold=3.0, min_duration=0.03))
+    return next(k for k, t in enumerate(stamps) if detector.update(t, (0.0, 0.0, 0.0)))
+
+
+def test_free_fall_is_confirmed_on_the_same_sample_whatever_the_time_base():
+    """The same fall stamped from accumulated sim time (the in-process path) and from a message's integer
+    nanoseconds after a release at another time (the node set): confirmed on the same sample. Compared
+    without a tolerance, 0.442 - 0.412 = 0.02999999999999997 < 0.03 confirmed it a sample later, and
+    stopping_guidance's lockstep peak moved from 396.6 to 397.6 N with the release time."""
+    accumulated, t = [], 0.0
+    for _ in range(60):
+        accumulated.append(t)
+        t += DT
+    assert _confirming_sample(accumulated) == 30
+    for release_ns in (412_000_000, 289_000_000, 690_000_000, 1_234_000_000):
+        stamps = [(release_ns + k * 1_000_000) // 10**9 + ((release_ns + k * 1_000_000) % 10**9) * 1e-9
+                  for k in range(60)]
+        assert _confirming_sample(stamps) == 30, release_ns
+
+
 @pytest.mark.parametrize('height', [0.05, 0.1, 0.3])
 def test_touchdown_speed_from_fall_time_and_drop_height_fallback(height):
     g = 9.81
