@@ -15,7 +15,6 @@ import itertools
 import json
 import os
 import time
-from contextlib import ExitStack
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -31,8 +30,7 @@ from leg_common.qos import LATCHED_QOS
 from leg_common.realtime import set_fifo_priority
 from leg_common.ros_params import declare_parameters
 from leg_common.stop_signals import install_stop_signals
-from leg_common import cdr_view
-from leg_common.take import kept_from_executor, take_pending
+from leg_common.take import take_pending
 
 from .bag import TrialBag, ament_share_dirs, to_bag_qos, typestore_with
 from .cdr import stamp_ns
@@ -126,19 +124,6 @@ class TrialRecorder(Node):
             self._wanted[CLOCK.name] = CLOCK.type
         else:
             self._wanted_clock_only = False
-        # Under sim time rclpy's TimeSource has a /clock subscription of its own, served by the executor
-        # one message a turn: at 1-3 kHz of lockstep /clock that was most of a recorder's CPU during a
-        # trial (≈ 0.5 of a core). It is kept from the executor (with its QoS event handlers, which
-        # would wake it as well), and the node's clock is set from the recorder's own /clock takes, the
-        # newest of each batch (the node's clock only stamps its diagnostics; log times come from the
-        # clock map).
-        self._time_source_clock = None
-        self._newest_clock: bytes | None = None
-        self._clock_sub_hidden = ExitStack()
-        clock_sub = getattr(self._time_source, '_clock_sub', None)
-        if self._sim_time and clock_sub is not None:
-            self._time_source_clock = self._time_source.clock_callback
-            self._clock_sub_hidden.enter_context(kept_from_executor(self, [clock_sub], with_event_handlers=True))
 
         self._metadata_publisher = self.create_publisher(
             String, TRIAL_METADATA.node_name(TRIAL_RECORDER), LATCHED_QOS)
@@ -245,7 +230,6 @@ class TrialRecorder(Node):
             self._draining = True
             try:
                 self._drain()
-                self._set_node_clock()
             finally:
                 self._draining = False
             self._write_mapped(force=False)     # once per batch: see _on_message
@@ -269,7 +253,6 @@ class TrialRecorder(Node):
             if sim is not None:
                 self._clock_map.add(sent, sim)
                 self._last_clock_received = received
-                self._newest_clock = data
         if record:
             # Written once per batch (the callback, the checkpoint): scanning the whole pending list
             # for every message was quadratic in the batch, and a recorder that fell behind under load
@@ -328,11 +311,6 @@ class TrialRecorder(Node):
         except OSError as again:
             outcome = f'the bag could not be closed ({again.strerror}): trial_bag_recover salvages it'
         self.get_logger().error(f'{error.strerror or error} writing {self.bag.path}: recording stopped, {outcome}')
-
-    def _set_node_clock(self) -> None:
-        if self._time_source_clock is not None and self._newest_clock is not None:
-            self._time_source_clock(cdr_view.clock(self._newest_clock))
-            self._newest_clock = None
 
     def _take_clock(self) -> None:
         subscription = self._recorded_subs.get(CLOCK.name)
@@ -413,12 +391,6 @@ class TrialRecorder(Node):
         self._closed = True
         _say(f'[trial_recorder] closed {self.bag.path}: {self.bag.received} messages '
              f'({drained} drained at shutdown)')
-
-    def destroy_node(self) -> None:
-        hidden = getattr(self, '_clock_sub_hidden', None)
-        if hidden is not None:
-            hidden.close()          # back in the node's list: destroyed with it
-        super().destroy_node()
 
 
 def _say(line: str) -> None:
