@@ -114,6 +114,29 @@ def test_a_node_set_that_cannot_give_a_valid_trial_is_refused_and_nothing_droppe
     assert nodes['bridge'].stop(signal.SIGINT) == 0
 
 
+@pytest.mark.parametrize('sim_bridge', [True, False])
+def test_a_manual_trial_of_leg_buffer_stack(sim_bridge, start_node, node_env, tmp_path):
+    """The loop the robot runs, started by hand: leg_buffer_stack (its driver on the wall clock by design:
+    it copies its samples' stamps), beside a bridge of its own or with the bridge composed into it
+    (``sim_bridge:=true``). leg_drop had refused it ("force_sensor_driver runs on the wall clock"), and
+    its wiring check waited for a /foot_force subscription the composed controller does not have."""
+    from leg_drop_trials.analysis import analyse
+    from leg_drop_trials.inprocess import run_trial
+
+    start_node('leg_buffer_stack', '--ros-args', '-p', 'use_sim_time:=true', '-p', 'strategy:=vmc',
+               *(('-p', 'sim_bridge:=true') if sim_bridge else ()))
+    if not sim_bridge:
+        start_node('leg_sim_bridge')
+    result = run_command(['leg_drop', '--output', str(tmp_path / 'manual')], node_env)
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    (run_dir,) = (tmp_path / 'manual').glob('*_leg_drop')
+    (trial,) = json.loads((run_dir / 'summary.json').read_text())['trials']
+    (bag,) = [p for p in run_dir.iterdir() if (p / 'metadata.yaml').exists()]
+    assert json.loads(custom_data(bag)['trial.parameters'])['loop'] == ('composed' if sim_bridge else 'stack')
+    peak = analyse(run_trial('vmc', 0.1)).peak_force
+    assert trial['strategy'] == 'vmc' and trial['peak_force'] == pytest.approx(peak, rel=1e-9)
+
+
 def test_check_node_set_names_every_problem():
     from leg_drop_trials.leg_drop import check_node_set
 
@@ -125,6 +148,11 @@ def test_check_node_set_names_every_problem():
     problems = check_node_set(unfit)
     assert len(problems) == 2 and 'buffer_controller runs on the wall clock' in problems[0]
     assert 'leg_sim_bridge has use_sim_time' in problems[1]
+    # Composed in leg_buffer_stack the driver runs on the wall clock by design; the controller must not.
+    composed = {**fit, '/force_sensor_driver': {'use_sim_time': False}, '/leg_buffer_stack': {'sim_bridge': True}}
+    assert check_node_set(composed) == []
+    composed['/buffer_controller'] = {'use_sim_time': False}
+    assert ['buffer_controller' in p for p in check_node_set(composed)] == [True]
 
 
 def test_bad_arguments_exit_2(node_env):

@@ -27,11 +27,15 @@ import time
 from .inprocess import TRIAL_DURATION
 from .supervisor import (LockstepLost, RunStop, TrialFailed, TrialInterrupted, TrialSpec, TrialSupervisor,
                          write_json_atomically)
-from .trial_nodes import (ATTACHED_RECORDER, ATTACHED_TRIAL_NODES, BRIDGE_STATE, RESYNC_QUIET,
-                          SIM_TRIAL_NODES, TrialNode)
+from .trial_nodes import (ATTACHED_RECORDER, ATTACHED_STACK_NODES, ATTACHED_TRIAL_NODES, BRIDGE_STATE,
+                          RESYNC_QUIET, SIM_TRIAL_NODES, TrialNode)
 
 LOOP_NODES = ('/leg_sim_bridge', '/force_sensor_driver', '/buffer_controller')
 SIM_TIME_NODES = ('/force_sensor_driver', '/buffer_controller')   # must follow the bridge's /clock
+# The driver and the controller composed in one process (started by hand: ``leg_buffer_stack``, with the
+# bridge in it too when ``sim_bridge:=true``): the node names are the same; the composed driver runs on
+# the wall clock by design (it copies its samples' stamps), so only the controller must follow /clock.
+STACK_NODE = '/leg_buffer_stack'
 RESYNC = 'resync'
 EXIT_INVALID_NODE_SET = 1
 
@@ -123,6 +127,12 @@ class RunningLoop:
             answer = fetch_parameters(self.node, target, self.spin_once, max(0.5, deadline - time.monotonic()))
             if answer is not None:
                 values[target] = answer
+        running = {full for full in (f'{ns.rstrip("/")}/{name}'
+                                     for name, ns in self.node.get_node_names_and_namespaces())}
+        if STACK_NODE in running:
+            answer = fetch_parameters(self.node, STACK_NODE, self.spin_once, max(0.5, deadline - time.monotonic()))
+            if answer is not None:
+                values[STACK_NODE] = answer
         missing = [t.lstrip('/') for t in LOOP_NODES if t not in values]
         if missing:
             raise NodeSetInvalid(
@@ -134,7 +144,10 @@ class RunningLoop:
 def check_node_set(values: dict[str, dict]) -> list[str]:
     """What makes the running set unfit for a trial (empty: fit). Pure: the parameter values only."""
     problems = []
+    composed = STACK_NODE in values
     for target in SIM_TIME_NODES:
+        if composed and target == '/force_sensor_driver':
+            continue
         if not values.get(target, {}).get('use_sim_time', False):
             problems.append(f'{target.lstrip("/")} runs on the wall clock (use_sim_time is false) while the '
                             'bridge steps sim time: restart it with --ros-args -p use_sim_time:=true')
@@ -154,7 +167,8 @@ class AttachedTrial(TrialSupervisor):
 
     def __init__(self, spec: TrialSpec, run_dir: str, progress, stop: RunStop, trial_parameters: dict,
                  description: str = ''):
-        super().__init__(spec, run_dir, domain_id(), progress, stop, nodes=ATTACHED_TRIAL_NODES)
+        nodes = ATTACHED_STACK_NODES if spec.loop != 'nodes' else ATTACHED_TRIAL_NODES
+        super().__init__(spec, run_dir, domain_id(), progress, stop, nodes=nodes)
         self.trial_parameters = trial_parameters
         self.description = description
         self.last_resync_at: float | None = None     # [s sim] header stamp of the newest 'resync' state
@@ -278,10 +292,12 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(EXIT_INVALID_NODE_SET)
     bridge, controller = values['/leg_sim_bridge'], values['/buffer_controller']
     strategy, height, mode = controller['strategy'], float(bridge['drop.height']), bridge['mode']
+    stack = values.get(STACK_NODE)
+    loop = 'nodes' if stack is None else ('composed' if stack.get('sim_bridge') else 'stack')
     # The running bridge was started without an in-process bag: its recorder takes every topic.
-    spec = TrialSpec(0, strategy, height, (), args.duration, timing=mode, loop='nodes',
+    spec = TrialSpec(0, strategy, height, (), args.duration, timing=mode, loop=loop,
                      realtime_priority=int(bridge.get('realtime_priority', 0)), bridge_writes_streams=False)
-    parameters = {**trial_parameters_from_nodes(values), 'timing': mode, 'loop': 'nodes',
+    parameters = {**trial_parameters_from_nodes(values), 'timing': mode, 'loop': loop,
                   'realtime_priority': spec.realtime_priority,
                   'realtime_factor': bridge.get('realtime_factor'), 'attached': True}
     progress = Progress(1)

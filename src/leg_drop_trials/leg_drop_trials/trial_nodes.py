@@ -171,6 +171,9 @@ LEG_BUFFER_STACK = TrialNode('leg_buffer_stack', 'leg_buffer_stack', wave=0, sim
                                            EFFORT_COMMANDS: 'buffer_controller', PHASE: 'buffer_controller',
                                            PLAN: 'buffer_controller'})
 STACK_TRIAL_NODES = (RECORDER, LEG_BUFFER_STACK, SIM_BRIDGE)
+# leg_drop on a leg_buffer_stack started by hand (the bridge a process of its own, or composed into it
+# with sim_bridge:=true: the same node names either way).
+ATTACHED_STACK_NODES = (ATTACHED_RECORDER, LEG_BUFFER_STACK, SIM_BRIDGE)
 
 
 def for_node(node_name: str, values: dict) -> dict:
