@@ -46,10 +46,20 @@ def _mcap_files(path: Path) -> list[Path]:
     return [path / name for name in info['relative_file_paths']]
 
 
-def _messages(source: int, mcap_path: Path):
+def _messages(source: int, mcap_path: Path) -> list[tuple]:
+    """The file's messages in log-time order, equal times in file order: what the reader's
+    ``log_time_order=True`` gives, read in file order and sorted (stable) instead -- the reader's
+    heap of chunk and message wrappers, ordered in Python, was half the reading (0.15-0.18 against
+    0.09-0.13 CPU-s for a trial's ≈ 13,000 messages)."""
     with open(mcap_path, 'rb') as stream:
-        for _, channel, message in make_reader(stream).iter_messages(log_time_order=True):
-            yield message.log_time, source, channel.topic, message.publish_time, message.data
+        messages = [(message.log_time, source, channel.topic, message.publish_time, message.data)
+                    for _, channel, message in make_reader(stream).iter_messages(log_time_order=False)]
+    messages.sort(key=_log_time)
+    return messages
+
+
+def _log_time(message: tuple) -> int:
+    return message[0]
 
 
 def merge_part_bags(trial_bag: str | os.PathLike, parts: Sequence[str | os.PathLike],
