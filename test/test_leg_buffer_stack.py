@@ -185,3 +185,19 @@ def test_the_composed_sim_bridge_is_refused_in_realtime_and_beside_the_motors(ar
     assert wait_until(lambda: stack.poll() is not None, 60.0), stack.output()[-3000:]
     assert stack.poll() == 2, stack.output()[-3000:]
     assert problem in stack.output(), stack.output()[-3000:]
+
+
+def test_a_composed_recorder_started_by_hand_names_its_trial_from_the_composed_nodes(start_node, tmp_path):
+    """``leg_buffer_stack`` with the bridge and the recorder composed, no trial parameters: the bag is
+    named from the composed controller's strategy and the bridge's drop height. (Asked through their
+    services, as a recorder of its own asks the running nodes, nodes of the same process that nothing
+    spins yet never answered: 'unknown', after two timeouts.) SIGINT leaves a complete bag."""
+    output = tmp_path / 'trials'
+    stack = start_node('leg_buffer_stack', '--ros-args', '-p', 'use_sim_time:=true', '-p', 'sim_bridge:=true',
+                       '-p', 'trial_recorder:=true', '-p', 'strategy:=vmc', '-p', 'drop.height:=0.15',
+                       '-p', f'trial_recorder:output_dir:={output}')
+    assert wait_until(lambda: 'one process:' in stack.output(), 60.0), stack.output()[-3000:]
+    assert stack.stop() == 0, stack.output()[-3000:]
+    bag, = output.iterdir()
+    assert bag.name.endswith('_vmc_150mm'), bag.name
+    assert (bag / 'metadata.yaml').is_file(), sorted(p.name for p in bag.iterdir())

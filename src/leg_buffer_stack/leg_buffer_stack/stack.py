@@ -133,15 +133,13 @@ class LegBufferStack:
                 self.motor = CanMotorDriver(command_subscriptions=False, polled_bus=True)
                 self.nodes.append(self.motor)
                 self.motor.joint_state_sink = self.controller.on_joint_state_message
-            if p['trial_recorder']:
-                # Before the bridge, whose first samples then find the loop ready to answer (built after,
-                # its start-up outlasted the bridge's first-answer wait: a free-run at the start).
-                self.recorder = self._compose_recorder()
-                self.nodes.append(self.recorder)
             if p['sim_bridge']:
                 self.bridge = self._compose_bridge(wall)
                 self.nodes.append(self.bridge)
                 self._record_loop_outputs()
+            if p['trial_recorder']:
+                self.recorder = self._compose_recorder(self.controller, self.bridge)
+                self.nodes.append(self.recorder)
         except Exception:
             if self.recorder is not None:
                 self.recorder.on_shutdown()       # a complete (empty) bag, not a folder without metadata
@@ -180,8 +178,8 @@ class LegBufferStack:
             raise ParameterValidationError(f"parameter 'sim_bridge' = true needs the leg_sim_bridge package "
                                            f'({error})') from error
 
-        # Created last: its first samples (the reset pose, the primed steps) go out when the loop's
-        # subscriptions exist, so the loop answers them at its first wait.
+        # After the loop's nodes: its first samples (the reset pose, the primed steps) go out when the
+        # loop's subscriptions exist, so the loop answers them at its first wait.
         bridge = LegSimBridge(parameter_overrides=wall)
         if bridge.mode != LOCKSTEP:
             bridge.on_shutdown()
@@ -193,7 +191,7 @@ class LegBufferStack:
         return bridge
 
     @staticmethod
-    def _compose_recorder():
+    def _compose_recorder(controller, bridge):
         try:
             from leg_drop_trials.recorder_node import TrialRecorder
         except ImportError as error:
@@ -201,7 +199,8 @@ class LegBufferStack:
                                            f'({error})') from error
         # On sim time as given (its log times); no pause after a take: its callbacks run in the loop's
         # thread, at the executor turns (every SERVICE_PERIOD), each draining all it has.
-        return TrialRecorder(parameter_overrides=[Parameter('batch_period', value=0.0)])
+        return TrialRecorder(parameter_overrides=[Parameter('batch_period', value=0.0)],
+                             trial_of_nodes=lambda: (controller.params['strategy'], bridge.sim.drop_height))
 
     def _record_loop_outputs(self) -> None:
         """With the bridge writing a part bag (``record.bag_path``, a drop_trial): the loop's outputs --
@@ -258,6 +257,7 @@ class LegBufferStack:
             # The bridge's command topics first: a command steps the rig, whose samples are then ready
             # for the loop at the next wait.
             commands, timers = self.bridge.lockstep_hot_entities()
+            self.bridge.loop_starts()
             spin_hot(self.nodes, executor, [*commands, *subscriptions], guards, timers=timers,
                      service_period=SERVICE_PERIOD, after_pass=self.controller.check_inputs, max_wait=HOT_WAIT)
             return

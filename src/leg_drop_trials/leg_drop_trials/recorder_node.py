@@ -56,9 +56,12 @@ DRAIN_BATCH = 256          # messages of each topic one executor turn takes at m
 SHUTDOWN_DRAIN_S = 2.0     # [s] longest the stop drains what arrived before the signal
 
 class TrialRecorder(Node):
-    def __init__(self, parameter_overrides=None):
+    def __init__(self, parameter_overrides=None, trial_of_nodes=None):
         """``parameter_overrides``: rclpy's, over the command line's (``leg_buffer_stack`` composes the
-        recorder with ``batch_period`` 0: no pause in the loop's thread)."""
+        recorder with ``batch_period`` 0: no pause in the loop's thread). ``trial_of_nodes``: () ->
+        (strategy, drop height) of the nodes composed with it, for a trial not named by parameters (asked
+        through their services instead, the nodes of this process would not answer: nothing spins them
+        yet)."""
         super().__init__(TRIAL_RECORDER, parameter_overrides=parameter_overrides)
         p = declare_parameters(self, RECORDER_PARAMS, config_files=('trial_recorder.yaml',),
                                config_node=TRIAL_RECORDER)     # also when renamed (leg_drop's recorder)
@@ -81,7 +84,8 @@ class TrialRecorder(Node):
         given = getattr(self, '_parameter_overrides', {})
         if 'trial.strategy' not in given or 'trial.drop_height' not in given:
             # Not given (a recorder started by hand): the running controller's strategy and bridge's height.
-            running_strategy, running_height = running_trial(self, RUNNING_TRIAL_TIMEOUT)
+            running_strategy, running_height = (trial_of_nodes() if trial_of_nodes is not None
+                                                else running_trial(self, RUNNING_TRIAL_TIMEOUT))
             if 'trial.strategy' not in given and running_strategy is not None:
                 strategy = running_strategy
             if 'trial.drop_height' not in given and running_height is not None:

@@ -525,6 +525,12 @@ class LegSimBridge(Node):
                     return          # shut down (SIGINT/SIGTERM) between two steps
                 self._pacer.took()
 
+    def loop_starts(self) -> None:
+        """A loop composed into this process starts answering now: the wait for its first answer counts
+        from here, not from this node's construction (the nodes built after it are not an absent loop)."""
+        with self._lock:
+            self._handshake.published(time.monotonic())
+
     def lockstep_hot_entities(self):
         """(subscriptions, timers) a lockstep loop serves outside the executor: the command topics (each
         message steps the rig) and the lockstep watchdog. Used by ``spin`` and by ``leg_buffer_stack``
