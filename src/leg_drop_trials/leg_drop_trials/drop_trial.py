@@ -1,9 +1,9 @@
 """drop_trial: the main job. A simulated drop per strategy and height, recorded, analysed, reported.
 
 For every trial a ``TrialSupervisor`` starts the node set of ``trial_nodes`` for ``--loop`` (lockstep's
-default: leg_buffer_stack with the sim bridge composed, beside trial_recorder; realtime's: leg_buffer_stack
-and leg_sim_bridge; ``nodes``: leg_sim_bridge, force_sensor_driver, buffer_controller) as processes, as a
-launch file would,
+default: one leg_buffer_stack process with the sim bridge and the recorder composed; realtime's:
+leg_buffer_stack, leg_sim_bridge and trial_recorder; ``nodes``: leg_sim_bridge, force_sensor_driver,
+buffer_controller and trial_recorder) as processes, as a launch file would,
 each trial on a ROS_DOMAIN_ID of its own that no other run on this machine holds (a lock per domain id),
 so trials and runs can go side by side. It drops the leg, runs ``--duration`` of sim time after the
 release, stops the nodes (recorder last: it drains and closes the bag), then analyses the bags and writes
@@ -190,12 +190,12 @@ def parse_args(argv):
                              'physics runs on the wall clock and the loop keeps up as it can (one trial at a '
                              'time; the report gives the loop figures)')
     # Lockstep: the loop and the rig in one process, the commands of the separate nodes step for step
-    # (test/test_leg_buffer_stack.py, test_drop_trial.py) in a fraction of the wall time
-    # (bench/results/main_job_loops.md); realtime: the loop in one process, the rig in its own.
+    # (test_drop_trial.py, test_drop_trial_bag_writers.py) in a fraction of the wall time
+    # (bench/results/main_job_composed.md); realtime: the loop in one process, the rig in its own.
     parser.add_argument('--loop', choices=LOOPS, default=None,
-                        help='composed (lockstep default): leg_buffer_stack with the sim bridge composed '
-                             '(sim_bridge:=true), the loop and the rig in one process, samples and commands on '
-                             'their topics inside it; stack (realtime default): force_sensor_driver and '
+                        help='composed (lockstep default): leg_buffer_stack with the sim bridge and the '
+                             'recorder composed (sim_bridge:=true, trial_recorder:=true), the loop, the rig and '
+                             'the recorder in one process, samples and commands on their topics inside it; stack (realtime default): force_sensor_driver and '
                              'buffer_controller composed in one leg_buffer_stack process, the loop the robot runs, '
                              'the bridge a process of its own (in realtime two loop processes answered about '
                              'half the steps a step late); nodes: every node a process of its own')
