@@ -14,6 +14,9 @@
   <exec_depend>force_sensor_driver</exec_depend>
   <exec_depend>leg_buffer_control</exec_depend>
   <exec_depend>can_motor_driver</exec_depend>
+  <!-- sim_bridge:=true / trial_recorder:=true (simulation only) compose these: -->
+  <exec_depend>leg_sim_bridge</exec_depend>
+  <exec_depend>leg_drop_trials</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -87,7 +87,7 @@ class LegBufferStack:
         from leg_buffer_control.buffer_controller_node import BufferControllerNode
         from leg_buffer_control.parameters import BUFFER_CONTROLLER_PARAMS
 
-        try:    # the simulation's packages: not needed on the robot (package.xml does not depend on them)
+        try:    # the simulation's packages (exec_depends; a robot install without them still runs the loop)
             from leg_sim_bridge.parameters import BRIDGE_PARAMS, SIM_PARAMS
         except ImportError:
             BRIDGE_PARAMS = SIM_PARAMS = ()

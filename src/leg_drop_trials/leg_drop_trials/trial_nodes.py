@@ -192,8 +192,11 @@ def composed_trial_parameters(strategy, drop_height) -> dict:
 # topics inside the process, the loop's outputs written into the bridge's part bag beside its streams (the
 # recorder takes the rest). Parameters for one composed node are addressed to it (``leg_sim_bridge:name``,
 # ``trial_recorder:name``): the stack's own node and the controller declare ``diagnostics_period`` too.
+# Wired once the recorder subscribed /diagnostics too: every other topic it would wait for is written
+# in-process, and /clock is the controller's subscription as well (without it the trial was "wired"
+# before the recorder existed: a stranger found then stopped the process before any bag was opened).
 COMPOSED_LOOP = replace(
-    LEG_BUFFER_STACK, listens=RECORDER.listens, records=RECORDER.records,
+    LEG_BUFFER_STACK, listens=RECORDER.listens, records=RECORDER.records + (DIAGNOSTICS,),
     publishes=LEG_BUFFER_STACK.publishes + SIM_BRIDGE.publishes,
     services=LEG_BUFFER_STACK.services + SIM_BRIDGE.services, trial=composed_trial_parameters,
     supervised={'sim_bridge': True, 'trial_recorder': True,
