@@ -19,8 +19,8 @@ from .guidance import (GuidanceStroke, com_share, com_velocity, guidance_stroke,
                        limit_torques, retraction_rate, stopping_force)
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
 from .pad_estimate import PadStiffnessEstimator
-from .stamps import reached
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
+from .stamps import reached
 
 VELOCITY, EFFORT = 'velocity', 'effort'
 

@@ -119,7 +119,7 @@ class RunningLoop:
 
     def parameters(self, timeout: float) -> dict[str, dict]:
         """{'/node': {name: value}} of the three loop nodes; NodeSetInvalid naming the ones missing."""
-        from .node_parameters import fetch_parameters
+        from .node_parameters import fetch_parameters, full_name
 
         values: dict[str, dict] = {}
         deadline = time.monotonic() + timeout
@@ -127,8 +127,7 @@ class RunningLoop:
             answer = fetch_parameters(self.node, target, self.spin_once, max(0.5, deadline - time.monotonic()))
             if answer is not None:
                 values[target] = answer
-        running = {full for full in (f'{ns.rstrip("/")}/{name}'
-                                     for name, ns in self.node.get_node_names_and_namespaces())}
+        running = {full_name(name, ns) for name, ns in self.node.get_node_names_and_namespaces()}
         if STACK_NODE in running:
             answer = fetch_parameters(self.node, STACK_NODE, self.spin_once, max(0.5, deadline - time.monotonic()))
             if answer is not None:
