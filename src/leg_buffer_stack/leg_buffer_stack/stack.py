@@ -55,7 +55,7 @@ from rclpy.parameter import Parameter
 
 from leg_common.diagnostics import DiagnosticsPublisher
 from leg_common.health import OK, WARN, StatusReport
-from leg_common.hot_loop import spin_hot
+from leg_common.hot_loop import SERVICE_PERIOD, spin_hot   # the executor's turn for services and timers
 from leg_common.node_main import make_main
 from leg_common.param_spec import ParameterValidationError
 from leg_common.ros_params import compose_parameter_names, declare_parameters
@@ -70,7 +70,6 @@ CRITICAL_PHASES = ('FALLING', 'BUFFERING')
 # DDS inputs, the ADC samples to their command frames, the motor replies to joint states, the staleness
 # check and the motor watchdog, the executor's turn.
 LOOP_SECTIONS = ('wait', 'dds_inputs', 'adc_samples', 'motor_replies', 'checks_watchdog', 'executor')
-SERVICE_PERIOD = 0.02       # [s] the executor's turn for services, diagnostics and the nodes' timers
 HOT_WAIT = 0.001            # [s] longest wait on the hot entities before checking the executor's turn
 
 

@@ -123,15 +123,16 @@ class RunningLoop:
 
         values: dict[str, dict] = {}
         deadline = time.monotonic() + timeout
-        for target in LOOP_NODES:
+
+        def ask(target: str) -> None:
             answer = fetch_parameters(self.node, target, self.spin_once, max(0.5, deadline - time.monotonic()))
             if answer is not None:
                 values[target] = answer
-        running = {full_name(name, ns) for name, ns in self.node.get_node_names_and_namespaces()}
-        if STACK_NODE in running:
-            answer = fetch_parameters(self.node, STACK_NODE, self.spin_once, max(0.5, deadline - time.monotonic()))
-            if answer is not None:
-                values[STACK_NODE] = answer
+        for target in LOOP_NODES:
+            ask(target)
+        # Once the loop nodes answered: whether they are composed (leg_buffer_stack) is in the graph now.
+        if STACK_NODE in {full_name(name, ns) for name, ns in self.node.get_node_names_and_namespaces()}:
+            ask(STACK_NODE)
         missing = [t.lstrip('/') for t in LOOP_NODES if t not in values]
         if missing:
             raise NodeSetInvalid(
