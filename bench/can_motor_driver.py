@@ -33,7 +33,9 @@ sys.path.insert(0, str(ROOT / 'bench'))   # bench_support, also when imported fr
 from bench_support import write_report  # noqa: E402
 # This file's name is the package's: keep bench/ off the import path so `import can_motor_driver` finds it.
 sys.path[:] = [p for p in sys.path if Path(p or '.').resolve() != Path(__file__).resolve().parent]
-GROUP, PORT = '239.74.163.2', 43190
+from leg_common.testing import free_udp_port  # noqa: E402
+
+GROUP, PORT = '239.74.163.2', free_udp_port()    # not an ephemeral port a DDS socket may hold
 
 
 def isolated() -> bool:

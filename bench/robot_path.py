@@ -58,8 +58,12 @@ from bench_support import busy_load, write_report  # noqa: E402
 # bench/can_motor_driver.py shares the package's name: keep bench/ off the path for the imports below.
 sys.path[:] = [p for p in sys.path if Path(p or '.').resolve() != Path(__file__).resolve().parent]
 
-ADC_GROUP, ADC_PORT = '239.74.163.3', 43114       # the ADC board's bus (config: can.channel, can.port)
-MOTOR_GROUP, MOTOR_PORT = '239.74.163.2', 43113   # the motors' bus (config: bus.channel, bus.port)
+from leg_common.testing import free_udp_port  # noqa: E402
+
+# The buses' groups are the config's; the ports are free ones below the ephemeral range (the config's
+# 43113 / 43114, python-can's default and the next, can be held by any process's port-0 socket).
+ADC_GROUP, ADC_PORT = '239.74.163.3', free_udp_port()      # the ADC board's bus (config: can.channel)
+MOTOR_GROUP, MOTOR_PORT = '239.74.163.2', free_udp_port()  # the motors' bus (config: bus.channel)
 RT_LOOP, RT_EMULATOR, RT_BOARD = 50, 45, 60       # SCHED_FIFO priorities: loop, motors, ADC board
 STANDING_VOLTS = 0.200        # [V] ~17.5 N standing load (Eq. 14), below the 40 N touchdown threshold
 CODES = 100                   # the raw count carries k % CODES (+0.1 V at most): each frame identifiable
@@ -340,7 +344,12 @@ def number(values: dict, key: str) -> float:
 def board(args, log: Path, seconds: float) -> list[str]:
     """The ADC board's command line."""
     return [sys.executable, str(Path(__file__).resolve()), '--role', 'board', '--rate', str(args.rate),
-            '--seconds', str(seconds), '--priority', str(RT_BOARD), '--log', str(log)]
+            '--seconds', str(seconds), '--priority', str(RT_BOARD), '--log', str(log), *bus_ports()]
+
+
+def bus_ports() -> list[str]:
+    """A child role's arguments naming this process's bus ports (a child would pick others)."""
+    return ['--bus-ports', str(ADC_PORT), str(MOTOR_PORT)]
 
 
 def run(layout: str, protocol: str, load_kind: str, realtime: bool, args, domain: int, log_dir: Path) -> dict:
@@ -383,7 +392,7 @@ def run(layout: str, protocol: str, load_kind: str, realtime: bool, args, domain
         else:
             processes['floor'] = NodeProcess(
                 [sys.executable, str(Path(__file__).resolve()), '--role', 'floor',
-                 '--priority', str(RT_LOOP if realtime else 0)], env, run_dir / 'floor.log')
+                 '--priority', str(RT_LOOP if realtime else 0), *bus_ports()], env, run_dir / 'floor.log')
         # Warm-up: ADC frames until command frames come back (DDS matched, motors enabled).
         processes['warm-up board'] = warm = NodeProcess(board(args, run_dir / 'warmup.json', 120.0), env,
                                                         run_dir / 'warmup.log')
@@ -608,7 +617,11 @@ def main() -> int:
     parser.add_argument('--seconds', type=float, default=0.0, help=argparse.SUPPRESS)
     parser.add_argument('--priority', type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument('--log', default='', help=argparse.SUPPRESS)
+    parser.add_argument('--bus-ports', nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.bus_ports:          # a child role: the bench's ports
+        global ADC_PORT, MOTOR_PORT
+        ADC_PORT, MOTOR_PORT = args.bus_ports
     if args.role == 'board':
         return run_board(args)
     if args.role == 'floor':

@@ -8,7 +8,6 @@ third member of the bus (it sees every frame) and a ROS node (commands in, /join
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
 import os
 import re
@@ -18,7 +17,7 @@ import time
 
 import pytest
 
-from leg_common.testing import wait_until
+from leg_common.testing import free_udp_port, wait_until
 
 from can_motor_driver.bus import non_loopback_interfaces_up
 from can_motor_driver.bus_tap import BusTap
@@ -32,7 +31,6 @@ RANGES = MOTORS[0].ranges
 VELOCITY_KD, VELOCITY_KP = MOTORS[0].velocity_kd, MOTORS[0].velocity_kp
 POSITION_ERROR_LIMIT = MOTORS[0].actuator.position_error_limit     # [rad] both joints, gear 1
 GROUP = '239.74.163.2'
-_ports = itertools.count(43200 + (os.getpid() % 200) * 10)
 EMULATOR_PROBLEM = ('udp_multicast CAN frames must not leave this machine: run the tests through '
                     'scripts/test (a loopback-only network namespace with a multicast route on lo)')
 
@@ -49,7 +47,7 @@ def require_isolated_loopback() -> None:
 @pytest.fixture
 def bus_port():
     require_isolated_loopback()
-    return next(_ports)
+    return free_udp_port()
 
 
 @pytest.fixture

@@ -11,8 +11,6 @@ wake-ups). The timing figures are bench/robot_path.py's.
 """
 from __future__ import annotations
 
-import itertools
-import os
 import subprocess
 import time
 
@@ -20,10 +18,9 @@ import can
 import pytest
 import yaml
 
-from leg_common.testing import wait_until
+from leg_common.testing import free_udp_port, wait_until
 
 ADC_GROUP, MOTOR_GROUP = '239.74.163.3', '239.74.163.2'
-_ports = itertools.count(44400 + (os.getpid() % 200) * 10, 2)
 FRAME_PERIOD = 0.002                      # [s] the ADC board's frame period
 TOUCHDOWN_VOLTS = 2.0                     # [V] ~139 N (Eq. 14), above the 40 N touchdown threshold
 MOVING = 0.05                             # [rad/s] a command this fast is a buffer command, not a hold
@@ -73,7 +70,7 @@ def test_stack_answers_a_touchdown_on_the_adc_bus_with_buffer_frames_on_the_moto
     from force_sensor_driver.parameters import CONFIG_FILES
     from leg_common.params_file import config_path, node_parameters
 
-    adc_port, motor_port = next(_ports), next(_ports) + 1
+    adc_port, motor_port = free_udp_port(), free_udp_port()
     params = tmp_path / 'robot.yaml'
     params.write_text(yaml.safe_dump({
         'force_sensor_driver': {'ros__parameters': {

@@ -21,6 +21,8 @@ from typing import Callable
 
 import can
 
+from leg_common.errors import with_cause
+
 from .frames import Frame
 from .parameters import BusConfig
 
@@ -217,7 +219,7 @@ class BusConnection:
         except Exception as error:   # python-can raises many kinds (OSError, CanError, ValueError...)
             self.open_failures += 1
             self.last_problem = time.monotonic()
-            self.last_error = f'cannot open {self.config.interface} {self.config.channel}: {error}'
+            self.last_error = f'cannot open {self.config.interface} {self.config.channel}: {with_cause(error)}'
             self._on_event(self.last_error)
             return False
         with self._lock:

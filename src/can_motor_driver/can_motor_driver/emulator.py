@@ -28,6 +28,7 @@ import time
 
 import yaml
 
+from leg_common.errors import with_cause
 from leg_common.leg_config import LEG_PARAMS
 from leg_common.node_main import EXIT_BAD_PARAMETER
 from leg_common.param_spec import ParameterValidationError
@@ -173,7 +174,7 @@ def run(argv: list[str]) -> int:
         try:
             bus = open_bus(bus_cfg)
         except Exception as error:   # python-can raises OSError, CanError, ValueError, ImportError...
-            print(f'[can_motor_emulator] cannot open {bus_cfg.interface} {bus_cfg.channel}: {error}',
+            print(f'[can_motor_emulator] cannot open {bus_cfg.interface} {bus_cfg.channel}: {with_cause(error)}',
                   file=sys.stderr, flush=True)
             return 1
         joints = ', '.join(f'{s.joint}={s.protocol}#{s.motor_id}' for s in specs)

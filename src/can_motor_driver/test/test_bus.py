@@ -8,7 +8,7 @@ import can
 from can_motor_driver.bus import BusConnection, isolation_problem
 from can_motor_driver.frames import Frame
 from can_motor_driver.parameters import BusConfig
-from leg_common.testing import wait_until
+from leg_common.testing import free_udp_port, wait_until
 
 _channels = itertools.count()
 
@@ -86,7 +86,7 @@ def test_polled_bus_is_read_in_the_callers_thread_and_reopened_by_service():
     import time
 
     require_loopback_only_multicast()
-    port = 45000 + os.getpid() % 500 * 2
+    port = free_udp_port()
     config = BusConfig('udp_multicast', '239.74.163.9', 1000000, reopen_period=0.05, port=port)
     received = []
     connection = BusConnection(config, lambda frame, stamp: received.append((frame, threading.get_ident())),
@@ -125,3 +125,23 @@ def test_polled_is_refused_where_the_bus_has_no_socket():
         assert not connection.polled and connection._thread.is_alive()
     finally:
         connection.stop()
+
+
+def test_a_held_udp_multicast_port_is_reported_with_the_os_error():
+    """python-can's 'could not create or configure socket' alone does not say that the port is taken."""
+    import socket
+
+    require_loopback_only_multicast()
+    held = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    held.bind(('', 0))
+    config = BusConfig('udp_multicast', '239.74.163.9', 1000000, reopen_period=0.05,
+                       port=held.getsockname()[1])
+    connection = BusConnection(config, lambda frame, stamp: None)
+    try:
+        connection.start()
+        assert wait_until(lambda: connection.open_failures >= 1, 5.0)
+        assert 'could not create or configure socket' in connection.last_error
+        assert 'Address already in use' in connection.last_error
+    finally:
+        connection.stop()
+        held.close()

@@ -22,6 +22,7 @@ from std_srvs.srv import Trigger
 
 from leg_common.cdr_template import STAMP_FIELDS, CdrTemplate
 from leg_common.diagnostics import DiagnosticsPublisher
+from leg_common.errors import with_cause
 from leg_common.fast_clock import FastClock
 from leg_common.health import ERROR, OK, WARN, Freshness, RateMeter, StatusReport
 from leg_common.interfaces import FOOT_FORCE, VOLTAGE
@@ -127,7 +128,7 @@ class ForceSensorDriver(Node):
         except (can.CanError, ImportError, ValueError, OSError) as error:
             raise ParameterValidationError(
                 f"parameter 'can.interface' = {p['can.interface']!r} / 'can.channel' = "
-                f"{p['can.channel']!r}: cannot open the bus: {error}") from None
+                f"{p['can.channel']!r}: cannot open the bus: {with_cause(error)}") from None
         clock = self._fast_clock = FastClock(self.get_clock())
         if self._polled_can and p['can.interface'] in POLLABLE:
             return CanVoltageSource(bus, frame_format, None, clock.now_ns, polled=True)

@@ -11,6 +11,7 @@ import pytest
 
 from force_sensor_driver.can_adc import AdcFrameFormat
 from force_sensor_driver.can_source import CanVoltageSource
+from leg_common.testing import free_udp_port
 
 FORMAT = AdcFrameFormat(0x120, False, 0, 'int16', 'little', 0.001, 0.0)
 
@@ -29,7 +30,7 @@ def frame(volts, arbitration_id=0x120):
 
 def test_polled_source_reads_only_when_polled_in_the_callers_thread():
     require_loopback_only_multicast()
-    port = 46000 + os.getpid() % 500 * 2
+    port = free_udp_port()
     bus = can.Bus(interface='udp_multicast', channel='239.74.163.8', port=port, fd=False)
     board = can.Bus(interface='udp_multicast', channel='239.74.163.8', port=port, fd=False)
     clock = iter(range(1, 100))
