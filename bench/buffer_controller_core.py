@@ -33,7 +33,9 @@ def controller(strategy: str) -> BufferController:
     return BufferController(leg_config(p), controller_config(p))
 
 
-def measure(strategy: str, samples: int) -> dict:
+def measure(strategy: str, samples: int, rehearse: bool = False) -> dict:
+    """``rehearse``: ``rehearse_touchdown`` after every falling sample (outside the timed samples), as
+    the node does with ``rehearse_while_falling``."""
     c = controller(strategy)
     q = c.leg.touchdown_position.copy()
     qd = np.zeros(2)
@@ -49,6 +51,8 @@ def measure(strategy: str, samples: int) -> dict:
         c.on_imu(t, falling)
         c.on_force(t, 0.0)
         falling_ns.append(time.perf_counter_ns() - start)
+        if rehearse:
+            c.rehearse_touchdown()
     assert c.phase == Phase.FALLING
     t += DT
     start = time.perf_counter_ns()
@@ -89,13 +93,19 @@ def main() -> None:
     for strategy in STRATEGIES:
         runs = [measure(strategy, args.samples) for _ in range(args.repeats)]
         best = min(runs, key=lambda r: r['buffering']['median_us'])
+        # The trigger sample is one sample a run: the median over the runs, cold and rehearsed.
+        best['trigger_sample_median_us'] = float(np.median([r['trigger_sample_us'] for r in runs]))
+        best['trigger_sample_rehearsed_median_us'] = float(np.median(
+            [measure(strategy, args.samples, rehearse=True)['trigger_sample_us'] for _ in range(args.repeats)]))
         results.append(best)
-    rows = ['| strategy | FALLING median / p99 [µs] | BUFFERING median / p99 [µs] | on_force alone median [µs] | trigger sample [µs] |',
+    rows = ['| strategy | FALLING median / p99 [µs] | BUFFERING median / p99 [µs] | on_force alone median [µs] | '
+            'trigger sample [µs], cold / rehearsed while falling |',
             '|---|---|---|---|---|']
     for r in results:
         rows.append(f"| {r['strategy']} | {r['falling']['median_us']:.1f} / {r['falling']['p99_us']:.1f} | "
                     f"{r['buffering']['median_us']:.1f} / {r['buffering']['p99_us']:.1f} | "
-                    f"{r['buffering_on_force_only']['median_us']:.1f} | {r['trigger_sample_us']:.0f} |")
+                    f"{r['buffering_on_force_only']['median_us']:.1f} | {r['trigger_sample_median_us']:.0f} / "
+                    f"{r['trigger_sample_rehearsed_median_us']:.0f} |")
     worst = max(r['buffering']['median_us'] for r in results)
     verdict = 'PASS' if worst <= TARGET_US else 'FAIL'
     text = '\n'.join([
@@ -109,7 +119,9 @@ def main() -> None:
         *rows,
         '',
         f'Target: work per sample <= {TARGET_US:.0f} µs (median, BUFFERING, every strategy): worst median '
-        f'{worst:.1f} µs -> **{verdict}**. The trigger sample also builds the plan (once per drop).',
+        f'{worst:.1f} µs -> **{verdict}**. The trigger sample also builds the plan (once per drop); its '
+        'figure is the median over the runs, cold (the fall\'s samples before it, nothing else) and with '
+        '`rehearse_touchdown` after every falling sample (the node\'s `rehearse_while_falling`).',
         ''])
     print(text)
     with open(os.path.join(HERE, 'results', 'buffer_controller_core.md'), 'w', encoding='utf-8') as f:

@@ -91,3 +91,7 @@ buffer_controller:
     diagnostics_period: 1.0      # [s]
     rehearse_at_start: true      # a synthetic drop through a scratch controller at start-up: the first
                                  #     touchdown then runs warm code (0.3-0.5 ms less on this machine)
+    rehearse_while_falling: true # after each falling sample's command, unless the next sample is due:
+                                 #     the touchdown's planning on a scratch strategy, so the touchdown
+                                 #     sample runs warm (cold it took about twice as long in the loop
+                                 #     process); commands unchanged

@@ -73,6 +73,14 @@ class Player:
                               lambda m: self.commands.append(('velocity', tuple(m.data))), stream_qos())
         n.create_subscription(Float64MultiArray, '/leg_effort_controller/commands',
                               lambda m: self.commands.append(('effort', tuple(m.data))), stream_qos())
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.loop_status: dict[str, str] = {}      # the stack's last 'loop' status values
+        n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+
+    def _on_diagnostics(self, message) -> None:
+        for status in message.status:
+            if status.name.endswith(': loop'):
+                self.loop_status = {item.key: item.value for item in status.values}
 
     def spin(self):
         self.executor.spin_once(timeout_sec=0.002)
@@ -146,6 +154,10 @@ def test_stack_gives_the_commands_of_the_separate_nodes(strategy, start_node, ro
     stack = start_node('leg_buffer_stack', *controller_args)
     assert wait_until(player.connected, 60.0, player.spin), 'leg_buffer_stack did not come up'
     composed = player.play(trace)
+    # The touchdown sample's own time in the process, for the realtime benchmarks (diagnostics at 1 Hz).
+    assert wait_until(lambda: 'touchdown_sample_to_command_us' in player.loop_status, 5.0, player.spin), \
+        player.loop_status
+    assert 0.0 < float(player.loop_status['touchdown_sample_to_command_us']) < 1e6
     stack.stop()
 
     _same(separate, composed)

@@ -54,6 +54,7 @@ class BufferControllerNode(Node):
         self.core = BufferController(self.leg, controller_config(p))
         if p['rehearse_at_start']:
             rehearse_drop(self.leg, controller_config(p))
+        self._rehearse_while_falling = p['rehearse_while_falling']
         self._fast_clock = FastClock(self.get_clock())      # read per sample and per check: no Time objects
         self._joint_names = list(self.leg.joint_names)
         qos = stream_qos(p['sensor_data_qos'])
@@ -114,6 +115,7 @@ class BufferControllerNode(Node):
 
     def _on_parameters_set(self, names: tuple[str, ...], values: dict) -> None:
         # Validated by the spec already; the core takes it at its next safe point (never mid-buffer).
+        self._rehearse_while_falling = values['rehearse_while_falling']
         if self.core.reconfigure(controller_config(values)):
             self.get_logger().info(f'applied {", ".join(names)} ({self.core.phase.value})')
         else:
@@ -151,6 +153,9 @@ class BufferControllerNode(Node):
                 f'rejected a /foot_force sample ({message.wrench.force.z!r} at {t:.6f} s: non-finite, '
                 f"duplicated or out of order; {core.rejected['force']} so far)", throttle_duration_sec=1.0)
         self._publish(command, message.header.stamp)
+        if self._rehearse_while_falling and command.phase is Phase.FALLING:
+            # After the answer went out (off its critical path), and only while the next sample is not due.
+            core.rehearse_touchdown(self._fast_clock.now_s())
 
     def _inputs_behind(self, t: float) -> bool:
         """Under sim time every sample of a step has the step's stamp: a force sample newer than the last

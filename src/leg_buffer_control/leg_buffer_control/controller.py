@@ -53,6 +53,7 @@ from leg_common.stamp_guard import (DUPLICATE, FUTURE, OUT_OF_ORDER, REJECTED, R
 
 from .contact import ContactDetector, FreeFallDetector, TouchdownSpeedEstimator
 from .kinematics import LegKinematics, SingularPoseError
+from .stamps import reached
 from .strategies import (VELOCITY, HoldStrategy, ProfileStrategy, StoppingGuidanceStrategy, Strategy,
                          VirtualModelStrategy, cubic_profile, min_peak_force_profile,
                          sigmoid_profile)
@@ -140,6 +141,9 @@ class BufferController:
         self.time_base_error = ''         # the last resync or future stamp, until arm() / reset()
         self.fault_recoveries = 0
         self.fallbacks = 0                # touchdowns buffered by the cubic because the plan failed
+        self.rehearsals = 0               # rehearse_touchdown calls that ran
+        self.rehearsals_skipped = 0       # ... and those skipped because the next sample was due
+        self.rehearsal_error = ''         # the last unexpected error of one (the touchdown would meet it too)
         self.unaligned_force = 0          # force samples acted on without their step's pose (note_unaligned_force)
         self.drop_unaligned_force = 0
         self.fallback_reason = ''
@@ -148,6 +152,7 @@ class BufferController:
         self._phase_before_fault = Phase(config.start_phase)
         self.samples = {'force': 0, 'joint_state': 0, 'imu': 0}
         self.last_force_time: float | None = None
+        self.force_interval: float | None = None    # between the last two accepted force samples
         self.last_joint_time: float | None = None
         self.last_imu_time: float | None = None
         # Latest accepted joint state, [hip, knee] tuples of floats (cheap to check and store).
@@ -169,6 +174,9 @@ class BufferController:
         if hasattr(self, 'force_stamps'):
             self.force_stamps.max_lead = config.max_stamp_lead
         self.strategy = make_strategy(self.leg, config, self.kinematics)
+        # A second instance of the strategy, for ``rehearse_touchdown``: it shares nothing mutable
+        # with the one that plans the drop (the leg model and the kinematics are immutable).
+        self._rehearsal = make_strategy(self.leg, config, self.kinematics)
         touchdown = config.touchdown
         self.speed = TouchdownSpeedEstimator(self.leg.gravity, touchdown.drop_height,
                                              touchdown.min_speed, touchdown.max_speed)
@@ -241,10 +249,39 @@ class BufferController:
     def _prepare(self) -> None:
         # Pose-only planning work, done before the touchdown sample (the joints hold while falling).
         if self.position is not None:
-            try:
-                self.strategy.prepare(self.position)
-            except ValueError:
-                pass                     # reported at touchdown, when the plan is needed
+            for strategy in (self.strategy, self._rehearsal):
+                try:
+                    strategy.prepare(self.position)
+                except ValueError:
+                    pass                 # reported at touchdown, when the plan is needed
+
+    def rehearse_touchdown(self, now: float | None = None) -> bool:
+        """While FALLING: the touchdown's planning and first command, on the scratch instance of the
+        strategy, from the present pose and fall speed; the result is thrown away. Called by the node
+        after a falling sample's command went out, so the touchdown sample itself runs warm code and
+        data: in a loop process the touchdown's path had not run for the whole fall (DDS, rclpy and the
+        fall's own samples in between) and took about twice its warm time, on exactly the sample whose
+        answer must make the next 1 kHz step (min_peak_force 367 -> 171 us in leg_buffer_stack;
+        docs/architecture.md, "The touchdown rehearsed while falling"). Touches nothing the drop uses:
+        every command is what it would be without it. ``now`` (the clock on the stamps' time base): the
+        rehearsal is skipped once the next sample is due (``now`` a sample interval or more past the last
+        one), so a loop that has fallen behind spends no time it does not have. True if it ran."""
+        if self._phase != Phase.FALLING or self.position is None or self.last_force_time is None:
+            return False
+        t = self.last_force_time
+        if now is not None and self.force_interval is not None and reached(now - t, self.force_interval):
+            self.rehearsals_skipped += 1
+            return False
+        position = np.array(self.position)
+        try:
+            self._rehearsal.start(t, position, -self.speed.clamp(self.speed.speed_so_far))
+            self._rehearsal.step(t, self.position, self.velocity)
+        except (ValueError, SingularPoseError):
+            pass                         # the real touchdown reports it (or falls back)
+        except Exception as error:       # noqa: BLE001 - a rehearsal must never stop the drop it precedes
+            self.rehearsal_error = f'{type(error).__name__}: {error}'
+        self.rehearsals += 1
+        return True
 
     def reset(self) -> tuple[bool, str]:
         """Back to the start phase (clears a FAULT; a still-stale input faults again)."""
@@ -342,6 +379,8 @@ class BufferController:
             # A bad sample is skipped, never acted on: keep following the plan, else hold.
             return self._command(t) if self._phase == Phase.BUFFERING else self._hold()
         self.samples['force'] += 1
+        if self.last_force_time is not None:
+            self.force_interval = t - self.last_force_time
         self.last_force_time = t
         if self._phase != Phase.FAULT and self._joints_stale(t):
             self._fault(f'joint states stale ({self._age(t, self.last_joint_time)})', recoverable=True)
@@ -522,6 +561,8 @@ class BufferController:
             'time_base_resyncs': self.time_base_resyncs, 'time_base_error': self.time_base_error,
             'fault_recoveries': self.fault_recoveries,
             'plan_fallbacks': self.fallbacks, 'fallback_reason': self.fallback_reason,
+            'touchdown_rehearsals': self.rehearsals, 'touchdown_rehearsals_skipped': self.rehearsals_skipped,
+            'touchdown_rehearsal_error': self.rehearsal_error,
             'rejected_touchdowns': self.contact.rejected_candidates,
             'drop_rejected_force': self.drop_rejected_force,
             'drop_rejected_last_time': self.drop_rejected_last_time,

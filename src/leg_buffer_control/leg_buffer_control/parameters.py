@@ -157,6 +157,10 @@ NODE_PARAMS = ParameterSet((
     ParamSpec('rehearse_at_start', 'bool',
               'run a synthetic drop through a scratch controller at start-up, so the first touchdown '
               'does not pay first-call costs (controller.rehearse_drop)'),
+    ParamSpec('rehearse_while_falling', 'bool',
+              'after each falling sample\'s command: the touchdown\'s planning on a scratch strategy from the '
+              'present pose and fall speed, so the touchdown sample runs warm code '
+              '(controller.rehearse_touchdown; commands unchanged)'),
 ))
 
 BUFFER_CONTROLLER_PARAMS = LEG_PARAMS + CONTROLLER_PARAMS + NODE_PARAMS

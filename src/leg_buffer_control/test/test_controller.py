@@ -37,8 +37,10 @@ class KinematicLeg:
             self.q = self.q + self.qd * DT
 
 
-def drop(controller, fall_samples=143, contact_force=300.0, after=400, leg=None, imu=True, t0=0.0):
-    """Stand, fall (IMU reads 0), touch down: returns the commands, one per force sample."""
+def drop(controller, fall_samples=143, contact_force=300.0, after=400, leg=None, imu=True, t0=0.0,
+         rehearse=False):
+    """Stand, fall (IMU reads 0), touch down: returns the commands, one per force sample.
+    ``rehearse``: ``rehearse_touchdown`` called after every command, whatever the phase."""
     leg = leg or KinematicLeg(controller)
     commands = []
     for i in range(50 + fall_samples + after):
@@ -51,6 +53,8 @@ def drop(controller, fall_samples=143, contact_force=300.0, after=400, leg=None,
         if i < 50:
             force = 0.0          # hanging on the rope before the release
         command = controller.on_force(t, force)
+        if rehearse:
+            assert controller.rehearse_touchdown() == (command.phase == Phase.FALLING)
         leg.apply(command)
         commands.append(command)
     return commands, leg
@@ -238,3 +242,41 @@ def test_the_start_up_rehearsal_runs_every_strategy_through_its_touchdown_and_le
     phases = rehearse_drop(leg_config(p), controller_config(p))
     assert phases[-2:] == [Phase.FALLING, Phase.BUFFERING]       # the trigger sample and its stance ran
     assert controller.phase == Phase(p['start_phase']) and controller.samples['force'] == 0
+
+
+@pytest.mark.parametrize('strategy', ['none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force',
+                                      'stopping_guidance'])
+def test_rehearsing_the_touchdown_while_falling_changes_no_command(strategy):
+    """Called after every command (the node calls it after the falling ones), the rehearsal runs only
+    while FALLING and on a scratch strategy: the drop's commands are the same to the last bit (seen
+    failing with the phase check taken out)."""
+    plain, rehearsing = make(strategy=strategy), make(strategy=strategy)
+    expected, _ = drop(plain)
+    commands, _ = drop(rehearsing, rehearse=True)
+    assert [(c.mode, c.phase, c.planned_hip_velocity, c.values.tolist()) for c in commands] == \
+        [(c.mode, c.phase, c.planned_hip_velocity, c.values.tolist()) for c in expected]
+    falling = sum(c.phase == Phase.FALLING for c in commands)
+    assert falling > 100 and rehearsing.rehearsals == falling
+    assert rehearsing.status()['touchdown_rehearsals'] == falling
+
+
+def test_a_rehearsal_that_fails_is_reported_and_never_stops_the_fall():
+    c = make(strategy='min_peak_force')
+
+    def broken(*args):
+        raise ZeroDivisionError('float division by zero')
+    c._rehearsal.start = broken
+    commands, _ = drop(c, rehearse=True)
+    assert commands[-1].phase == Phase.HOLD and c.hold_reason == 'strategy finished'   # the drop went on
+    assert c.status()['touchdown_rehearsal_error'] == 'ZeroDivisionError: float division by zero'
+
+
+def test_the_rehearsal_is_skipped_once_the_next_sample_is_due():
+    """A loop that has fallen behind (its clock a sample interval past the last sample) rehearses nothing."""
+    c = make(strategy='min_peak_force')
+    drop(c, fall_samples=100, after=0)
+    assert c.phase == Phase.FALLING and c.force_interval == pytest.approx(DT)
+    t = c.last_force_time
+    assert c.rehearse_touchdown(now=t) and c.rehearse_touchdown(now=t + 0.6 * DT)
+    assert not c.rehearse_touchdown(now=t + DT) and not c.rehearse_touchdown(now=t + 3 * DT)
+    assert c.rehearsals == 2 and c.status()['touchdown_rehearsals_skipped'] == 2

@@ -61,6 +61,8 @@ from leg_common.param_spec import ParameterValidationError
 from leg_common.ros_params import compose_parameter_names, declare_parameters
 from leg_common.stop_signals import install_stop_signals
 
+from leg_buffer_control.controller import Phase
+
 from .parameters import CONFIG_FILES, NODE_NAME, STACK_PARAMS
 from leg_common.realtime import CollectorGate, LatencyRing, lock_memory, set_affinity, set_fifo_priority
 
@@ -154,6 +156,7 @@ class LegBufferStack:
             self.recorder.capture_parameters_of(self.nodes)
         self._phase = self.controller.core.phase
         self._sample_to_command = LatencyRing()
+        self._touchdown_to_command_ns: int | None = None    # the last touchdown sample's, in the process
         self._entered = 0
         self._next_watchdog = 0.0
         self._take_inputs_per_sample = True    # the socket loop takes them itself, just before
@@ -367,7 +370,10 @@ class LegBufferStack:
         if self.motor is not None:
             self.motor.apply_command(command.mode, command.values)
         if self._entered:       # a sample's command (not the staleness check's FAULT hold)
-            self._sample_to_command.add(time.perf_counter_ns() - self._entered)
+            spent = time.perf_counter_ns() - self._entered
+            self._sample_to_command.add(spent)
+            if command.phase is Phase.BUFFERING and self._phase is not Phase.BUFFERING:
+                self._touchdown_to_command_ns = spent     # the sample that started the buffer
             self._entered = 0
 
     # -- health ----------------------------------------------------------------------------------
@@ -389,6 +395,8 @@ class LegBufferStack:
         turns = self._executor_turns.quantiles(0.5, 1.0)
         if turns:
             values['executor_turn_p50_us'], values['executor_turn_max_us'] = (v / 1e3 for v in turns)
+        if self._touchdown_to_command_ns is not None:
+            values['touchdown_sample_to_command_us'] = self._touchdown_to_command_ns / 1e3
         latencies = self._sample_to_command.quantiles(0.5, 0.99, 1.0)
         if latencies:
             for name, value in zip(('p50', 'p99', 'max'), latencies):
