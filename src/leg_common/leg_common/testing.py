@@ -34,7 +34,8 @@ _port_counter = itertools.count((os.getpid() * 13) % 5000)
 
 def ephemeral_port_range() -> tuple[int, int]:
     try:
-        low, high = (int(x) for x in open('/proc/sys/net/ipv4/ip_local_port_range').read().split())
+        with open('/proc/sys/net/ipv4/ip_local_port_range', encoding='ascii') as stream:
+            low, high = (int(x) for x in stream.read().split())
     except (OSError, ValueError):
         low, high = 32768, 60999      # Linux's default
     return low, high
