@@ -68,6 +68,8 @@ from leg_common.realtime import CollectorGate, LatencyRing, lock_memory, set_aff
 
 
 CRITICAL_PHASES = ('FALLING', 'BUFFERING')
+# The phases a touchdown starts the buffer from (a FAULT resuming BUFFERING is not a touchdown).
+TOUCHDOWN_FROM = (Phase.ARMED, Phase.FALLING)
 # The socket loop's sections (diagnostics ``loop_time_<section>_ms_per_s``): waiting in select, taking the
 # DDS inputs, the ADC samples to their command frames, the motor replies to joint states, the staleness
 # check and the motor watchdog, the executor's turn.
@@ -372,7 +374,7 @@ class LegBufferStack:
         if self._entered:       # a sample's command (not the staleness check's FAULT hold)
             spent = time.perf_counter_ns() - self._entered
             self._sample_to_command.add(spent)
-            if command.phase is Phase.BUFFERING and self._phase is not Phase.BUFFERING:
+            if command.phase is Phase.BUFFERING and self._phase in TOUCHDOWN_FROM:
                 self._touchdown_to_command_ns = spent     # the sample that started the buffer
             self._entered = 0
 
