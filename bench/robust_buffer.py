@@ -2,12 +2,13 @@
 
 Every scenario (heights 50-200 mm, hip 5-12 kg, every terrain, 0-3 ms delay, 1-10 x noise, the datasheet
 actuator; the controller keeps its own pad assumption) runs in-process with the paper's cubic
-(velocity_planning), min_peak_force and stopping_guidance (its default stance, and its earlier rate-only
-stance joint_rates beside it); then every scenario again at 10 x the default load-cell noise (0.03 V) with
+(velocity_planning), min_peak_force and stopping_guidance (its default, and beside it its earlier
+proportional retraction and its earlier rate-only stance joint_rates); then every scenario again at 10 x the default load-cell noise (0.03 V) with
 stopping_guidance, for false touchdowns. Per trial: whole-trial peak contact force and its ratio to the
 cubic of the same scenario and to the landing's floor (the smallest peak any planner could reach:
 leg_drop_trials.analysis.landing_floor), airborne time after the touchdown, hip and knee torque outside
-the first 5 ms against the actuator's peak, peak |Fx|, false touchdown.
+the first 5 ms against the actuator's peak, peak |Fx|, false touchdown. Then the default rig and its pad
+3 x softer and stiffer over drop heights 95-105 mm (every phase of the contact within the 1 ms step).
 
     python bench/robust_buffer.py [--count N] [--jobs N]
 
@@ -35,6 +36,15 @@ from bench_support import die_with_parent, load_average, write_results  # noqa: 
 STRATEGIES = ('velocity_planning', 'min_peak_force', 'stopping_guidance')
 # The stopping guidance's earlier default stance, run beside the default for the comparison.
 RATES_ONLY = {'buffer_controller': {'stopping_guidance.stance_control': 'joint_rates'}}
+# Its earlier retraction (a fixed share of the fall speed; the default until 2026-12-25), beside the default.
+PROPORTIONAL = {'buffer_controller': {'stopping_guidance.retraction_profile': 'proportional'}}
+# The default rig and its pad 3 x softer and stiffer, over drop heights 95-105 mm: on a stiff pad the
+# peak depends on where in the 1 kHz step the contact falls (the touchdown sample's force below or above
+# the threshold moves the first command by a step): a single height draws one phase of that cycle.
+PAD_SCAN_HEIGHTS = tuple(round(0.095 + 0.0005 * i, 4) for i in range(21))
+PAD_SCAN_PADS = (('3 x softer', 1.0e5 / 3.0), ('as told', None), ('3 x stiffer', 3.0e5))
+PAD_SCAN_RUNS = (('velocity_planning', 'velocity_planning', {}), ('stopping_guidance', 'stopping_guidance', {}),
+                 ('stopping_guidance (retraction proportional)', 'stopping_guidance', PROPORTIONAL))
 NOISE_10X = 0.03          # [V] 10 x the default load-cell noise (0.003 V, ~0.2 N)
 PLANNER = 'stopping_guidance'
 
@@ -82,6 +92,61 @@ def trial(args) -> dict:
                                if landing.torque_burst_start is not None else None)}
 
 
+def pad_trial(args) -> dict:
+    label, strategy, overlay_extra, pad, stiffness, height = args
+    from leg_drop_trials.analysis import analyse, touchdown
+    from leg_drop_trials.inprocess import run_trial
+    from leg_drop_trials.landing_metrics import landing_metrics
+
+    overlay = {node: {'ros__parameters': dict(values)} for node, values in overlay_extra.items()}
+    if stiffness is not None:
+        overlay.setdefault('leg_sim_bridge', {'ros__parameters': {}})['ros__parameters']['contact'] = \
+            {'stiffness': stiffness}
+    files = []
+    if overlay:
+        handle, path = tempfile.mkstemp(suffix='.yaml', prefix='pad_scan_')
+        with os.fdopen(handle, 'w', encoding='utf-8') as stream:
+            import yaml
+            yaml.safe_dump(overlay, stream)
+        files = [path]
+    try:
+        data = run_trial(strategy, height, files)
+    finally:
+        for path in files:
+            os.unlink(path)
+    td, _ = touchdown(data)
+    landing = landing_metrics(data, td, getattr(data, 'contact_tangential', None))
+    return {'label': label, 'pad': pad, 'drop_height': height, 'peak_force': analyse(data).peak_force,
+            'airborne_ms': 1000.0 * (landing.airborne_time or 0.0)}
+
+
+def pad_scan_lines(rows) -> list[str]:
+    """The pad scan's table: per pad and run, the peak's median (min-max) over the heights and its ratio
+    to the cubic at the same height."""
+    cubic = {(r['pad'], r['drop_height']): r['peak_force'] for r in rows if r['label'] == 'velocity_planning'}
+    lines = ['', f'The default rig over drop heights {1000 * PAD_SCAN_HEIGHTS[0]:.1f}-{1000 * PAD_SCAN_HEIGHTS[-1]:.1f} mm '
+             f'({len(PAD_SCAN_HEIGHTS)} heights: the contact falls at every phase of the 1 ms step), peak contact '
+             'force median (min-max) [N], the median over the cubic\'s median, x the cubic at the same height '
+             'median (min-max; the two contacts fall at different phases, so this ratio jumps about), heights '
+             'above the cubic, heights with the foot airborne after the touchdown:', '',
+             '| run | pad | peak median | peak min-max | median x the cubic\'s | x cubic median | x cubic min-max | '
+             'above the cubic | airborne |',
+             '|---|---|---|---|---|---|---|---|---|']
+    for label, _, _ in PAD_SCAN_RUNS:
+        for pad, _ in PAD_SCAN_PADS:
+            mine = [r for r in rows if r['label'] == label and r['pad'] == pad]
+            peaks = np.array([r['peak_force'] for r in mine])
+            ratios = np.array([r['peak_force'] / cubic[(pad, r['drop_height'])] for r in mine])
+            cubic_median = np.median([r['peak_force'] for r in rows if r['label'] == 'velocity_planning'
+                                      and r['pad'] == pad])
+            lines.append(f'| {label} | {pad} | {np.median(peaks):.1f} | {peaks.min():.1f}-{peaks.max():.1f} | '
+                         f'{np.median(peaks) / cubic_median:.3f} | '
+                         f'{np.median(ratios):.3f} | {ratios.min():.3f}-{ratios.max():.3f} | '
+                         f'{int(np.sum(ratios > 1.0))} of {len(mine)} | '
+                         f'{sum(r["airborne_ms"] > 0.0 for r in mine)} of {len(mine)} |')
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--count', type=int, help='the first N scenarios of the seeded set (default: all)')
@@ -102,6 +167,9 @@ def main() -> None:
         tasks = [(s, strategy, spec.duration, folder, 'set', {}) for s in scenarios for strategy in STRATEGIES]
         tasks += [(s, PLANNER, spec.duration, folder, 'joint_rates', RATES_ONLY) for s in scenarios]
         tasks += [(s, PLANNER, spec.duration, folder, 'noise10x', noise) for s in scenarios]
+        tasks += [(s, PLANNER, spec.duration, folder, 'proportional', PROPORTIONAL) for s in scenarios]
+        pad_tasks = [(label, strategy, extra, pad, stiffness, height) for label, strategy, extra in PAD_SCAN_RUNS
+                     for pad, stiffness in PAD_SCAN_PADS for height in PAD_SCAN_HEIGHTS]
         # Workers die with the benchmark (PR_SET_PDEATHSIG), also when it is killed outright.
         with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context('spawn'),
                                  initializer=die_with_parent) as pool:
@@ -110,6 +178,7 @@ def main() -> None:
                 results.append(row)
                 if i % 25 == 0:
                     print(f'{i + 1}/{len(tasks)} trials, {time.monotonic() - started:.0f} s', flush=True)
+            pad_rows = list(pool.map(pad_trial, pad_tasks, chunksize=4))
     wall = time.monotonic() - started
     load_after = load_average()
     cubic = {r['scenario']: r['peak_force'] for r in results if r['tag'] == 'set'
@@ -122,7 +191,8 @@ def main() -> None:
         ratio = np.array([r['x_cubic'] for r in rows], float)
         over_floor = np.array([r['peak_force'] / r['floor'] for r in rows if r['floor']], float)
         label = {'set': strategy, 'noise10x': f'{strategy} (10 x noise)',
-                 'joint_rates': f'{strategy} (stance joint_rates)'}[tag]
+                 'joint_rates': f'{strategy} (stance joint_rates)',
+                 'proportional': f'{strategy} (retraction proportional)'}[tag]
         return rows, {
             'strategy': label, 'scenarios': len(rows),
             'x_floor_median': float(np.median(over_floor)) if len(over_floor) else None,
@@ -141,8 +211,8 @@ def main() -> None:
             'tangential_median': float(np.median([r['tangential'] for r in rows])),
             'false_triggers': sum(r['false_trigger'] for r in rows)}
 
-    table = ([figures(s)[1] for s in STRATEGIES] + [figures(PLANNER, 'joint_rates')[1]]
-             + [figures(PLANNER, 'noise10x')[1]])
+    table = ([figures(s)[1] for s in STRATEGIES] + [figures(PLANNER, 'proportional')[1]]
+             + [figures(PLANNER, 'joint_rates')[1]] + [figures(PLANNER, 'noise10x')[1]])
     # The floor of each scenario (from its cubic trial): no planner can land below it, so where it is
     # above 0.7 x the cubic the target is out of any design's reach.
     cubic_rows = [r for r in results if r['tag'] == 'set' and r['strategy'] == 'velocity_planning']
@@ -168,7 +238,7 @@ def main() -> None:
                + (f' --seed {args.seed}' if args.seed is not None else '')
                + (f' --name {args.name}' if args.name != 'robust_buffer' else ''))
     about = (f'{subset} {len(spec.scenarios)} scenarios of config/scenarios/robustness.yaml (seed {spec.seed}), '
-             f'{len(results)} trials in {wall:.0f} s wall, load average (1/5/15 min) {load_before} before, '
+             f'{len(results)} trials and {len(pad_rows)} of the pad scan in {wall:.0f} s wall, load average (1/5/15 min) {load_before} before, '
              f'{load_after} after, {args.jobs} workers on {os.cpu_count()} cores. x_cubic: whole-trial peak contact force / the cubic\'s '
              'in the same scenario; torques: peak outside the first 5 ms / the actuator peak; the 10 x noise '
              'rows are ratioed to the cubic at the scenario\'s own noise; burst: the longest unbroken stretch with a '
@@ -182,11 +252,12 @@ def main() -> None:
         title += f', held-out draw (seed {args.seed})'
     path = write_results(args.name, title,
                          list(table[0]), table, notes=command,
-                         extra={'trials': results, 'about': about, 'floor_above_0.7_cubic': unreachable,
+                         extra={'trials': results, 'pad_scan': pad_rows, 'about': about,
+                                'floor_above_0.7_cubic': unreachable,
                                 'load_average_before': load_before, 'load_average_after': load_after,
                                 'floor_scenarios': len(floor_share)})
     with open(path, 'a', encoding='utf-8') as stream:
-        stream.write('\n\n' + about + '\n' + '\n'.join(lines) + '\n')
+        stream.write('\n\n' + about + '\n' + '\n'.join(pad_scan_lines(pad_rows) + lines) + '\n')
     print(path)
 
 

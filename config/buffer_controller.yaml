@@ -69,7 +69,13 @@ buffer_controller:
       stroke_fraction: 0.9        # of the hip travel the joint limits allow from the touchdown pose
       torque_fraction: 0.9        # of the actuator peak torque after the spin-up
       spin_up_time: 0.005         # [s] the full peak torque may be used this long after touchdown
-      retraction: 0.2             # pre-contact foot retraction, share of the fall speed (0: hold in the fall)
+      retraction_profile: quadratic # pre-contact foot retraction: quadratic (rate v^2 / (4 retraction_foot_speed)
+                                  #   of the fall speed v: retracts late, a third less travel than proportional
+                                  #   for the same foot speed at the contact) | proportional (rate = retraction
+                                  #   x v, the default until 2026-12-25) | none (the joints hold in the fall)
+      retraction_foot_speed: 2.0  # [m/s] quadratic: the foot falls at v - v^2/(4 v_f), at most this (12.5 %
+                                  #   of the fall speed retracted at 1 m/s, 25 % at 2 m/s)
+      retraction: 0.2             # proportional: share of the fall speed (0: hold in the fall)
       retraction_limit: 0.05      # [m] most retraction before the contact
       impedance_damping: 1000.0   # [N s/m] task_impedance: damping of the hip height rate
       force_switch_time: 0.01     # [s] spin_up_then_force: velocity-mode spin-up this long after touchdown

@@ -537,9 +537,14 @@ def test_a_lockstep_trial_whose_buffer_never_engaged_is_rerun_then_fails_naming_
 def test_on_a_pad_the_controller_is_not_told_the_guidance_leads_the_cubic_through_the_nodes(tmp_path, run_env):
     """The robust-buffer issue's node-set test: the sim pad 3 x stiffer than buffer_controller.yaml's
     assumption, the node processes in lockstep. stopping_guidance plans from the measured state, not the
-    pad: 821.6 N against the cubic's 1190.6 N (0.690 x; the same as in-process since the bridge takes the
-    release as a step of its own -- before, 900.9 N through the nodes), and its foot never leaves the
-    ground after the touchdown (the cubic's does, 5 ms)."""
+    pad: it lands below the cubic (1115.4 against 1190.6 N at this height, 2026-12-25), with the
+    in-process peaks (the bridge takes the release as a step of its own; before, 900.9 against 821.6 N),
+    and its foot never leaves the ground after the touchdown (the cubic's does, 5 ms). How far below
+    depends on where in the 1 ms step the contact falls; the lead over a cycle of phases is
+    src/leg_drop_trials/test/test_untold_pad.py's (the median 0.82 x the cubic's), not one height's."""
+    from leg_drop_trials.analysis import analyse
+    from leg_drop_trials.inprocess import run_trial
+
     domain, env = run_env
     params = tmp_path / 'stiff_pad.yaml'
     params.write_text(yaml.safe_dump({'leg_sim_bridge': {'ros__parameters': {'contact': {'stiffness': 3.0e5}}}}))
@@ -550,8 +555,11 @@ def test_on_a_pad_the_controller_is_not_told_the_guidance_leads_the_cubic_throug
     run_dir, = (tmp_path / 'out').glob('*_drop_trial')
     trials = {t['strategy']: t for t in json.loads((run_dir / 'summary.json').read_text())['trials']}
     cubic, guidance = trials['velocity_planning'], trials['stopping_guidance']
-    assert guidance['peak_force'] <= 0.75 * cubic['peak_force'], (guidance['peak_force'], cubic['peak_force'])
+    assert guidance['peak_force'] < cubic['peak_force'], (guidance['peak_force'], cubic['peak_force'])
     assert guidance['airborne_time'] == 0.0, guidance['airborne_time']
+    for trial in (cubic, guidance):
+        peak = analyse(run_trial(trial['strategy'], trial['drop_height'], [params])).peak_force
+        assert trial['peak_force'] == pytest.approx(peak, rel=1e-9), (trial['strategy'], trial['peak_force'], peak)
 
 
 def test_a_node_set_that_never_connects_is_started_again_and_the_run_says_so(tmp_path, run_env):

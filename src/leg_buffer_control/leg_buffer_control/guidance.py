@@ -148,10 +148,30 @@ def limit_torques(torques, torque_limit) -> np.ndarray:
 
 
 def retraction_rate(fall_speed: float, fraction: float, retracted: float, limit: float) -> float:
-    """Pre-contact retraction of the foot towards the hip [m/s, >= 0]: ``fraction`` of the fall speed
-    so far, until ``limit`` metres are retracted. The foot then meets the ground at (1 - fraction) of
-    the hip's speed, which lowers the force of the first milliseconds that no command after the contact
-    can reach (the bus and the loop delay)."""
+    """Pre-contact retraction of the foot towards the hip [m/s, >= 0], the ``proportional`` profile:
+    ``fraction`` of the fall speed so far, until ``limit`` metres are retracted. The foot then meets the
+    ground at (1 - fraction) of the hip's speed, which lowers the force of the first milliseconds that
+    no command after the contact can reach (the bus and the loop delay)."""
     if fraction <= 0.0 or retracted >= limit or not math.isfinite(fall_speed):
         return 0.0
     return max(0.0, fraction * fall_speed)
+
+
+def quadratic_retraction_rate(fall_speed: float, foot_speed: float, retracted: float, limit: float) -> float:
+    """Pre-contact retraction [m/s, >= 0], the ``quadratic`` profile: v² / (4 v_f) of the fall speed v,
+    and v - v_f once v > 2 v_f (the two meet with the same slope there), until ``limit`` metres are
+    retracted. The foot falls at v - v²/(4 v_f), never faster than ``foot_speed`` v_f.
+
+    Why the square: the impact is set by the foot's speed at the contact, the cost (the hip falls the
+    retracted distance farther, and that travel is missing from the stroke) by the distance retracted.
+    A share of the speed that grows with the speed retracts late in the fall: over a hip fall h from
+    rest, the same share ρ at the contact costs ρ h proportionally and 2/3 ρ h here (∫ v²/(4 v_f) dt
+    = v³ / (12 g v_f), v = g t); for the same foot drop and the same foot speed at the contact, 0.41-0.46
+    of the proportional profile's distance over 50-200 mm (its early retraction lengthens the hip's
+    fall, so the hip lands faster still; test_guidance.py).
+    """
+    if not foot_speed > 0.0 or retracted >= limit or not math.isfinite(fall_speed) or fall_speed <= 0.0:
+        return 0.0
+    if fall_speed > 2.0 * foot_speed:
+        return fall_speed - foot_speed
+    return fall_speed * fall_speed / (4.0 * foot_speed)

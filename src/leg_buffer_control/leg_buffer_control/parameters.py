@@ -19,6 +19,7 @@ STRATEGIES = ('none', 'velocity_planning', 'sigmoid', 'vmc', 'min_peak_force', '
 START_PHASES = ('IDLE', 'ARMED')
 CONFIRMATIONS = ('none', 'imu', 'imu_or_joints')
 STANCE_CONTROLS = ('spin_up_then_force', 'joint_rates', 'task_impedance')
+RETRACTION_PROFILES = ('quadratic', 'proportional', 'none')
 # The actuator figures the stopping guidance plans against (config/actuator.yaml, shared with the sim
 # and the CAN driver): its peak torque and the MIT velocity-mode gains (kd on the rate, kp on the drive's
 # integrated reference).
@@ -114,8 +115,16 @@ CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('stopping_guidance.spin_up_time', 'double',
               'after touchdown the full actuator peak torque may be used this long', 0.0, 0.1, unit='s',
               live=True),
+    ParamSpec('stopping_guidance.retraction_profile', 'string',
+              'pre-contact foot retraction: quadratic (v^2 / (4 retraction_foot_speed) of the fall speed v: '
+              'later in the fall, a third less travel for the same foot speed at the contact), '
+              'proportional (retraction x v) or none (the joints hold in the fall)',
+              choices=RETRACTION_PROFILES, live=True),
+    ParamSpec('stopping_guidance.retraction_foot_speed', 'double',
+              'quadratic retraction: the foot falls at v - v^2 / (4 v_f), never faster than this v_f',
+              0.1, 20.0, unit='m/s', live=True),
     ParamSpec('stopping_guidance.retraction', 'double',
-              'pre-contact foot retraction as a share of the fall speed (0: the joints hold in the fall)',
+              'proportional retraction: share of the fall speed (0: the joints hold in the fall)',
               0.0, 0.9, live=True),
     ParamSpec('stopping_guidance.retraction_limit', 'double', 'most foot retraction before the contact',
               0.0, 0.3, unit='m', live=True),

@@ -16,7 +16,7 @@ from leg_common.actuator import VelocityReference
 from leg_common.leg_model import LegModel, UnreachableError
 
 from .guidance import (GuidanceStroke, com_share, com_velocity, guidance_stroke, hold_torques,
-                       limit_torques, retraction_rate, stopping_force)
+                       limit_torques, quadratic_retraction_rate, retraction_rate, stopping_force)
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
 from .pad_estimate import PadStiffnessEstimator
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
@@ -330,8 +330,9 @@ class StoppingGuidanceStrategy(Strategy):
     """``stopping_guidance``: the constant-deceleration-to-go law (G1 in ``guidance``), closed at every
     sample on the measured CoM velocity and remaining travel; no pad model, no fixed stroke.
 
-    * FALLING: optionally retracts the foot towards the hip (``retraction`` × the fall speed so far,
-      at most ``retraction_limit``), so it meets the ground slower than the hip falls.
+    * FALLING: optionally retracts the foot towards the hip (``retraction_profile``: v² / (4 v_f) of
+      the fall speed v so far, or ``retraction`` × v; at most ``retraction_limit``), so it meets the
+      ground slower than the hip falls.
     * BUFFERING: F_d = M g + M v_cm² / (2 s) and S = v_cm / (dh_cm/dx2) (the module docstring), as
       joint rates with the feed-forward torque (``stance_control`` 'joint_rates', velocity mode), as a
       task-space impedance along the hip's height only (``task_impedance``, effort mode:
@@ -397,11 +398,16 @@ class StoppingGuidanceStrategy(Strategy):
 
     def fall_command(self, t, position, velocity, fall_speed):
         s = self.settings
-        if s.retraction <= 0.0:
+        profile = s.retraction_profile
+        if profile == 'none' or (profile == 'proportional' and s.retraction <= 0.0):
             return None
         dt = 0.0 if self._last_fall_time is None else max(0.0, t - self._last_fall_time)
         self._last_fall_time = t
-        rate = retraction_rate(fall_speed, s.retraction, self._retracted, s.retraction_limit)
+        if profile == 'quadratic':
+            rate = quadratic_retraction_rate(fall_speed, s.retraction_foot_speed, self._retracted,
+                                             s.retraction_limit)
+        else:
+            rate = retraction_rate(fall_speed, s.retraction, self._retracted, s.retraction_limit)
         self._retracted += rate * dt
         if rate <= 0.0:
             return (0.0, 0.0)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from leg_buffer_control.guidance import (com_depth, com_share, com_velocity, guidance_stroke,
-                                         hold_torques, limit_torques, retraction_rate, stopping_force)
+                                         hold_torques, limit_torques, quadratic_retraction_rate, retraction_rate,
+                                         stopping_force)
 from leg_buffer_control.joint_mapping import FootPinnedMapping
 from leg_buffer_control.strategies import EFFORT, VELOCITY, StoppingGuidanceStrategy, available_stroke
 from leg_common.leg_model import LegModel, UnreachableError
@@ -31,6 +32,8 @@ class Settings:
     stroke_fraction = 0.9
     torque_fraction = 0.9
     spin_up_time = 0.005
+    retraction_profile = 'proportional'
+    retraction_foot_speed = 2.0
     retraction = 0.2
     retraction_limit = 0.05
     impedance_damping = 1000.0
@@ -216,6 +219,55 @@ def test_in_the_fall_the_foot_retracts_towards_the_hip_until_the_limit():
         rates = s.fall_command(t, Q0, np.zeros(2), speed)
     assert rates == (0.0, 0.0) and 0.01 <= s._retracted < 0.012
     assert strategy(retraction=0.0).fall_command(0.0, Q0, np.zeros(2), 1.0) is None
+    assert strategy(retraction_profile='none').fall_command(0.0, Q0, np.zeros(2), 1.0) is None
+
+
+def test_the_quadratic_retraction_grows_with_the_square_of_the_speed_and_caps_the_foot_speed():
+    foot = 2.0
+    for v in (0.5, 1.0, 2.0, 3.9):
+        assert quadratic_retraction_rate(v, foot, 0.0, 0.05) == pytest.approx(v * v / (4 * foot))
+    for v in (4.0, 4.5, 8.0):   # beyond 2 v_f the foot falls at v_f
+        assert v - quadratic_retraction_rate(v, foot, 0.0, 0.05) == pytest.approx(foot)
+    # the two pieces meet with the same value and slope at 2 v_f (no step in the joint rate command)
+    h = 1e-6
+    below, above = (quadratic_retraction_rate(2 * foot + d, foot, 0.0, 0.05) for d in (-h, h))
+    assert above - below == pytest.approx(2 * h, rel=1e-3)
+    assert all(v - quadratic_retraction_rate(v, foot, 0.0, 0.05) <= foot + 1e-12 for v in np.linspace(0, 10, 101))
+    assert quadratic_retraction_rate(1.0, foot, 0.05, 0.05) == 0.0
+    assert quadratic_retraction_rate(-1.0, foot, 0.0, 0.05) == 0.0
+    assert quadratic_retraction_rate(float('nan'), foot, 0.0, 0.05) == 0.0
+
+
+def _fall_until_contact(rate_of, foot_drop, dt=1e-5):
+    """A free fall from rest whose foot retracts at rate_of(v); until the foot has fallen foot_drop:
+    (hip speed, foot speed at the contact, distance retracted)."""
+    v = hip = retracted = 0.0
+    while hip - retracted < foot_drop:
+        rate = rate_of(v)
+        retracted += rate * dt
+        hip += v * dt
+        v += G * dt
+    return v, v - rate_of(v), retracted
+
+
+@pytest.mark.parametrize('foot_drop', [0.05, 0.1, 0.2])
+def test_for_the_same_foot_speed_at_the_contact_the_quadratic_retraction_costs_less_than_half_the_travel(foot_drop):
+    """The design claim of the quadratic profile (guidance.quadratic_retraction_rate): the foot meets the
+    ground as slowly as under the proportional profile with the share that gives the same foot speed,
+    after retracting less than half as far (0.41-0.46 x over 50-200 mm: the retraction that starts early
+    also lengthens the hip's fall, which makes the hip faster still)."""
+    foot = 2.0
+    speed, foot_speed, quadratic = _fall_until_contact(lambda v: quadratic_retraction_rate(v, foot, 0.0, 1.0),
+                                                       foot_drop)
+    assert foot_speed < 0.9 * speed                   # it does retract
+    low, high = 0.0, 0.9                              # the proportional share with the same foot speed
+    for _ in range(30):
+        share = 0.5 * (low + high)
+        _, foot_speed_p, proportional = _fall_until_contact(lambda v: retraction_rate(v, share, 0.0, 1.0),
+                                                            foot_drop, dt=1e-4)
+        low, high = (share, high) if foot_speed_p > foot_speed else (low, share)
+    assert foot_speed_p == pytest.approx(foot_speed, rel=0.01)
+    assert 0.35 < quadratic / proportional < 0.5
 
 
 def test_the_stance_commands_the_stop_and_then_stands_without_creeping():
@@ -303,7 +355,8 @@ def test_the_force_switch_comes_at_the_same_sample_whatever_the_stamps_rounding(
     assert s.mode == EFFORT
 
 
-def test_in_the_controller_the_fall_retracts_only_with_stopping_guidance_and_the_stance_follows():
+@pytest.mark.parametrize('profile', ['proportional', 'quadratic'])
+def test_in_the_controller_the_fall_retracts_only_with_stopping_guidance_and_the_stance_follows(profile):
     import os
     import sys
     sys.path.insert(0, os.path.dirname(__file__))
@@ -311,14 +364,22 @@ def test_in_the_controller_the_fall_retracts_only_with_stopping_guidance_and_the
 
     from leg_buffer_control.controller import Phase
 
-    c = make(strategy='stopping_guidance', **{'stopping_guidance.retraction_limit': 0.01})
+    c = make(strategy='stopping_guidance', **{'stopping_guidance.retraction_limit': 0.01,
+                                              'stopping_guidance.retraction_profile': profile})
     commands, leg = drop(c, after=100)
     falling = [cmd for cmd in commands if cmd.phase == Phase.FALLING]
     assert falling and all(cmd.mode == 'velocity' for cmd in falling)
     foot = [(MODEL.jacobian(leg_q) @ cmd.values)[1] for cmd, leg_q in zip(falling, [Q0] * len(falling))]
     assert min(foot) < -0.1                                     # the foot moves up towards the hip
-    # 0.2 x g t from the confirmation at 30 ms reaches the 10 mm limit ~105 ms into the fall: then held.
-    assert np.any(commands[50 + 100].values != 0.0) and np.all(commands[50 + 110].values == 0.0)
+    # From the confirmation at 30 ms (the fall started at 0), the 10 mm limit is reached at t with
+    # 0.2 g (t² - 0.03²) / 2 = 0.01 (proportional: ~105 ms) or g² (t³ - 0.03³) / (12 x 2 m/s) = 0.01
+    # (quadratic, v_f = 2 m/s: ~136 ms), the fall speed being g t: then held.
+    if profile == 'proportional':
+        limit_time = math.sqrt(2 * 0.01 / (0.2 * G) + 0.03 ** 2)
+    else:
+        limit_time = (0.01 * 12 * 2.0 / G ** 2 + 0.03 ** 3) ** (1 / 3)
+    last = 50 + int(round(1000 * limit_time))
+    assert np.any(commands[last - 5].values != 0.0) and np.all(commands[last + 5].values == 0.0)
     buffering = [cmd for cmd in commands if cmd.phase == Phase.BUFFERING]
     assert buffering and buffering[0].planned_hip_velocity < 0.0
     # Every other strategy holds the joints in the fall, as before.
