@@ -272,3 +272,18 @@ def test_a_pad_too_stiff_for_the_time_step_is_refused_naming_the_key():
         peak = max(r.step('velocity', HOLD).contact_force_world[2] for _ in range(30))
     # stiff, yet a bounded impact: below the rigid-leg spring peak v sqrt(k m) + W (~19.5 kN)
     assert 0.0 < max(first.contact_force_world[2], peak) < 1.4 * math.sqrt(1e7 * 19.0) + 186.4
+
+
+def test_the_foot_effective_mass_behind_the_pad_damping_cap(rig):
+    """DropRig._damping_rate_limit caps the pad's damping rate at m_eff / dt, m_eff the foot's vertical
+    effective mass with the joints free (foot_contact.py). With the leg straight the foot's height moves
+    only with the rail: the whole leg's mass; folded, the foot moves mostly with the shank, far less."""
+    leg = rig.leg
+    total = leg.hip_mass + leg.thigh_mass + leg.shank_mass
+    straight = rig._foot_effective_mass(((0.5, 0.0), (0.0, 0.0), (0.0, 0.0)))
+    assert straight == pytest.approx(total, rel=1e-6)
+    touchdown = rig._foot_effective_mass(((0.5, 0.0), (-0.524, 0.0), (1.047, 0.0)))
+    folded = rig._foot_effective_mass(((0.5, 0.0), (-1.2, 0.0), (2.5, 0.0)))
+    assert leg.shank_mass / 3.0 < folded < touchdown < total
+    # No cap where even the lightest mass at the foot could carry the damping (the default pad).
+    assert rig._damping_rate_limit(((0.5, 0.0), (-0.524, 0.0), (1.047, 0.0)), 0.002) == math.inf

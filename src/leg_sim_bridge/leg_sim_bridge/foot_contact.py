@@ -14,7 +14,16 @@ capped at the Coulomb limit μ F_n; beyond it the foot slides and the anchor fol
 
 Explicit in time (the rig evaluates it from the state at the start of each physics step): stable
 for k dt² / m_eff < 4 and c_t dt / m_eff < 2 with the smallest effective mass at the foot (about
-1 kg for the free shank), i.e. up to ~1e6 N/m at 1 kHz.
+1 kg for the free shank), i.e. up to ~1e6 N/m at 1 kHz — and for the normal damping too, whose rate
+c_n = k β δ = β F_spring grows with the load: c_n dt / m_eff < 2. Soft soil breaks that one in the stand
+after a stop: β 4.3 s/m under ~440 N gives c_n ≈ 1.9 kN s/m, c_n dt / m_eff ≈ 1.9 at 1 kHz, and the
+contact force alternates between zero and a load from one step to the next (a period-2 cycle of the
+integration, counted as airborne time: the robustness set's scenario 97). Hence ``damping_rate_limit``
+of ``force``: the rig caps c_n at m_eff / dt (m_eff the foot's effective mass along the normal with the
+joints free, from the rig's mass matrix; dt the substep), the most damping an explicit step can apply
+without reversing the foot's normal motion within the step — where a damper that strong would in fact
+stop that motion within the step, which the cap then does. Below the cap the law is unchanged (the
+default pad's impact: c_n ≈ 0.35 kN s/m against m_eff / dt ≈ 3 kN s/m at 1 kHz).
 """
 from __future__ import annotations
 
@@ -56,13 +65,22 @@ class HuntCrossleyFoot:
         """Forget the friction anchor (a drop), or pin it (standing at ``anchor``)."""
         self.anchor = anchor
 
-    def force(self, x: float, z: float, vx: float, vz: float) -> ContactForce:
-        """Force for the pad's lowest point at (x, z) moving at (vx, vz); updates the anchor."""
+    def damping_rate(self, penetration: float) -> float:
+        """[N s/m] c_n = k β δ, the normal force's rate in the compression speed."""
+        return self.k * penetration * self.beta if penetration > 0.0 else 0.0
+
+    def force(self, x: float, z: float, vx: float, vz: float,
+              damping_rate_limit: float = math.inf) -> ContactForce:
+        """Force for the pad's lowest point at (x, z) moving at (vx, vz); updates the anchor.
+        ``damping_rate_limit`` [N s/m]: the most c_n this step may apply (the module docstring)."""
         penetration = -z
         if penetration <= 0.0:
             self.anchor = None
             return NO_CONTACT
-        normal = self.k * penetration * (1.0 + self.beta * -vz)
+        if self.k * penetration * self.beta > damping_rate_limit:
+            normal = self.k * penetration + damping_rate_limit * -vz
+        else:
+            normal = self.k * penetration * (1.0 + self.beta * -vz)
         if normal <= 0.0:            # fast rebound: the pad lets go rather than pull
             self.anchor = None
             return ContactForce(0.0, 0.0, penetration)

@@ -62,12 +62,19 @@ class RigSample:
     #                                    actuator: the envelope cut the commanded torque [hip, knee]
 
 
+def _light_foot_mass(leg: LegConfig) -> float:
+    """[kg] The lightest mass at the foot: the shank swinging about the knee, m/3."""
+    return leg.shank_mass / 3.0
+
+
 def _check_pad_stability(leg: LegConfig, sim: SimConfig) -> None:
     """The rig's pad force is explicit in time: keep ω·dt <= 1 for the lightest mass at the foot
-    (the shank swinging about the knee, m/3), or the contact blows up instead of bouncing."""
+    (the shank swinging about the knee, m/3), or the contact blows up instead of bouncing. (Its
+    damping, which grows with the load, is kept within its bound step by step: DropRig's
+    _damping_rate_limit.)"""
     from leg_common.param_spec import ParameterValidationError
 
-    light_mass = leg.shank_mass / 3.0
+    light_mass = _light_foot_mass(leg)
     substep = sim.time_step / sim.substeps
     if sim.contact_stiffness * substep ** 2 > light_mass:
         needed = math.ceil(sim.time_step * math.sqrt(sim.contact_stiffness / light_mass))
@@ -134,6 +141,12 @@ class DropRig:
         self._foot = HuntCrossleyFoot(sim.contact_stiffness, sim.hunt_crossley_damping,
                                       sim.lateral_friction, sim.tangential_stiffness,
                                       sim.tangential_damping) if self._own_contact else None
+        # The pad's damping rate is capped at what one explicit substep can apply to the foot's mass
+        # without reversing its motion (foot_contact: soft soil under load broke it); below what the
+        # lightest mass allows no cap is needed and the mass matrix is not asked for.
+        self._substep_time = sim.time_step / sim.substeps
+        self._light_damping_rate = _light_foot_mass(leg) / self._substep_time
+        self._mass_matrix = functools.partial(pybullet.calculateMassMatrix, physicsClientId=cid)
         self._contact, self._foot_point = NO_CONTACT, (0.0, 0.0)
         # PyBullet's contact with substeps reports the last substep's impulses over the whole time
         # step; the rig's own contact substeps itself (one PyBullet step per substep).
@@ -344,7 +357,24 @@ class DropRig:
     def _foot_contact(self, states) -> tuple[ContactForce, tuple[float, float]]:
         """The pad's force for these joint states, and the contact point (x, z)."""
         x, z, vx, vz = self._foot_kinematics(states)
-        return self._foot.force(x, z, vx, vz), (x, z)
+        return self._foot.force(x, z, vx, vz, self._damping_rate_limit(states, -z)), (x, z)
+
+    def _damping_rate_limit(self, states, penetration: float) -> float:
+        """[N s/m] The most pad damping one explicit substep can apply: m_eff / dt, m_eff the foot's
+        effective vertical mass with the joints free (1 / (j M⁻¹ jᵀ), M the rail-hip-knee mass matrix
+        with the rotors' reflected inertia, j the foot height's gradient in (rail, q1, q2))."""
+        if self._foot.damping_rate(penetration) <= self._light_damping_rate:
+            return math.inf
+        return self._foot_effective_mass(states) / self._substep_time
+
+    def _foot_effective_mass(self, states) -> float:
+        rail, hip, knee = states
+        matrix = np.array(self._mass_matrix(self.body, [rail[0], hip[0], knee[0]]), float)
+        for i, actuator in enumerate(self._actuators):
+            matrix[1 + i, 1 + i] += actuator.spec.reflected_inertia
+        (_, _), (j21, j22) = self.model.jacobian_entries(hip[0], knee[0])
+        gradient = np.array((1.0, -j21, -j22))      # foot height = rail - x2(q) - foot radius
+        return 1.0 / float(gradient @ np.linalg.solve(matrix, gradient))
 
     def _apply_contact(self, contact: ContactForce) -> None:
         """Apply the pad force at the contact point for the next PyBullet step (explicit)."""
