@@ -3,7 +3,7 @@
 Every scenario (heights 50-200 mm, hip 5-12 kg, every terrain, 0-3 ms delay, 1-10 x noise, the datasheet
 actuator; the controller keeps its own pad assumption) runs in-process with the paper's cubic
 (velocity_planning), min_peak_force and stopping_guidance (its default, and beside it its earlier
-proportional retraction and its earlier rate-only stance joint_rates); then every scenario again at 10 x the default load-cell noise (0.03 V) with
+proportional retraction, its earlier static force law and its earlier rate-only stance joint_rates); then every scenario again at 10 x the default load-cell noise (0.03 V) with
 stopping_guidance, for false touchdowns. Per trial: whole-trial peak contact force and its ratio to the
 cubic of the same scenario and to the landing's floor (the smallest peak any planner could reach:
 leg_drop_trials.analysis.landing_floor), airborne time after the touchdown, hip and knee torque outside
@@ -38,6 +38,10 @@ STRATEGIES = ('velocity_planning', 'min_peak_force', 'stopping_guidance')
 RATES_ONLY = {'buffer_controller': {'stopping_guidance.stance_control': 'joint_rates'}}
 # Its earlier retraction (a fixed share of the fall speed; the default until 2026-12-25), beside the default.
 PROPORTIONAL = {'buffer_controller': {'stopping_guidance.retraction_profile': 'proportional'}}
+# Its earlier force law (the push taken as the ground force, damping 300 N s/m; the default until
+# 2026-12-25), beside the default's inverse dynamics.
+STATIC_FORCE = {'buffer_controller': {'stopping_guidance.force_model': 'static',
+                                      'stopping_guidance.force_damping': 300.0}}
 # The default rig and its pad 3 x softer and stiffer, over drop heights 95-105 mm: on a stiff pad the
 # peak depends on where in the 1 kHz step the contact falls (the touchdown sample's force below or above
 # the threshold moves the first command by a step): a single height draws one phase of that cycle.
@@ -168,6 +172,7 @@ def main() -> None:
         tasks += [(s, PLANNER, spec.duration, folder, 'joint_rates', RATES_ONLY) for s in scenarios]
         tasks += [(s, PLANNER, spec.duration, folder, 'noise10x', noise) for s in scenarios]
         tasks += [(s, PLANNER, spec.duration, folder, 'proportional', PROPORTIONAL) for s in scenarios]
+        tasks += [(s, PLANNER, spec.duration, folder, 'static_force', STATIC_FORCE) for s in scenarios]
         pad_tasks = [(label, strategy, extra, pad, stiffness, height) for label, strategy, extra in PAD_SCAN_RUNS
                      for pad, stiffness in PAD_SCAN_PADS for height in PAD_SCAN_HEIGHTS]
         # Workers die with the benchmark (PR_SET_PDEATHSIG), also when it is killed outright.
@@ -192,7 +197,8 @@ def main() -> None:
         over_floor = np.array([r['peak_force'] / r['floor'] for r in rows if r['floor']], float)
         label = {'set': strategy, 'noise10x': f'{strategy} (10 x noise)',
                  'joint_rates': f'{strategy} (stance joint_rates)',
-                 'proportional': f'{strategy} (retraction proportional)'}[tag]
+                 'proportional': f'{strategy} (retraction proportional)',
+                 'static_force': f'{strategy} (force law static)'}[tag]
         return rows, {
             'strategy': label, 'scenarios': len(rows),
             'x_floor_median': float(np.median(over_floor)) if len(over_floor) else None,
@@ -212,7 +218,8 @@ def main() -> None:
             'false_triggers': sum(r['false_trigger'] for r in rows)}
 
     table = ([figures(s)[1] for s in STRATEGIES] + [figures(PLANNER, 'proportional')[1]]
-             + [figures(PLANNER, 'joint_rates')[1]] + [figures(PLANNER, 'noise10x')[1]])
+             + [figures(PLANNER, 'static_force')[1]] + [figures(PLANNER, 'joint_rates')[1]]
+             + [figures(PLANNER, 'noise10x')[1]])
     # The floor of each scenario (from its cubic trial): no planner can land below it, so where it is
     # above 0.7 x the cubic the target is out of any design's reach.
     cubic_rows = [r for r in results if r['tag'] == 'set' and r['strategy'] == 'velocity_planning']

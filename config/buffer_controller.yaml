@@ -79,7 +79,11 @@ buffer_controller:
       retraction_limit: 0.05      # [m] most retraction before the contact
       impedance_damping: 1000.0   # [N s/m] task_impedance: damping of the hip height rate
       force_switch_time: 0.01     # [s] spin_up_then_force: velocity-mode spin-up this long after touchdown
-      force_damping: 300.0        # [N s/m] spin_up_then_force: damping of the hip height rate in the force phase
+      force_model: inverse_dynamics # effort stances: the push that makes the GROUND force the demand (the
+                                  #   pinned-foot leg's inverse dynamics: link masses, the CoM share, the
+                                  #   rotors' reflected inertia) | static (the push taken as the ground force,
+                                  #   Eq. 4 for a massless leg: the default until 2026-12-25, with damping 300)
+      force_damping: 150.0        # [N s/m] spin_up_then_force: damping of the hip height rate in the force phase
       hold_time: 0.6              # [s] after touchdown: stand in the stopped pose, weight fed forward
       hold_stiffness: 20.0        # [1/s] position term of the stand (joint rate per rad of drift)
     vmc:

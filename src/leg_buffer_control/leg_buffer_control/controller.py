@@ -98,10 +98,13 @@ def make_strategy(leg: LegConfig, config: Config, kinematics: LegKinematics) -> 
         planner.estimate_samples = plan.estimate_stiffness_samples
         return ProfileStrategy(name, kinematics, planner, config.command_lead_time)
     if name == 'stopping_guidance':
+        actuator = config.actuator
+        reflected = tuple(float(j) * float(n) ** 2 for j, n in zip(
+            np.broadcast_to(actuator.rotor_inertia, (2,)), np.broadcast_to(actuator.gear_ratio, (2,))))
         return StoppingGuidanceStrategy(kinematics, leg, config.stopping_guidance,
-                                        config.actuator.peak_torque, config.actuator.velocity_kd,
+                                        actuator.peak_torque, actuator.velocity_kd,
                                         config.joint_limit_margin, config.command_lead_time,
-                                        config.actuator.velocity_kp)
+                                        actuator.velocity_kp, reflected_inertia=reflected)
     if name == 'vmc':
         vmc = config.vmc
         supported = (leg.hip_mass + leg.thigh_mass) * leg.gravity if vmc.gravity_compensation else 0.0

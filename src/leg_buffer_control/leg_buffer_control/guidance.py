@@ -77,6 +77,57 @@ def stopping_force(mass: float, gravity: float, velocity: float, remaining: floa
     return mass * gravity + mass * velocity * velocity / (2.0 * max(remaining, 1e-6))
 
 
+def _pinned_foot_inertia(model: LegModel, q1: float, q2: float, reflected) -> tuple[float, float]:
+    """(m, σ) at the pose: the leg's effective mass along x2 (the hip's height above the pinned foot,
+    2 T / ẋ2²) and the CoM's share σ = dh_cm/dx2. The links uniform (each its mass at its midpoint, a
+    rod's m l² / 12 about it), the hip block on the rail; ``reflected``: the rotors' inertia at the
+    joints [kg m²]."""
+    (j11, j12), (j21, j22) = model.jacobian_entries(q1, q2)
+    det = j11 * j22 - j12 * j21
+    rate1, rate2 = -j12 / det, j11 / det          # q̇ per unit ẋ2: J⁻¹ [0, 1] (the corrected Eq. 13)
+    l1, l2 = model.l1, model.l2
+    s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q1 + q2), math.cos(q1 + q2)
+    rate12 = rate1 + rate2
+    # Per unit ẋ2 (the hip rises at ẋ2 over the pinned foot): a point at depth d below the hip rises at
+    # 1 - ḋ and moves sideways at ẋ1 of its hip-frame position.
+    thigh_x, thigh_z = 0.5 * l1 * c1 * rate1, 1.0 + 0.5 * l1 * s1 * rate1
+    shank_x = l1 * c1 * rate1 + 0.5 * l2 * c12 * rate12
+    shank_z = 1.0 + l1 * s1 * rate1 + 0.5 * l2 * s12 * rate12
+    m_t, m_s = model.thigh_mass, model.shank_mass
+    mass = (model.hip_mass + m_t * (thigh_x * thigh_x + thigh_z * thigh_z)
+            + m_s * (shank_x * shank_x + shank_z * shank_z)
+            + m_t * l1 * l1 / 12.0 * rate1 * rate1 + m_s * l2 * l2 / 12.0 * rate12 * rate12
+            + reflected[0] * rate1 * rate1 + reflected[1] * rate2 * rate2)
+    share = (model.hip_mass + m_t * thigh_z + m_s * shank_z) / model.total_mass
+    return mass, share
+
+
+def ground_force_push(model: LegModel, q, height_rate: float, ground_force: float, gravity: float,
+                      reflected=(0.0, 0.0), step: float = 1e-4) -> float:
+    """The push F along x2 (τ = Jᵀ [0, F], Eq. 4) that makes the ground's vertical force ``ground_force``
+    with the foot pinned: the inverse dynamics of the one freedom the rail and the foot leave.
+
+    Eq. 4 maps a foot force to torques for a massless leg; with the thigh and shank (11 of the 19 kg)
+    the ground force is not the push. With u = ẋ2, the effective mass m(x2) and the CoM share σ(x2)
+    (``_pinned_foot_inertia``), Lagrange's equation along x2 and the CoM's vertical motion are
+
+        m u̇ + ½ m' u² + M g σ = F,        F_g = M g + M (σ u̇ + σ' u²)
+
+    (' = d/dx2, taken by a difference ``step`` along the pinned-foot path), so for the wanted F_g:
+    u̇ = ((F_g - M g)/M - σ' u²) / σ and F = m u̇ + ½ m' u² + M g σ. At rest F = M g σ, not M g: the
+    links' weight the ground carries through the shank is not pushed by the joints."""
+    q1, q2 = float(q[0]), float(q[1])
+    mass, share = _pinned_foot_inertia(model, q1, q2, reflected)
+    (j11, j12), (j21, j22) = model.jacobian_entries(q1, q2)
+    det = j11 * j22 - j12 * j21
+    ahead = _pinned_foot_inertia(model, q1 - j12 / det * step, q2 + j11 / det * step, reflected)
+    mass_slope, share_slope = (ahead[0] - mass) / step, (ahead[1] - share) / step
+    total = model.total_mass
+    u = float(height_rate)
+    acceleration = ((float(ground_force) - total * gravity) / total - share_slope * u * u) / share
+    return mass * acceleration + 0.5 * mass_slope * u * u + total * gravity * share
+
+
 def hold_torques(model: LegModel, q, force: float) -> np.ndarray:
     """τ = Jᵀ [0, F] (Eq. 4): the joint torques with which the foot pushes the ground with ``force``."""
     return model.jacobian(q).T @ np.array((0.0, float(force)))

@@ -20,11 +20,13 @@ START_PHASES = ('IDLE', 'ARMED')
 CONFIRMATIONS = ('none', 'imu', 'imu_or_joints')
 STANCE_CONTROLS = ('spin_up_then_force', 'joint_rates', 'task_impedance')
 RETRACTION_PROFILES = ('quadratic', 'proportional', 'none')
+FORCE_MODELS = ('inverse_dynamics', 'static')
 # The actuator figures the stopping guidance plans against (config/actuator.yaml, shared with the sim
-# and the CAN driver): its peak torque and the MIT velocity-mode gains (kd on the rate, kp on the drive's
-# integrated reference).
+# and the CAN driver): its peak torque, the MIT velocity-mode gains (kd on the rate, kp on the drive's
+# integrated reference) and the rotor's inertia through the gear (its force law's inverse dynamics).
 _ACTUATOR = tuple(spec for spec in ACTUATOR_PARAMS
-                  if spec.name in ('actuator.peak_torque', 'actuator.velocity_kd', 'actuator.velocity_kp'))
+                  if spec.name in ('actuator.peak_torque', 'actuator.velocity_kd', 'actuator.velocity_kp',
+                                   'actuator.rotor_inertia', 'actuator.gear_ratio'))
 
 CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('strategy', 'string', 'buffer strategy after touchdown', choices=STRATEGIES),
@@ -102,8 +104,9 @@ CONTROLLER_PARAMS = ParameterSet((
               're-plan once with the pad stiffness estimated from this many loaded samples (0: use '
               'contact_stiffness)', 0, 50, live=True),
     ParamSpec('stopping_guidance.stance_control', 'string',
-              'spin_up_then_force: joint_rates for force_switch_time, then effort mode tau = J^T [0, F_d - '
-              'D_f (x2_dot - S)] (a force source: soft ground takes the compression it needs); '
+              'spin_up_then_force: joint_rates for force_switch_time, then effort mode tau = J^T [0, F], F '
+              'the push for the ground force F_d - D_f (x2_dot - S) (force_model; a force source: soft ground '
+              'takes the compression it needs); '
               'joint_rates: q_dot = J^-1 [0, S] + the feed-forward torque through the velocity gain; '
               'task_impedance: effort mode, tau = J^T [0, F_d - D (x2_dot - S)] (the hip height only)',
               choices=STANCE_CONTROLS, live=True),
@@ -134,6 +137,11 @@ CONTROLLER_PARAMS = ParameterSet((
     ParamSpec('stopping_guidance.force_switch_time', 'double',
               'spin_up_then_force: after touchdown the joints are spun up in velocity mode this long, '
               'then the stance is a force source (effort mode)', 0.0, 0.2, unit='s', live=True),
+    ParamSpec('stopping_guidance.force_model', 'string',
+              'effort stances: the push along x2 that makes the ground force F_d - D (x2_dot - S) '
+              '(inverse_dynamics: the pinned-foot leg with its link masses and the rotors\' reflected '
+              'inertia) or that push taken as the ground force (static: Eq. 4 for a massless leg)',
+              choices=FORCE_MODELS, live=True),
     ParamSpec('stopping_guidance.force_damping', 'double',
               'spin_up_then_force: damping D_f of the hip height rate about the guidance rate in the '
               'force phase', 0.0, 1e5, unit='N s/m', live=True),

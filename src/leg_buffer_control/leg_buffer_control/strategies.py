@@ -15,8 +15,8 @@ import numpy as np
 from leg_common.actuator import VelocityReference
 from leg_common.leg_model import LegModel, UnreachableError
 
-from .guidance import (GuidanceStroke, com_share, com_velocity, guidance_stroke, hold_torques,
-                       limit_torques, quadratic_retraction_rate, retraction_rate, stopping_force)
+from .guidance import (GuidanceStroke, com_share, com_velocity, ground_force_push, guidance_stroke,
+                       hold_torques, limit_torques, quadratic_retraction_rate, retraction_rate, stopping_force)
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
 from .pad_estimate import PadStiffnessEstimator
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
@@ -339,7 +339,8 @@ class StoppingGuidanceStrategy(Strategy):
       τ = Jᵀ [0, F_d - D (ẋ2 - S)]), or (``spin_up_then_force``, the default) as joint rates for the
       first ``force_switch_time`` — the velocity step spins the links up with the drives' full torque,
       which no effort law on 2 ms old joint rates can do — and then as a force source,
-      τ = Jᵀ [0, F_d - D_f (ẋ2 - S)] in effort mode: the ground in series takes the compression the
+      τ = Jᵀ [0, F] in effort mode, F the push that makes the ground force F_d - D_f (ẋ2 - S)
+      (``force_model``: the pinned-foot leg's inverse dynamics): the ground in series takes the compression the
       force needs (soft soil must sink ~F/k before it pushes back; a rate command that takes the foot
       as pinned yields that travel away and the force never builds). The rate step (or the torques)
       are scaled together into the actuator's peak torque in the first ``spin_up_time`` and into
@@ -353,8 +354,10 @@ class StoppingGuidanceStrategy(Strategy):
     END_TRAVEL = 0.002        # [m] CoM travel left at which the stop is complete
 
     def __init__(self, model: LegModel, leg, settings, peak_torque, velocity_gain: float,
-                 margin: float, command_lead_time: float, position_gain=(0.0, 0.0)):
+                 margin: float, command_lead_time: float, position_gain=(0.0, 0.0),
+                 reflected_inertia=(0.0, 0.0)):
         self.model, self.leg, self.settings = model, leg, settings
+        self.reflected_inertia = tuple(float(v) for v in np.broadcast_to(reflected_inertia, (2,)))
         self.mode = EFFORT if settings.stance_control == 'task_impedance' else VELOCITY
         self._spin_up_then_force = settings.stance_control == 'spin_up_then_force'
         self.peak_torque = np.asarray(peak_torque, float)
@@ -522,11 +525,15 @@ class StoppingGuidanceStrategy(Strategy):
         return StrategyStep((float(rates[0]), float(rates[1])), hip_rate, False)
 
     def _task_force(self, q, qd, demand, hip_rate, damping, limit) -> StrategyStep:
-        """Effort mode along the hip's height only: τ = Jᵀ [0, F_d − D (ẋ2 − S)] (Eq. 4), scaled
-        together into ``limit`` (the foot force keeps its direction, nothing along x1)."""
+        """Effort mode along the hip's height only: τ = Jᵀ [0, F] (Eq. 4), scaled together into
+        ``limit`` (the foot force keeps its direction, nothing along x1), F the push that makes the
+        ground force F_d − D (ẋ2 − S): ``force_model`` 'inverse_dynamics' (guidance.ground_force_push,
+        the pinned-foot leg with its link masses) or 'static' (F itself, as for a massless leg)."""
         model = self.model
         height_rate = float(model.jacobian(q)[1] @ qd)
         push = demand - damping * (height_rate - hip_rate)
+        if self.settings.force_model == 'inverse_dynamics':
+            push = ground_force_push(model, q, height_rate, push, self.leg.gravity, self.reflected_inertia)
         torques = limit_torques(hold_torques(model, q, push), limit)
         return StrategyStep((float(torques[0]), float(torques[1])), hip_rate, False)
 

@@ -38,6 +38,7 @@ class Settings:
     retraction_limit = 0.05
     impedance_damping = 1000.0
     force_switch_time = 0.01
+    force_model = 'static'
     force_damping = 300.0
     hold_time = 0.6
     hold_stiffness = 20.0
@@ -418,3 +419,76 @@ def test_through_a_drive_with_a_position_term_the_stance_gets_the_torque_it_asks
         assert np.allclose(torque, kd * wanted, atol=1e-6), (k, torque, kd * wanted)
         previous = sent
     assert not np.allclose(sent, wanted)                 # it did take something out
+
+
+def _pinned_path(height, foot_x1=None):
+    """The pose with the hip ``height`` above the pinned foot (Eq. 2), the foot where Q0 puts it."""
+    if foot_x1 is None:
+        foot_x1 = MODEL.foot_point(*Q0)[0]
+    return np.array(MODEL.inverse_angles(foot_x1, height, True))
+
+
+def _kinetic_mass(height, reflected, dh=1e-6):
+    """2 T / ẋ2² from the links' point velocities by finite differences of Eq. 1 along the pinned-foot path
+    (independent of guidance's closed form): hip on the rail, uniform links, the rotors at the joints."""
+    q_a, q_b = _pinned_path(height - dh), _pinned_path(height + dh)
+    rate = (q_b - q_a) / (2 * dh)                      # q̇ per unit ẋ2
+
+    def points(q, h):
+        thigh = MODEL._point(MODEL_TRIG(q), 0.5, 0.0)
+        shank = MODEL._point(MODEL_TRIG(q), 1.0, 0.5)
+        # world (x, z) with the foot at the origin: the hip at height h, a point at depth d below it
+        return [(-thigh[0], h - thigh[1]), (-shank[0], h - shank[1])]
+    (ta, sa), (tb, sb) = points(q_a, height - dh), points(q_b, height + dh)
+    vt = [(b - a) / (2 * dh) for a, b in zip(ta, tb)]
+    vs = [(b - a) / (2 * dh) for a, b in zip(sa, sb)]
+    m_t, m_s, l1, l2 = MODEL.thigh_mass, MODEL.shank_mass, MODEL.l1, MODEL.l2
+    return (MODEL.hip_mass + m_t * (vt[0] ** 2 + vt[1] ** 2) + m_s * (vs[0] ** 2 + vs[1] ** 2)
+            + m_t * l1 ** 2 / 12 * rate[0] ** 2 + m_s * l2 ** 2 / 12 * (rate[0] + rate[1]) ** 2
+            + reflected[0] * rate[0] ** 2 + reflected[1] * rate[1] ** 2)
+
+
+def MODEL_TRIG(q):
+    from leg_common.leg_model import _trig
+    return _trig(float(q[0]), float(q[1]))
+
+
+def test_the_pinned_foot_inertia_is_the_kinetic_energy_of_the_links():
+    from leg_buffer_control.guidance import _pinned_foot_inertia
+    reflected = (0.0097, 0.0097)
+    for height in (0.50, 0.45, 0.35, 0.25):
+        q = _pinned_path(height)
+        mass, share = _pinned_foot_inertia(MODEL, float(q[0]), float(q[1]), reflected)
+        assert mass == pytest.approx(_kinetic_mass(height, reflected), rel=1e-6)
+        assert share == pytest.approx(com_share(MODEL, q), rel=1e-9)
+        assert MODEL.hip_mass < mass < MODEL.total_mass
+
+
+def test_the_inverse_dynamics_push_gives_the_ground_force_it_was_asked_for():
+    """At rest the push is M g σ (the joints do not carry the links' weight the shank puts on the ground).
+    In motion: the pinned-foot leg integrated under that push, its CoM's acceleration from the CoM height
+    (Eq. 1) by differences, M (g + z̈_cm) is the ground force asked for — which the static push (the
+    wanted force itself) is not."""
+    from leg_buffer_control.guidance import _pinned_foot_inertia, ground_force_push
+    reflected = (0.0097, 0.0097)
+    assert ground_force_push(MODEL, Q0, 0.0, MODEL.total_mass * G, G, reflected) == pytest.approx(
+        MODEL.total_mass * G * com_share(MODEL, Q0), rel=1e-9)
+    wanted, dt = 400.0, 1e-5
+
+    def run(push_of):
+        height, u, heights = float(MODEL.foot_point(*Q0)[1]), -2.0, []
+        for _ in range(2000):                                  # 20 ms
+            q = _pinned_path(height)
+            mass, share = _pinned_foot_inertia(MODEL, float(q[0]), float(q[1]), reflected)
+            ahead = _pinned_path(height + 1e-6)
+            slope = (_pinned_foot_inertia(MODEL, float(ahead[0]), float(ahead[1]), reflected)[0] - mass) / 1e-6
+            u += (push_of(q, u) - 0.5 * slope * u * u - MODEL.total_mass * G * share) / mass * dt
+            height += u * dt
+            q = _pinned_path(height)
+            heights.append(MODEL.com_height_above_foot(float(q[0]), float(q[1])))
+        z = np.array(heights)
+        return MODEL.total_mass * (G + (z[2:] - 2 * z[1:-1] + z[:-2]) / dt ** 2)
+    ground = run(lambda q, u: ground_force_push(MODEL, q, u, wanted, G, reflected))
+    assert np.allclose(ground[10:], wanted, rtol=2e-3), (ground.min(), ground.max())
+    static = run(lambda q, u: wanted)
+    assert np.max(np.abs(static - wanted)) > 0.1 * wanted      # 330-404 N over the 20 ms

@@ -42,7 +42,8 @@ def test_on_a_pad_the_controller_is_not_told_the_guidance_leads_the_cubic_at_eve
     guidance, airborne = peaks_over_heights('stopping_guidance', [path])
     # The medians of the peaks, not of the ratios height by height: the two strategies' contacts fall at
     # different phases (the retraction moves it), so a ratio of two saw-tooth curves jumps about.
-    # Measured (2026-12-25, the quadratic retraction): 3 x stiffer 0.82 x, 3 x softer 0.97 x.
+    # Measured (2026-12-25, the quadratic retraction, the force law's inverse dynamics): 3 x stiffer
+    # 0.82 x, 3 x softer 0.95 x.
     assert statistics.median(guidance) < lead * statistics.median(cubic), (pad, guidance, cubic)
     assert max(airborne) == 0.0, (pad, airborne)
     if pad == '3 x stiffer':    # the heights do draw different phases (the cubic: 0.93-1.32 kN)
