@@ -70,7 +70,7 @@ buffer_controller:
       torque_fraction: 0.9        # of the actuator peak torque after the spin-up
       spin_up_time: 0.005         # [s] the full peak torque may be used this long after touchdown
       retraction_profile: quadratic # pre-contact foot retraction: quadratic (rate v^2 / (4 retraction_foot_speed)
-                                  #   of the fall speed v: retracts late, a third less travel than proportional
+                                  #   of the fall speed v: retracts late, less than half the travel of proportional
                                   #   for the same foot speed at the contact) | proportional (rate = retraction
                                   #   x v, the default until 2026-12-25) | none (the joints hold in the fall)
       retraction_foot_speed: 2.0  # [m/s] quadratic: the foot falls at v - v^2/(4 v_f), at most this (12.5 %

@@ -120,7 +120,7 @@ CONTROLLER_PARAMS = ParameterSet((
               live=True),
     ParamSpec('stopping_guidance.retraction_profile', 'string',
               'pre-contact foot retraction: quadratic (v^2 / (4 retraction_foot_speed) of the fall speed v: '
-              'later in the fall, a third less travel for the same foot speed at the contact), '
+              'later in the fall, less than half the travel for the same foot speed at the contact), '
               'proportional (retraction x v) or none (the joints hold in the fall)',
               choices=RETRACTION_PROFILES, live=True),
     ParamSpec('stopping_guidance.retraction_foot_speed', 'double',

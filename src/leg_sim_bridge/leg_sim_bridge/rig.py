@@ -142,10 +142,11 @@ class DropRig:
                                       sim.lateral_friction, sim.tangential_stiffness,
                                       sim.tangential_damping) if self._own_contact else None
         # The pad's damping rate is capped at what one explicit substep can apply to the foot's mass
-        # without reversing its motion (foot_contact: soft soil under load broke it); below what the
-        # lightest mass allows no cap is needed and the mass matrix is not asked for.
+        # without reversing its motion (foot_contact: soft soil under load broke it); well below what
+        # the lightest mass allows no cap is needed and the mass matrix is not asked for (over the joint
+        # ranges the foot's effective mass stays above 0.95 of the shank's third: half of it is the margin).
         self._substep_time = sim.time_step / sim.substeps
-        self._light_damping_rate = _light_foot_mass(leg) / self._substep_time
+        self._light_damping_rate = 0.5 * _light_foot_mass(leg) / self._substep_time
         self._mass_matrix = functools.partial(pybullet.calculateMassMatrix, physicsClientId=cid)
         self._contact, self._foot_point = NO_CONTACT, (0.0, 0.0)
         # PyBullet's contact with substeps reports the last substep's impulses over the whole time
