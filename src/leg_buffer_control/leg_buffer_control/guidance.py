@@ -66,8 +66,10 @@ def com_share(model: LegModel, q) -> float:
     a, b = _depth_weights(model)
     # h_cm = foot depth - CoM depth = (1 - a) l1 cos q1 + (1 - b) l2 cos(q1 + q2)
     g1, g2 = _depth_gradient(model, q, 1.0 - a, 1.0 - b)
-    rate1, rate2 = model.joint_rates(q, (0.0, 1.0))
-    return g1 * float(rate1) + g2 * float(rate2)
+    model.check_invertible(q)
+    (j11, j12), (j21, j22) = model.jacobian_entries(float(q[0]), float(q[1]))
+    det = j11 * j22 - j12 * j21
+    return (g2 * j11 - g1 * j12) / det          # ∇h_cm · J⁻¹ [0, 1], in floats (every stance sample)
 
 
 def stopping_force(mass: float, gravity: float, velocity: float, remaining: float) -> float:
@@ -77,12 +79,13 @@ def stopping_force(mass: float, gravity: float, velocity: float, remaining: floa
     return mass * gravity + mass * velocity * velocity / (2.0 * max(remaining, 1e-6))
 
 
-def _pinned_foot_inertia(model: LegModel, q1: float, q2: float, reflected) -> tuple[float, float]:
+def _pinned_foot_inertia(model: LegModel, q1: float, q2: float, reflected,
+                         entries=None) -> tuple[float, float]:
     """(m, σ) at the pose: the leg's effective mass along x2 (the hip's height above the pinned foot,
     2 T / ẋ2²) and the CoM's share σ = dh_cm/dx2. The links uniform (each its mass at its midpoint, a
     rod's m l² / 12 about it), the hip block on the rail; ``reflected``: the rotors' inertia at the
-    joints [kg m²]."""
-    (j11, j12), (j21, j22) = model.jacobian_entries(q1, q2)
+    joints [kg m²]; ``entries``: J at the pose when the caller has it."""
+    (j11, j12), (j21, j22) = entries if entries is not None else model.jacobian_entries(q1, q2)
     det = j11 * j22 - j12 * j21
     rate1, rate2 = -j12 / det, j11 / det          # q̇ per unit ẋ2: J⁻¹ [0, 1] (the corrected Eq. 13)
     l1, l2 = model.l1, model.l2
@@ -117,8 +120,8 @@ def ground_force_push(model: LegModel, q, height_rate: float, ground_force: floa
     u̇ = ((F_g - M g)/M - σ' u²) / σ and F = m u̇ + ½ m' u² + M g σ. At rest F = M g σ, not M g: the
     links' weight the ground carries through the shank is not pushed by the joints."""
     q1, q2 = float(q[0]), float(q[1])
-    mass, share = _pinned_foot_inertia(model, q1, q2, reflected)
-    (j11, j12), (j21, j22) = model.jacobian_entries(q1, q2)
+    entries = (j11, j12), (j21, j22) = model.jacobian_entries(q1, q2)
+    mass, share = _pinned_foot_inertia(model, q1, q2, reflected, entries)
     det = j11 * j22 - j12 * j21
     ahead = _pinned_foot_inertia(model, q1 - j12 / det * step, q2 + j11 / det * step, reflected)
     mass_slope, share_slope = (ahead[0] - mass) / step, (ahead[1] - share) / step
@@ -130,7 +133,20 @@ def ground_force_push(model: LegModel, q, height_rate: float, ground_force: floa
 
 def hold_torques(model: LegModel, q, force: float) -> np.ndarray:
     """τ = Jᵀ [0, F] (Eq. 4): the joint torques with which the foot pushes the ground with ``force``."""
-    return model.jacobian(q).T @ np.array((0.0, float(force)))
+    return np.array(push_torques(model, q, force))
+
+
+def push_torques(model: LegModel, q, force: float, torque_limit=None) -> tuple[float, float]:
+    """``hold_torques`` in floats, scaled together into ``torque_limit`` (per joint, as
+    ``limit_torques``) when one is given: the stance's torques every sample, where numpy's per-call
+    cost on two-element arrays (≈ 10 µs for Jᵀ and the scaling) was half the strategy's sample."""
+    _, (j21, j22) = model.jacobian_entries(float(q[0]), float(q[1]))
+    torque1, torque2 = j21 * float(force), j22 * float(force)
+    if torque_limit is not None:
+        ratio = max(abs(torque1) / float(torque_limit[0]), abs(torque2) / float(torque_limit[1]))
+        if ratio > 1.0:
+            torque1, torque2 = torque1 / ratio, torque2 / ratio
+    return torque1, torque2
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,8 @@ from leg_common.actuator import VelocityReference
 from leg_common.leg_model import LegModel, UnreachableError
 
 from .guidance import (GuidanceStroke, com_share, com_velocity, ground_force_push, guidance_stroke,
-                       hold_torques, limit_torques, quadratic_retraction_rate, retraction_rate, stopping_force)
+                       hold_torques, limit_torques, push_torques, quadratic_retraction_rate, retraction_rate,
+                       stopping_force)
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
 from .pad_estimate import PadStiffnessEstimator
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
@@ -365,6 +366,7 @@ class StoppingGuidanceStrategy(Strategy):
         # The same as floats, for the per-sample stance step.
         self._velocity_gains = tuple(float(v) for v in np.broadcast_to(self.velocity_gain, (2,)))
         self._peak_torques = tuple(float(v) for v in np.broadcast_to(self.peak_torque, (2,)))
+        self._stance_torques = tuple(peak * settings.torque_fraction for peak in self._peak_torques)
         # The drive's velocity mode also holds the integral of what it is sent (kp on p_ref - q,
         # leg_common.actuator): modelled here with the drive's own VelocityReference, one per joint.
         self.position_gain = np.broadcast_to(np.asarray(position_gain, float), self.velocity_gain.shape).copy()
@@ -427,7 +429,7 @@ class StoppingGuidanceStrategy(Strategy):
         self.mapping = FootPinnedMapping(model, position)
         allowed = self._allowed(position, self.mapping)
         self.stroke = guidance_stroke(model, self.mapping, allowed, -touchdown_velocity, self.leg.gravity,
-                                      tuple(peak * s.torque_fraction for peak in self._peak_torques),
+                                      self._stance_torques,
                                       s.stroke_fraction)
         self._stopped_pose: np.ndarray | None = None
         self.last_force_demand = self.leg.weight
@@ -475,10 +477,10 @@ class StoppingGuidanceStrategy(Strategy):
             self.hip_velocity += (float(vertical_specific_force) - self.leg.gravity) * (t - self._last_imu)
         self._last_imu = t
 
-    def _limit(self, elapsed: float) -> np.ndarray:
+    def _limit(self, elapsed: float) -> tuple[float, float]:
         if not reached(elapsed, self.settings.spin_up_time):
-            return self.peak_torque
-        return self.peak_torque * self.settings.torque_fraction
+            return self._peak_torques
+        return self._stance_torques
 
     def step(self, t, position, velocity):
         s, model, leg = self.settings, self.model, self.leg
@@ -514,12 +516,7 @@ class StoppingGuidanceStrategy(Strategy):
             # τ = kd (q̇_des - q̇), scaled together within the torque the stance may use (limit_torques);
             # the spin-up beyond it is clipped by the firmware. In floats: this runs on the touchdown
             # sample, whose answer has to make the next step.
-            _, (j21, j22) = model.jacobian_entries(float(q[0]), float(q[1]))
-            torque1, torque2 = j21 * demand, j22 * demand
-            cap1, cap2 = (peak * s.torque_fraction for peak in self._peak_torques)
-            ratio = max(abs(torque1) / cap1, abs(torque2) / cap2)
-            if ratio > 1.0:
-                torque1, torque2 = torque1 / ratio, torque2 / ratio
+            torque1, torque2 = push_torques(model, q, demand, self._stance_torques)
             rates = np.array((rates[0] + torque1 / gain1, rates[1] + torque2 / gain2))
         rates = self._through_drive(t, q, rates)
         return StrategyStep((float(rates[0]), float(rates[1])), hip_rate, False)
@@ -530,12 +527,12 @@ class StoppingGuidanceStrategy(Strategy):
         ground force F_d − D (ẋ2 − S): ``force_model`` 'inverse_dynamics' (guidance.ground_force_push,
         the pinned-foot leg with its link masses) or 'static' (F itself, as for a massless leg)."""
         model = self.model
-        height_rate = float(model.jacobian(q)[1] @ qd)
+        _, (j21, j22) = model.jacobian_entries(float(q[0]), float(q[1]))
+        height_rate = j21 * float(qd[0]) + j22 * float(qd[1])          # ẋ2 = (J q̇)₂
         push = demand - damping * (height_rate - hip_rate)
         if self.settings.force_model == 'inverse_dynamics':
             push = ground_force_push(model, q, height_rate, push, self.leg.gravity, self.reflected_inertia)
-        torques = limit_torques(hold_torques(model, q, push), limit)
-        return StrategyStep((float(torques[0]), float(torques[1])), hip_rate, False)
+        return StrategyStep(push_torques(model, q, push, limit), hip_rate, False)
 
     def _hold_step(self, t, q, qd):
         """Stand in the stopped pose: the supported weight fed forward, a position term against creep

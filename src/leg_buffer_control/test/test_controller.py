@@ -1,3 +1,4 @@
+import array
 import math
 
 import numpy as np
@@ -137,9 +138,13 @@ def test_bad_inputs_are_rejected_and_counted_without_a_command_spike():
     assert bad.phase == Phase.BUFFERING and np.all(np.abs(bad.values - good) < 0.5)
     c.on_joint_state(t_next, [1.0, 2.0, 3.0], [0.0, 0.0])
     c.on_joint_state(t_next, [math.inf, 2.0], [0.0, 0.0])
+    # numpy arrays (the composed stack's sim) take a faster path, held to the same checks:
+    c.on_joint_state(t_next, np.array([math.nan, 2.0]), np.zeros(2))
+    c.on_joint_state(t_next, np.array([[1.0, 2.0], [3.0, 4.0]]), np.zeros(2))    # two rows, not two angles
+    c.on_joint_state(t_next, np.array([1.0, 2.0]), array.array('d', [0.0, math.inf]))
     c.on_imu(t_next, [0.0, math.nan, 9.81])
     c.on_force(0.1, 100.0)                     # out-of-order stamp
-    assert c.rejected == {'force': 2, 'joint_state': 2, 'imu': 1}
+    assert c.rejected == {'force': 2, 'joint_state': 5, 'imu': 1}
     assert c.status()['rejected_force'] == 2
 
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from leg_buffer_control.guidance import (com_depth, com_share, com_velocity, guidance_stroke,
-                                         hold_torques, limit_torques, quadratic_retraction_rate, retraction_rate,
-                                         stopping_force)
+                                         hold_torques, limit_torques, push_torques, quadratic_retraction_rate,
+                                         retraction_rate, stopping_force)
 from leg_buffer_control.joint_mapping import FootPinnedMapping
 from leg_buffer_control.strategies import EFFORT, VELOCITY, StoppingGuidanceStrategy, available_stroke
 from leg_common.leg_model import LegModel, UnreachableError
@@ -190,6 +190,26 @@ def test_the_touchdown_samples_one_pass_searches_equal_the_pose_by_pose_definiti
             descent, force, limited_by = _stroke_one_pose_at_a_time(mapping, allowed, speed, np.array(limits))
             assert (stroke.hip_descent, stroke.plateau_force, stroke.limited_by) == \
                 (pytest.approx(descent, abs=1e-12), pytest.approx(force, rel=1e-12), limited_by)
+
+
+def test_the_float_stance_torques_are_those_of_the_arrays():
+    """push_torques (the stance's every sample, in floats) against Jᵀ [0, F] and the scaling in numpy."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q = (rng.uniform(-0.6, 0.6), rng.uniform(0.3, 2.5))
+        force = rng.uniform(-200.0, 2000.0)
+        limits = tuple(rng.uniform(5.0, 120.0, 2))
+        expected = limit_torques(MODEL.jacobian(np.array(q)).T @ np.array((0.0, force)), limits)
+        assert np.allclose(push_torques(MODEL, q, force, limits), expected, rtol=1e-12, atol=1e-12)
+        assert np.allclose(push_torques(MODEL, q, force), hold_torques(MODEL, q, force), rtol=1e-12)
+        rate1, rate2 = MODEL.joint_rates(q, (0.0, 1.0))
+        g1, g2 = (com_depth(MODEL, q[0] + h, q[1] + k) for h, k in ((1e-7, 0.0), (0.0, 1e-7)))
+        depth = com_depth(MODEL, *q)
+        foot = MODEL.foot_point(*q)[1]
+        foot1, foot2 = (MODEL.foot_point(q[0] + h, q[1] + k)[1] for h, k in ((1e-7, 0.0), (0.0, 1e-7)))
+        # dh_cm/dx2 = ∇(foot depth - CoM depth) · J⁻¹ [0, 1], by finite differences of Eq. 1
+        share = ((foot1 - foot) - (g1 - depth)) / 1e-7 * rate1 + ((foot2 - foot) - (g2 - depth)) / 1e-7 * rate2
+        assert com_share(MODEL, q) == pytest.approx(share, rel=1e-5)
 
 
 def test_torques_are_scaled_together_and_the_retraction_stops_at_its_limit():
