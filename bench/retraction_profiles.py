@@ -11,7 +11,6 @@ Writes bench/results/retraction_profiles.md and .json.
 """
 from __future__ import annotations
 
-import argparse
 import multiprocessing
 import os
 import sys
@@ -24,7 +23,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from bench_support import die_with_parent, load_average, write_results  # noqa: E402
-from robust_buffer import trial  # noqa: E402
+from robust_buffer import selection_draw, trial  # noqa: E402
 
 FOOT_SPEEDS = (1.5, 1.75, 2.0, 2.5)   # [m/s] quadratic profile
 
@@ -39,17 +38,7 @@ def profiles() -> list[tuple[str, dict]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser()
-    parser.add_argument('--seed', type=int, default=7, help='the draw of the robustness ranges (default 7: '
-                        'the selection draw, used by no other figure)')
-    parser.add_argument('--count', type=int, help='the first N scenarios of the draw (default: all)')
-    parser.add_argument('--jobs', type=int, default=2)
-    args = parser.parse_args()
-    from leg_common.params_file import config_path
-    from leg_drop_trials.scenarios import load_scenarios
-
-    spec = load_scenarios(config_path('scenarios/robustness.yaml'), seed=args.seed)
-    scenarios = spec.scenarios[:args.count] if args.count else spec.scenarios
+    args, spec, scenarios = selection_draw()
     runs = profiles()
     started, load_before = time.monotonic(), load_average()
     with tempfile.TemporaryDirectory() as folder:

@@ -42,13 +42,18 @@ PROPORTIONAL = {'buffer_controller': {'stopping_guidance.retraction_profile': 'p
 # 2026-12-25), beside the default's inverse dynamics.
 STATIC_FORCE = {'buffer_controller': {'stopping_guidance.force_model': 'static',
                                       'stopping_guidance.force_damping': 300.0}}
+# The opt-in fall extension (20 mm at the fall speed's share 1, chosen on seed 7: bench/fall_extension.py),
+# beside the default without it.
+FALL_EXTENSION = {'buffer_controller': {'stopping_guidance.fall_extension': 0.02,
+                                        'stopping_guidance.fall_extension_share': 1.0}}
 # The default rig and its pad 3 x softer and stiffer, over drop heights 95-105 mm: on a stiff pad the
 # peak depends on where in the 1 kHz step the contact falls (the touchdown sample's force below or above
 # the threshold moves the first command by a step): a single height draws one phase of that cycle.
 PAD_SCAN_HEIGHTS = tuple(round(0.095 + 0.0005 * i, 4) for i in range(21))
 PAD_SCAN_PADS = (('3 x softer', 1.0e5 / 3.0), ('as told', None), ('3 x stiffer', 3.0e5))
 PAD_SCAN_RUNS = (('velocity_planning', 'velocity_planning', {}), ('stopping_guidance', 'stopping_guidance', {}),
-                 ('stopping_guidance (retraction proportional)', 'stopping_guidance', PROPORTIONAL))
+                 ('stopping_guidance (retraction proportional)', 'stopping_guidance', PROPORTIONAL),
+                 ('stopping_guidance (fall extension 20 mm, opt-in)', 'stopping_guidance', FALL_EXTENSION))
 NOISE_10X = 0.03          # [V] 10 x the default load-cell noise (0.003 V, ~0.2 N)
 PLANNER = 'stopping_guidance'
 
@@ -124,6 +129,23 @@ def pad_trial(args) -> dict:
             'airborne_ms': 1000.0 * (landing.airborne_time or 0.0)}
 
 
+def selection_draw():
+    """The command line and scenarios of a selection bench (retraction_profiles, fall_extension): a draw
+    of the robustness ranges, by default seed 7, which no other figure uses. Returns (args, spec,
+    scenarios)."""
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--seed', type=int, default=7, help='the draw of the robustness ranges (default 7: '
+                        'the selection draw, used by no other figure)')
+    parser.add_argument('--count', type=int, help='the first N scenarios of the draw (default: all)')
+    parser.add_argument('--jobs', type=int, default=2)
+    args = parser.parse_args()
+    from leg_common.params_file import config_path
+    from leg_drop_trials.scenarios import load_scenarios
+
+    spec = load_scenarios(config_path('scenarios/robustness.yaml'), seed=args.seed)
+    return args, spec, (spec.scenarios[:args.count] if args.count else spec.scenarios)
+
+
 def pad_scan_lines(rows) -> list[str]:
     """The pad scan's table: per pad and run, the peak's median (min-max) over the heights and its ratio
     to the cubic at the same height."""
@@ -173,6 +195,7 @@ def main() -> None:
         tasks += [(s, PLANNER, spec.duration, folder, 'noise10x', noise) for s in scenarios]
         tasks += [(s, PLANNER, spec.duration, folder, 'proportional', PROPORTIONAL) for s in scenarios]
         tasks += [(s, PLANNER, spec.duration, folder, 'static_force', STATIC_FORCE) for s in scenarios]
+        tasks += [(s, PLANNER, spec.duration, folder, 'fall_extension', FALL_EXTENSION) for s in scenarios]
         pad_tasks = [(label, strategy, extra, pad, stiffness, height) for label, strategy, extra in PAD_SCAN_RUNS
                      for pad, stiffness in PAD_SCAN_PADS for height in PAD_SCAN_HEIGHTS]
         # Workers die with the benchmark (PR_SET_PDEATHSIG), also when it is killed outright.
@@ -198,7 +221,8 @@ def main() -> None:
         label = {'set': strategy, 'noise10x': f'{strategy} (10 x noise)',
                  'joint_rates': f'{strategy} (stance joint_rates)',
                  'proportional': f'{strategy} (retraction proportional)',
-                 'static_force': f'{strategy} (force law static)'}[tag]
+                 'static_force': f'{strategy} (force law static)',
+                 'fall_extension': f'{strategy} (fall extension 20 mm, opt-in)'}[tag]
         return rows, {
             'strategy': label, 'scenarios': len(rows),
             'x_floor_median': float(np.median(over_floor)) if len(over_floor) else None,
@@ -218,7 +242,8 @@ def main() -> None:
             'false_triggers': sum(r['false_trigger'] for r in rows)}
 
     table = ([figures(s)[1] for s in STRATEGIES] + [figures(PLANNER, 'proportional')[1]]
-             + [figures(PLANNER, 'static_force')[1]] + [figures(PLANNER, 'joint_rates')[1]]
+             + [figures(PLANNER, 'static_force')[1]] + [figures(PLANNER, 'fall_extension')[1]]
+             + [figures(PLANNER, 'joint_rates')[1]]
              + [figures(PLANNER, 'noise10x')[1]])
     # The floor of each scenario (from its cubic trial): no planner can land below it, so where it is
     # above 0.7 x the cubic the target is out of any design's reach.

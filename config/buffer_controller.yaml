@@ -77,6 +77,10 @@ buffer_controller:
                                   #   of the fall speed retracted at 1 m/s, 25 % at 2 m/s)
       retraction: 0.2             # proportional: share of the fall speed (0: hold in the fall)
       retraction_limit: 0.05      # [m] most retraction before the contact
+      fall_extension: 0.0         # [m] foot extension away from the hip early in the fall, before the
+                                  #   retraction: off by default (a bet on the drop: ground nearer than it
+                                  #   reaches is met faster; bench/results/fall_extension.md)
+      fall_extension_share: 1.0   # the foot extends at this share of the fall speed meanwhile
       impedance_damping: 1000.0   # [N s/m] task_impedance: damping of the hip height rate
       force_switch_time: 0.01     # [s] spin_up_then_force: velocity-mode spin-up this long after touchdown
       force_model: inverse_dynamics # effort stances: the push that makes the GROUND force the demand (the

@@ -242,3 +242,19 @@ def quadratic_retraction_rate(fall_speed: float, foot_speed: float, retracted: f
     if fall_speed > 2.0 * foot_speed:
         return fall_speed - foot_speed
     return fall_speed * fall_speed / (4.0 * foot_speed)
+
+
+def fall_extension_rate(fall_speed: float, share: float, extended: float, limit: float) -> float:
+    """Foot extension away from the hip early in the fall [m/s, >= 0]: ``share`` κ of the fall speed v
+    so far, until ``limit`` metres are extended (then the retraction takes over). The foot falls at
+    (1 + κ) v meanwhile.
+
+    Why a share of the speed and not a fast step: where the ground comes before the extension is done,
+    the foot lands at (1 + κ) v with the hip having fallen 1 / (1 + κ) of the clearance, so at
+    sqrt(1 + κ) times the foot speed the leg would have had without it (the impact, on stiff ground)
+    and 1 / (1 + κ) of the energy (the stance) — bounded at every height. A step of a fixed speed adds
+    that speed to a short drop's impact whatever the drop: 2 m/s gave 2.9 x the cubic's peak at 10-20
+    mm (bench/results/fall_extension_step_prototype.md)."""
+    if not share > 0.0 or extended >= limit or not math.isfinite(fall_speed) or fall_speed <= 0.0:
+        return 0.0
+    return share * fall_speed

@@ -131,6 +131,12 @@ CONTROLLER_PARAMS = ParameterSet((
               0.0, 0.9, live=True),
     ParamSpec('stopping_guidance.retraction_limit', 'double', 'most foot retraction before the contact',
               0.0, 0.3, unit='m', live=True),
+    ParamSpec('stopping_guidance.fall_extension', 'double',
+              'foot extension away from the hip early in the fall, before the retraction (0: none); '
+              'ground closer than it reaches meets a foot falling (1 + fall_extension_share) x the hip '
+              'speed', 0.0, 0.2, unit='m', live=True),
+    ParamSpec('stopping_guidance.fall_extension_share', 'double',
+              'fall extension: the foot extends at this share of the fall speed', 0.0, 5.0, live=True),
     ParamSpec('stopping_guidance.impedance_damping', 'double',
               'task_impedance: damping D of the hip height rate about the guidance rate', 0.0, 1e5,
               unit='N s/m', live=True),

@@ -16,8 +16,8 @@ from leg_common.actuator import VelocityReference
 from leg_common.leg_model import LegModel, UnreachableError
 
 from .guidance import (GuidanceStroke, com_share, com_velocity, ground_force_push, guidance_stroke,
-                       hold_torques, limit_torques, push_torques, quadratic_retraction_rate, retraction_rate,
-                       stopping_force)
+                       fall_extension_rate, hold_torques, limit_torques, push_torques, quadratic_retraction_rate,
+                       retraction_rate, stopping_force)
 from .joint_mapping import CenterOfMassModel, FootPinnedMapping
 from .pad_estimate import PadStiffnessEstimator
 from .profiles import CubicProfile, HipProfile, MinPeakForceProfile, SigmoidProfile
@@ -243,6 +243,11 @@ def available_stroke(model: LegModel, position, position_min, position_max,
         step = 1e-12 * max(1.0, height)
         if inside(boundary - step) and not inside(boundary + 2.0 * step):
             return boundary if inside(boundary) else boundary - step
+    return _last_inside(inside, low, high, iterations)
+
+
+def _last_inside(inside, low: float, high: float, iterations: int) -> float:
+    """Bisection for the boundary of ``inside`` between ``low`` (inside) and ``high`` (outside)."""
     for _ in range(iterations):
         middle = 0.5 * (low + high)
         if inside(middle):
@@ -250,6 +255,33 @@ def available_stroke(model: LegModel, position, position_min, position_max,
         else:
             high = middle
     return low
+
+
+def available_extension(model: LegModel, position, position_min, position_max, margin: float,
+                        iterations: int = 40) -> float:
+    """Largest foot travel (m) away from the hip, straight down in the hip frame (the foot's x1 kept),
+    from ``position`` before a joint comes within ``margin`` of its limit or the leg is straight (Eq. 2;
+    the stopping guidance's ``fall_extension``). A bisection: it runs once, as the fall begins."""
+    mapping = FootPinnedMapping(model, position)
+    low1, low2 = (float(v) + margin for v in position_min)
+    high1, high2 = (float(v) - margin for v in position_max)
+    foot_x1, depth = float(mapping.foot[0]), float(mapping.foot[1])
+    reach = model.l1 + model.l2
+    furthest = math.sqrt(max(0.0, reach * reach - foot_x1 * foot_x1)) - depth - 1e-9
+
+    def inside(extension: float) -> bool:
+        angles = model.inverse_angles(foot_x1, depth + extension, mapping.knee_positive)
+        if angles is None:
+            return False
+        q1, q2 = angles
+        return (low1 <= q1 <= high1 and low2 <= q2 <= high2
+                and abs(math.sin(q2)) >= model.singular_sine)
+
+    if furthest <= 0.0 or not inside(0.0):
+        return 0.0
+    if inside(furthest):
+        return furthest
+    return _last_inside(inside, 0.0, furthest, iterations)
 
 
 def cubic_profile(duration: float, end_acceleration: float):
@@ -380,14 +412,23 @@ class StoppingGuidanceStrategy(Strategy):
         self.supported_weight = (leg.hip_mass + leg.thigh_mass) * leg.gravity
         self._prepared: tuple[np.ndarray, float] | None = None
         self._retracted = 0.0
+        self._extended = 0.0
+        self._extension = 0.0     # [m] of fall_extension the pose allows (prepare)
         self._last_fall_time: float | None = None
         self.stroke: GuidanceStroke | None = None
 
     # -- before the contact --------------------------------------------------------------------------
     def prepare(self, position) -> None:
         self._retracted = 0.0
+        self._extended = 0.0
         self._last_fall_time = None
         self._allowed(position)
+        extension = self.settings.fall_extension
+        if extension > 0.0:
+            leg = self.leg
+            extension = min(extension, available_extension(self.model, position, leg.position_min,
+                                                           leg.position_max, self.margin))
+        self._extension = extension
 
     def _allowed(self, position, mapping: FootPinnedMapping | None = None) -> float:
         position = np.asarray(position, float)
@@ -404,15 +445,25 @@ class StoppingGuidanceStrategy(Strategy):
     def fall_command(self, t, position, velocity, fall_speed):
         s = self.settings
         profile = s.retraction_profile
-        if profile == 'none' or (profile == 'proportional' and s.retraction <= 0.0):
+        extending = self._extended < self._extension
+        if not extending and (profile == 'none' or (profile == 'proportional' and s.retraction <= 0.0)):
             return None
         dt = 0.0 if self._last_fall_time is None else max(0.0, t - self._last_fall_time)
         self._last_fall_time = t
+        if extending:
+            # First the foot moves away from the hip (x2 grows): on ground farther than the extension
+            # reaches it lands earlier, the hip slower and the stroke longer; the retraction follows.
+            speed = fall_extension_rate(fall_speed, s.fall_extension_share, self._extended, self._extension)
+            self._extended += speed * dt
+            rates = self.model.joint_rates(position, (0.0, speed))
+            return (float(rates[0]), float(rates[1]))
         if profile == 'quadratic':
             rate = quadratic_retraction_rate(fall_speed, s.retraction_foot_speed, self._retracted,
                                              s.retraction_limit)
-        else:
+        elif profile == 'proportional':
             rate = retraction_rate(fall_speed, s.retraction, self._retracted, s.retraction_limit)
+        else:
+            rate = 0.0
         self._retracted += rate * dt
         if rate <= 0.0:
             return (0.0, 0.0)

@@ -7,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from leg_buffer_control.guidance import (com_depth, com_share, com_velocity, guidance_stroke,
-                                         hold_torques, limit_torques, push_torques, quadratic_retraction_rate,
+from leg_buffer_control.guidance import (com_depth, com_share, com_velocity, fall_extension_rate,
+                                         guidance_stroke, hold_torques, limit_torques, push_torques, quadratic_retraction_rate,
                                          retraction_rate, stopping_force)
 from leg_buffer_control.joint_mapping import FootPinnedMapping
-from leg_buffer_control.strategies import EFFORT, VELOCITY, StoppingGuidanceStrategy, available_stroke
+from leg_buffer_control.strategies import (EFFORT, VELOCITY, StoppingGuidanceStrategy, available_extension,
+                                           available_stroke)
 from leg_common.leg_model import LegModel, UnreachableError
 
 MODEL = LegModel(0.3, 0.3, 8.0, 8.0, 3.0)
@@ -36,6 +37,8 @@ class Settings:
     retraction_foot_speed = 2.0
     retraction = 0.2
     retraction_limit = 0.05
+    fall_extension = 0.0
+    fall_extension_share = 1.0
     impedance_damping = 1000.0
     force_switch_time = 0.01
     force_model = 'static'
@@ -241,6 +244,53 @@ def test_in_the_fall_the_foot_retracts_towards_the_hip_until_the_limit():
     assert rates == (0.0, 0.0) and 0.01 <= s._retracted < 0.012
     assert strategy(retraction=0.0).fall_command(0.0, Q0, np.zeros(2), 1.0) is None
     assert strategy(retraction_profile='none').fall_command(0.0, Q0, np.zeros(2), 1.0) is None
+
+
+def test_the_fall_extension_moves_the_foot_down_first_then_the_retraction_takes_over():
+    assert fall_extension_rate(1.0, 1.0, 0.0, 0.02) == pytest.approx(1.0)
+    assert fall_extension_rate(1.0, 0.5, 0.0, 0.02) == pytest.approx(0.5)
+    assert fall_extension_rate(1.0, 1.0, 0.02, 0.02) == 0.0
+    assert fall_extension_rate(float('nan'), 1.0, 0.0, 0.02) == 0.0
+    assert fall_extension_rate(1.0, 0.0, 0.0, 0.02) == 0.0
+    s = strategy(retraction_profile='quadratic', fall_extension=0.02, fall_extension_share=1.0)
+    s.prepare(Q0)
+    t, speed, feet = 0.03, G * 0.03, []
+    while t < 0.3:
+        rates = s.fall_command(t, Q0, np.zeros(2), speed)
+        feet.append((MODEL.jacobian(Q0) @ np.array(rates))[1])    # x2: the hip's height above the foot
+        t += 0.001
+        speed += G * 0.001
+    feet = np.array(feet)
+    assert feet[0] == pytest.approx(G * 0.03) and np.all(feet[:5] > 0.0)     # away from the hip, at v
+    extending = int(np.argmax(feet <= 0.0))
+    # The 20 mm at the fall speed g t from 30 ms: until g (t² - 0.03²) / 2 = 0.02, t ~ 72 ms.
+    assert abs(extending - (math.sqrt(2 * 0.02 / G + 0.03 ** 2) - 0.03) * 1000) <= 2
+    assert s._extended == pytest.approx(0.02, abs=0.001)
+    assert feet[extending] < 0.0 and np.all(feet[extending:] <= 0.0)   # then the retraction, to its limit
+    # Off by default: the fall is the retraction's alone.
+    plain = strategy(retraction_profile='quadratic')
+    plain.prepare(Q0)
+    assert (MODEL.jacobian(Q0) @ np.array(plain.fall_command(0.03, Q0, np.zeros(2), G * 0.03)))[1] < 0.0
+    # No retraction and no extension: the joints hold, as before.
+    none = strategy(retraction_profile='none', fall_extension=0.02)
+    none.prepare(Q0)
+    assert none.fall_command(0.03, Q0, np.zeros(2), 0.3) is not None
+    assert strategy(retraction_profile='none').fall_command(0.03, Q0, np.zeros(2), 0.3) is None
+
+
+def test_the_fall_extension_stops_short_of_the_joint_limits_and_the_straight_leg():
+    # From the touchdown pose (knee 60 deg, foot 0.520 m below the hip) the leg is straight at 0.600 m:
+    # with the knee's limit at 0.05 rad and a margin of 0.02 rad, 2 x 0.3 cos(0.035) = 0.5996 m.
+    reach = available_extension(MODEL, Q0, Leg.position_min, Leg.position_max, 0.02)
+    assert reach == pytest.approx(2 * 0.3 * math.cos(0.035) - MODEL.foot_point(*Q0)[1], abs=1e-6)
+    q1, q2 = MODEL.inverse_angles(0.0, MODEL.foot_point(*Q0)[1] + reach, True)
+    assert q2 == pytest.approx(0.07, abs=1e-6)
+    # A pose already at the knee's limit has none; the strategy never asks for more than there is.
+    assert available_extension(MODEL, np.array((-0.035, 0.07)), Leg.position_min, Leg.position_max, 0.02) \
+        == pytest.approx(0.0, abs=1e-6)
+    s = strategy(fall_extension=0.2)
+    s.prepare(Q0)
+    assert s._extension == pytest.approx(reach)
 
 
 def test_the_quadratic_retraction_grows_with_the_square_of_the_speed_and_caps_the_foot_speed():
