@@ -214,7 +214,7 @@ def test_the_lockstep_loops_give_the_in_process_peak(loop, tmp_path, run_env):
     stopping_guidance too: its peak had moved to 397.6 N against 396.6 N when the leg was released at
     another sim time (the free-fall window compared on stamps without a tolerance, so confirmed a sample
     later in some trials: leg_buffer_control.stamps)."""
-    from leg_drop_trials.analysis import analyse
+    from leg_drop_trials.analysis import analyse, touchdown
     from leg_drop_trials.inprocess import run_trial
 
     domain, env = run_env
@@ -231,11 +231,25 @@ def test_the_lockstep_loops_give_the_in_process_peak(loop, tmp_path, run_env):
     text = ''.join(log.read_text() for log in run_dir.glob('logs/*/leg_buffer_stack.log'))
     assert ('<-> leg_sim_bridge (lockstep), trial_recorder' in text) == (loop is None), text[-3000:]
     assert 'is not used by' not in text, text[-3000:]        # every -p reached a node that reads it
-    trials = json.loads((run_dir / 'summary.json').read_text())['trials']
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    trials = summary['trials']
     assert sorted(t['strategy'] for t in trials) == ['stopping_guidance', 'velocity_planning']
     for trial in trials:
-        peak = analyse(run_trial(trial['strategy'], trial['drop_height'])).peak_force
+        data = run_trial(trial['strategy'], trial['drop_height'])
+        peak = analyse(data).peak_force
         assert trial['peak_force'] == pytest.approx(peak, rel=1e-9), (trial['strategy'], trial['peak_force'], peak)
+    # The buffer's first command, found among the fall's (stopping_guidance retracts in the fall: the
+    # first non-zero command after the contact had been a retraction command, engaged "at 0 ms" whatever
+    # the buffer did): answered in its trigger sample's step, that sample the first at or above the
+    # force threshold (buffer_controller.yaml: 40 N), here the contact's second.
+    loop = {entry['trial'].split()[0]: entry for entry in summary['loop']}
+    guidance = loop['stopping_guidance']
+    data = run_trial('stopping_guidance', 0.1)
+    td, _ = touchdown(data)
+    force = data.axial_force
+    trigger = force.t[(force.t >= td - 1e-9) & (force.v >= 40.0)][0]
+    assert round((trigger - td) / 0.001) == 1          # what makes the check able to fail
+    assert guidance['answer_steps'] == 0 and guidance['engage_steps'] == 1, guidance
 
 
 def test_trial_report_on_the_bags(node_run, tmp_path):

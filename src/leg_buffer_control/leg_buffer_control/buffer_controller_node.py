@@ -269,6 +269,10 @@ class BufferControllerNode(Node):
             self.get_logger().info(line, throttle_duration_sec=1.0)
         else:
             self.get_logger().info(line)
+        if previous == Phase.BUFFERING and phase == Phase.HOLD:
+            # The drop's report (its first buffer command, rejected samples) now, not at the next 1 Hz
+            # tick: a lockstep trial can end within the second, and its bag would lack it.
+            self._diagnostics.publish_now()
 
     def flush_phase_log(self) -> None:
         """The phase changes held back during FALLING / BUFFERING, in order (each names its moment)."""

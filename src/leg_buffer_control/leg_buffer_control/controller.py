@@ -236,6 +236,12 @@ class BufferController:
         self.drop_rejected_last_time: float | None = None
         self.drop_unaligned_force = 0
         self._drop_finished = False
+        # The drop's first buffer command and the stamp of the sample it answers (a touchdown from
+        # ARMED or FALLING, not a FAULT resuming BUFFERING): a bag's analysis finds that command among
+        # the fall's (the stopping guidance retracts in the fall, so "the first non-zero command after
+        # the contact" may be a fall command) -- loop_timing's engage figure.
+        self.buffer_start_sample_time: float | None = None
+        self.first_buffer_command: tuple | None = None
 
     def arm(self) -> tuple[bool, str]:
         """IDLE or HOLD -> ARMED: trigger on the next touchdown. Refused in FAULT (reset first)."""
@@ -391,15 +397,21 @@ class BufferController:
               and self.config.recover_on_fresh_input and not self._joints_stale(t)):
             self._recover()
         phase = self._phase
+        started = False
         if phase in _ACTIVE:
             if self.contact.update(t, float(axial_force)):
                 # The plan runs from the first loaded sample, however long the confirmation took.
                 self._start_buffering(self.contact.touchdown_time)
+                started = self._phase == Phase.BUFFERING and self.first_buffer_command is None
         else:
             self.contact.in_contact = float(axial_force) >= self.config.contact.force_threshold
         if self._phase == Phase.BUFFERING:
             self.active_strategy.observe_force(t, float(axial_force))
-            return self._command(t)
+            command = self._command(t)
+            if started:
+                self.buffer_start_sample_time = t
+                self.first_buffer_command = (command.mode, tuple(float(v) for v in command.values))
+            return command
         if self._phase == Phase.FALLING:
             return self._fall_command(t)
         return self._hold()
@@ -570,6 +582,10 @@ class BufferController:
             'drop_rejected_force': self.drop_rejected_force,
             'drop_rejected_last_time': self.drop_rejected_last_time,
             'unaligned_force': self.unaligned_force, 'drop_unaligned_force': self.drop_unaligned_force,
+            'buffer_start_sample_time': self.buffer_start_sample_time,
+            'first_buffer_command': (None if self.first_buffer_command is None else
+                                     ' '.join((self.first_buffer_command[0],
+                                               *(repr(v) for v in self.first_buffer_command[1])))),
             'force_samples': self.samples['force'],
             'joint_state_samples': self.samples['joint_state'], 'imu_samples': self.samples['imu'],
         }

@@ -2,10 +2,14 @@
 
 In a realtime trial the physics does not wait, so the result depends on how fast the loop answered:
 
-* ``engage_ms`` / ``engage_steps``: touchdown (first ground-truth contact) -> the first buffer command
-  (the first non-zero command after it), in sim time, which the realtime bridge keeps on the wall clock
-  (x ``realtime_factor``); a command's bag time is the step during which it was sent (the recorder's
-  /clock map), so the resolution is one step;
+* ``engage_ms`` / ``engage_steps``: touchdown (first ground-truth contact) -> the first buffer command,
+  in sim time, which the realtime bridge keeps on the wall clock (x ``realtime_factor``); a command's bag
+  time is the step during which it was sent (the recorder's /clock map), so the resolution is one step.
+  The first buffer command is the one the controller reports on its diagnostics (mode, values and the
+  stamp of its trigger sample), found in the bag; bags without that report take the first non-zero
+  command after the touchdown, which is a fall command where the strategy commands the fall (the
+  stopping guidance's retraction) -- there the figure is not reported;
+* ``answer_steps``: the trigger sample -> that command (0: answered in the sample's own step);
 * ``late_samples`` / ``force_lateness_p99_ms``: /foot_force samples sent more than one step after the
   step they measure (bag time - header stamp);
 * ``faults``: FAULT phases entered after the release (a stale input, an impossible one);
@@ -48,6 +52,10 @@ class LoopFigures:
     touchdown_time: float | None = None
     engage_ms: float | None = None
     engage_steps: int | None = None
+    # The controller's trigger sample -> its first buffer command in the bag (0: answered in that
+    # sample's step; None without the controller's report): the loop's part of engage_steps, the rest
+    # being the detection's (a first contact sample under the force threshold).
+    answer_steps: int | None = None
     samples: int = 0
     late_samples: int = 0
     force_lateness_p50_ms: float | None = None
@@ -108,6 +116,8 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None,
     figures.touchdown_time = td
     store = get_typestore(Stores.ROS2_JAZZY)
     lateness, first_command, falling_at = [], None, None
+    commands = []                 # (bag time, topic, values) from just before the touchdown on
+    fall_commanded = False        # a non-zero command in the 50 ms before the touchdown
     phases, bridge, controller = [], None, None
     wanted = ('/foot_force', '/leg_velocity_controller/commands', '/leg_effort_controller/commands',
               '/buffer_controller/phase', '/diagnostics')
@@ -128,9 +138,14 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None,
                     bridge = values
                 elif status.name.endswith('controller') and 'drop_rejected_force' in values:
                     controller = values
-        elif td is not None and first_command is None and t_log >= td - 1e-9 and \
-                any(abs(v) > 0.0 for v in msg.data):
-            first_command = t_log
+        elif td is not None and t_log >= td - 0.05:
+            values = tuple(float(v) for v in msg.data)
+            if t_log < td - 1e-9:
+                fall_commanded = fall_commanded or any(v != 0.0 for v in values)
+            else:
+                commands.append((t_log, topic, values))
+                if first_command is None and any(v != 0.0 for v in values):
+                    first_command = t_log
     figures.phases = [phase for _, phase in phases]
     for t, phase in phases:
         if phase == 'FALLING' and falling_at is None:
@@ -143,10 +158,31 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None,
         figures.late_samples = int(np.sum(late > LATE_AFTER_STEPS * time_step * 1000.0))
         figures.force_lateness_p50_ms = float(np.percentile(late, 50))
         figures.force_lateness_p99_ms = float(np.percentile(late, 99))
+    # The drop's first buffer command, as the controller reported it (its mode and values, and the
+    # stamp of the sample it answered): found in the bag at or after that sample's step. Without the
+    # report (older bags) the first non-zero command after the touchdown stands for it -- which is a
+    # fall command where the strategy commands the fall (the stopping guidance's retraction).
+    reported = _first_buffer_command(controller)
+    if reported is not None and td is not None:
+        mode, values, sample_time = reported
+        topic = {'velocity': '/leg_velocity_controller/commands', 'effort': '/leg_effort_controller/commands'}[mode]
+        # A bag time before the trigger sample's stamp is the recorder's clock lagging (the command
+        # went out after its sample existed; seen one step early in about one composed trial of four):
+        # the sample's stamp is then its time.
+        first_command = next((max(t, sample_time) for t, name, sent in commands
+                              if name == topic and sent == values and t >= sample_time - 2.5 * time_step), None)
+        if first_command is None:
+            figures.notes.append('the first buffer command the controller reported is not in the bag')
+        else:
+            figures.answer_steps = int(round((first_command - sample_time) / time_step))
+    elif fall_commanded:
+        first_command = None
+        figures.notes.append('the fall was commanded and the controller reported no first buffer command: '
+                             'engagement unknown')
     if td is not None and first_command is not None:
         figures.engage_ms = (first_command - td) * 1000.0
         figures.engage_steps = int(round((first_command - td) / time_step))
-    elif td is not None:
+    elif td is not None and reported is None and not fall_commanded:
         figures.notes.append('no buffer command after the touchdown')
     if controller is not None:
         rejected = _number(controller.get('drop_rejected_force'))
@@ -164,13 +200,20 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None,
         figures.answers_missed_step = None if missed is None else int(missed)
         figures.answer_p50_ms = _number(bridge.get('answer_ms_p50'))
         applied = _number(bridge.get('touchdown_to_buffer_applied_steps'))
+        if applied is not None and fall_commanded:
+            # The bridge counts the first non-zero command answering the touchdown sample or later: with
+            # the fall commanded that is a fall command as often as the buffer's, so it is not reported.
+            applied = None
+            figures.notes.append("the fall was commanded: the bridge's count of the touchdown's answer "
+                                 'cannot tell the buffer from the fall (not reported)')
         figures.applied_steps = None if applied is None else int(applied)
         figures.applied_ms = None if applied is None else applied * time_step * 1000.0
-    if figures.timing == 'lockstep' and figures.engage_steps:
-        # Lockstep answers every sample before the next step: a buffer engaged steps after the touchdown
-        # means commands were still in flight from free-running (each applied that many steps late).
+    late = lockstep_answer_steps(figures)
+    if figures.timing == 'lockstep' and late:
+        # Lockstep answers every sample before the next step: a buffer engaged steps after its trigger
+        # sample means commands were still in flight from free-running (each applied that many steps late).
         figures.rig_kept_pace = False
-        figures.notes.append(f'lockstep commands applied {figures.engage_steps} steps late')
+        figures.notes.append(f'lockstep commands applied {late} steps late')
     if figures.timing == 'realtime':
         if bridge is None:
             figures.rig_kept_pace = False
@@ -185,6 +228,29 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None,
                 figures.notes.append(f'bridge stepped at {figures.step_rate_hz:.0f} Hz < '
                                      f'{RATE_BOUND:.0%} of {figures.nominal_rate_hz:.0f} Hz')
     return figures
+
+
+def lockstep_answer_steps(figures: LoopFigures) -> int | None:
+    """Steps by which the first buffer command missed the step of the sample that triggered it: from the
+    controller's report where the bag has it (a contact whose first sample is still under the force
+    threshold triggers a sample later, which is the detector's, not the loop's), else counted from the
+    ground-truth touchdown (older bags)."""
+    return figures.answer_steps if figures.answer_steps is not None else figures.engage_steps
+
+
+def _first_buffer_command(controller: dict | None):
+    """(mode, values, sample stamp) of the drop's first buffer command from the controller's diagnostics
+    (``first_buffer_command`` 'velocity 0.1 -0.2', ``buffer_start_sample_time``), or None."""
+    if not controller:
+        return None
+    text, stamp = controller.get('first_buffer_command', ''), _number(controller.get('buffer_start_sample_time'))
+    parts = str(text).split()
+    if len(parts) < 2 or parts[0] not in ('velocity', 'effort') or stamp is None:
+        return None
+    try:
+        return parts[0], tuple(float(v) for v in parts[1:]), float(stamp)
+    except ValueError:
+        return None
 
 
 def _cell(value, form: str = '{:.2f}') -> str:

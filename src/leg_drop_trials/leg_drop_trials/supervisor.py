@@ -318,13 +318,17 @@ class TrialSupervisor:
         the unbuffered peak, 1472.0 N, and were reported valid.)"""
         if self.spec.timing != 'lockstep':
             return
+        from .loop_timing import lockstep_answer_steps
         figures = self.analysed[1]
         problems = []
         if self.spec.strategy != 'none' and figures.touchdown_time is not None and figures.engage_ms is None:
             problems.append('the buffer never engaged after the touchdown (controller phases '
                             f'{" -> ".join(figures.phases) or "none recorded"})')
-        if figures.engage_steps:
-            problems.append(f'the first buffer command came {figures.engage_steps} steps after the touchdown')
+        late = lockstep_answer_steps(figures)
+        if late:
+            problems.append(f'the first buffer command came {late} steps after its trigger sample'
+                            if figures.answer_steps is not None else
+                            f'the first buffer command came {late} steps after the touchdown')
         if figures.rejected_force:
             problems.append(f'the controller rejected {figures.rejected_force} force samples of the drop')
         if figures.unaligned_force:
