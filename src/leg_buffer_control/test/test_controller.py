@@ -285,3 +285,24 @@ def test_the_rehearsal_is_skipped_once_the_next_sample_is_due():
     assert c.rehearse_touchdown(now=t) and c.rehearse_touchdown(now=t + 0.6 * DT)
     assert not c.rehearse_touchdown(now=t + DT) and not c.rehearse_touchdown(now=t + 3 * DT)
     assert c.rehearsals == 2 and c.status()['touchdown_rehearsals_skipped'] == 2
+
+
+def test_the_drop_reports_its_first_buffer_command_and_the_sample_that_triggered_it():
+    """What a bag's analysis looks for among the fall's commands (loop_timing): stopping_guidance
+    commands its fall (the retraction), so the first non-zero command after the contact is not the
+    buffer's. The report is the first BUFFERING command itself and its trigger sample's stamp; a reset
+    clears it."""
+    c = make(strategy='stopping_guidance')
+    assert c.status()['first_buffer_command'] is None and c.status()['buffer_start_sample_time'] is None
+    commands, _ = drop(c, after=50)
+    touchdown = 50 + 143
+    falling = [cmd for cmd in commands if cmd.phase == Phase.FALLING]
+    assert any(np.any(cmd.values != 0.0) for cmd in falling)       # the retraction: a commanded fall
+    first = commands[touchdown]
+    assert first.phase == Phase.BUFFERING and commands[touchdown - 1].phase == Phase.FALLING
+    status = c.status()
+    assert status['buffer_start_sample_time'] == pytest.approx(touchdown * DT)
+    mode, *values = status['first_buffer_command'].split()
+    assert mode == first.mode and [float(v) for v in values] == [float(v) for v in first.values]  # exact
+    c.reset()
+    assert c.status()['first_buffer_command'] is None
