@@ -29,6 +29,9 @@ from bench_support import write_results  # noqa: E402
 STRATEGIES = 'none,velocity_planning,vmc,sigmoid,min_peak_force'
 
 
+
+NOT_COUNTED = 'not counted (a commanded fall, or a buffer holding zero)'
+
 def uptime() -> str:
     return subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()
 
@@ -86,10 +89,11 @@ def main() -> None:
             'strategy': s['strategy'], 'valid / trials': f"{valid} / {s['trials']}",
             'engaged <= 2 ms': f"{s['engaged_within_target']} of {valid}",
             'engage median / max [ms]': f"{_rounded(s['engage_median_ms'], 2)} / {_rounded(s['engage_max_ms'], 2)}",
-            # The bridge cannot tell the buffer's first command from a commanded fall's (stopping_guidance
-            # retracts in the fall): then it counts none, and the engage figure alone says when it came.
+            # The bridge counts the first non-zero command after the touchdown sample: it has none to
+            # count where the buffer holds zero (none) and is not reported where the fall is commanded
+            # (stopping_guidance retracts in the fall); the engage figure alone says when it came then.
             'acting <= 2 ms (bridge)': (f"{s['acting_within_target']} of {s['acting_counted']}"
-                                        if s['acting_counted'] else 'not counted (the fall commanded)'),
+                                        if s['acting_counted'] else NOT_COUNTED),
             'acting median [ms]': s['acting_median_ms'],
             'steps without their answer': f"{s['steps_without_answer']} of {s['steps_counted']}",
             'peak median [N]': s['peak_median_n'], 'lockstep peak [N]': ref,

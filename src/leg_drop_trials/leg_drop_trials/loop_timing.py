@@ -166,9 +166,9 @@ def loop_figures(bag: str | os.PathLike, time_step: float = 0.001, data=None,
     if reported is not None and td is not None:
         mode, values, sample_time = reported
         topic = {'velocity': '/leg_velocity_controller/commands', 'effort': '/leg_effort_controller/commands'}[mode]
-        # A bag time before the trigger sample's stamp is the recorder's clock lagging (the command
-        # went out after its sample existed; seen one step early in about one composed trial of four):
-        # the sample's stamp is then its time.
+        # A bag time before the trigger sample's stamp could only be the recorder's clock lagging (it
+        # places a message on the last /clock tick it has; the command went out after its sample
+        # existed): the sample's stamp is then its time.
         first_command = next((max(t, sample_time) for t, name, sent in commands
                               if name == topic and sent == values and t >= sample_time - 2.5 * time_step), None)
         if first_command is None:
