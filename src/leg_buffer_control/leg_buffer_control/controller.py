@@ -46,6 +46,7 @@ from enum import Enum
 
 import numpy as np
 
+from leg_common.actuator import reflected_inertia
 from leg_common.leg_config import LegConfig
 from leg_common.param_spec import Config, ParameterValidationError
 from leg_common.stamp_guard import (DUPLICATE, FUTURE, OUT_OF_ORDER, REJECTED, RESYNC_BACK, RESYNC_FORWARD,
@@ -99,7 +100,7 @@ def make_strategy(leg: LegConfig, config: Config, kinematics: LegKinematics) -> 
         return ProfileStrategy(name, kinematics, planner, config.command_lead_time)
     if name == 'stopping_guidance':
         actuator = config.actuator
-        reflected = tuple(float(j) * float(n) ** 2 for j, n in zip(
+        reflected = tuple(reflected_inertia(j, n) for j, n in zip(
             np.broadcast_to(actuator.rotor_inertia, (2,)), np.broadcast_to(actuator.gear_ratio, (2,))))
         return StoppingGuidanceStrategy(kinematics, leg, config.stopping_guidance,
                                         actuator.peak_torque, actuator.velocity_kd,

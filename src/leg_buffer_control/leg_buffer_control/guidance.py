@@ -141,12 +141,15 @@ def push_torques(model: LegModel, q, force: float, torque_limit=None) -> tuple[f
     ``limit_torques``) when one is given: the stance's torques every sample, where numpy's per-call
     cost on two-element arrays (≈ 10 µs for Jᵀ and the scaling) was half the strategy's sample."""
     _, (j21, j22) = model.jacobian_entries(float(q[0]), float(q[1]))
-    torque1, torque2 = j21 * float(force), j22 * float(force)
-    if torque_limit is not None:
-        ratio = max(abs(torque1) / float(torque_limit[0]), abs(torque2) / float(torque_limit[1]))
-        if ratio > 1.0:
-            torque1, torque2 = torque1 / ratio, torque2 / ratio
-    return torque1, torque2
+    torques = j21 * float(force), j22 * float(force)
+    return torques if torque_limit is None else _scaled_into(torques, torque_limit)
+
+
+def _scaled_into(torques, torque_limit) -> tuple[float, float]:
+    """Two torques scaled together into their per-joint limits (the foot force keeps its direction)."""
+    torque1, torque2 = float(torques[0]), float(torques[1])
+    ratio = max(abs(torque1) / float(torque_limit[0]), abs(torque2) / float(torque_limit[1]))
+    return (torque1 / ratio, torque2 / ratio) if ratio > 1.0 else (torque1, torque2)
 
 
 @dataclass(frozen=True)
@@ -209,9 +212,7 @@ def guidance_stroke(model: LegModel, mapping, allowed_descent: float, speed: flo
 
 def limit_torques(torques, torque_limit) -> np.ndarray:
     """Torques scaled together into ``torque_limit`` (the foot force keeps its direction)."""
-    torques = np.asarray(torques, float)
-    ratio = float(np.max(np.abs(torques) / np.asarray(torque_limit, float)))
-    return torques / ratio if ratio > 1.0 else torques
+    return np.array(_scaled_into(torques, np.broadcast_to(np.asarray(torque_limit, float), (2,))))
 
 
 def retraction_rate(fall_speed: float, fraction: float, retracted: float, limit: float) -> float:

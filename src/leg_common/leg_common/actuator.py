@@ -33,6 +33,11 @@ import numpy as np
 FRICTION_SMOOTHING_SPEED = 0.01   # [rad/s] Coulomb friction ramps in over this speed (no chatter at rest)
 
 
+def reflected_inertia(rotor_inertia: float, gear_ratio: float) -> float:
+    """[kg m^2] A rotor's inertia as the joint feels it through the gear: J_rotor N^2."""
+    return float(rotor_inertia) * float(gear_ratio) ** 2
+
+
 @dataclass(frozen=True)
 class ActuatorSpec:
     """One joint's actuator, output side, SI units."""
@@ -73,7 +78,7 @@ class ActuatorSpec:
     @property
     def reflected_inertia(self) -> float:
         """[kg m^2] the rotor's inertia as the joint feels it: J_rotor N^2."""
-        return self.rotor_inertia * self.gear_ratio ** 2
+        return reflected_inertia(self.rotor_inertia, self.gear_ratio)
 
     def available_torque(self, torque_sign: float, speed: float) -> float:
         """[N m] >= 0: the most torque of sign ``torque_sign`` the motor makes at joint ``speed``."""
